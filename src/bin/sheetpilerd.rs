@@ -1,0 +1,2 @@
+//! sheetpilerd: the operator-assist daemon (placeholder until issue 5 lands).
+fn main() {}

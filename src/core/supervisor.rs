@@ -1,0 +1,1 @@
+//! Safety supervisor state machine (placeholder).
