@@ -1,1 +1,67 @@
-//! placeholder: filled in by its issue.
+//! The edge adapter between the daemon (or the plant) and a CAN bus.
+//!
+//! Everything above [`Bus`] is identical whether frames travel over SocketCAN
+//! ([`socketcan::SocketCanBus`]) or over the in-memory bus ([`memory::MemoryBus`]) that the
+//! in-process tests and the simulation mode share with the plant model. So what the in-process
+//! tests prove about the cycle holds on the real bus.
+
+pub mod memory;
+pub mod socketcan;
+
+use crate::can::Frame;
+
+/// Why a bus operation failed. The cycle maps any of them to the safe state.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// The interface could not be opened or configured; the message names it.
+    #[error("cannot open CAN interface {interface}: {source}")]
+    Open {
+        /// Interface name, e.g. `can0`.
+        interface: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// Reading or writing failed, for example because the interface went down.
+    #[error("CAN I/O on {interface} failed: {source}")]
+    Io {
+        /// Interface name.
+        interface: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The other end of an in-memory bus is gone.
+    #[error("in-memory bus closed")]
+    Closed,
+}
+
+impl BusError {
+    /// True when the error says the interface is down (ENETDOWN/ENXIO/ENODEV), so the caller
+    /// can hold and retry instead of exiting.
+    #[must_use]
+    pub fn is_link_down(&self) -> bool {
+        match self {
+            Self::Io { source, .. } | Self::Open { source, .. } => matches!(
+                source.raw_os_error(),
+                Some(code) if code == ENETDOWN || code == ENXIO || code == ENODEV
+            ),
+            Self::Closed => false,
+        }
+    }
+}
+
+// errno values on Linux (asm-generic), named here so the check above reads as what it means.
+const ENXIO: i32 = 6;
+const ENODEV: i32 = 19;
+const ENETDOWN: i32 = 100;
+
+/// A CAN bus endpoint: receive any frame that passes the endpoint's filter, send frames.
+///
+/// Implementations keep their own receive queue so that a reader that is briefly slow loses
+/// nothing; frames lost anyway show up as gaps in the senders' rolling counters.
+#[allow(async_fn_in_trait)]
+pub trait Bus {
+    /// Waits for the next received frame.
+    async fn recv(&mut self) -> Result<Frame, BusError>;
+    /// Sends one frame (waits for room in the transmit queue, never drops silently).
+    async fn send(&mut self, frame: &Frame) -> Result<(), BusError>;
+}

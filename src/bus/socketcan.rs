@@ -1,0 +1,97 @@
+//! SocketCAN adapter (Linux `AF_CAN`, raw protocol) on tokio.
+//!
+//! The socket is opened with kernel filters for exactly the identifiers the node consumes, so
+//! foreign traffic (a flood on a shared bus) never reaches user space, and with a large receive
+//! buffer so a briefly descheduled reader loses nothing. Frames the kernel drops anyway show
+//! up as gaps in the senders' rolling counters, which the daemon counts.
+
+use embedded_can::{ExtendedId, Frame as _};
+use socketcan::{CanFilter, CanFrame, EmbeddedFrame, SocketOptions};
+
+use super::{Bus, BusError};
+use crate::can::Frame;
+
+/// Bits of `can_id` in the kernel's representation.
+const CAN_EFF_FLAG: u32 = 0x8000_0000;
+const CAN_EFF_MASK: u32 = 0x1FFF_FFFF;
+
+/// A tokio SocketCAN socket bound to one interface.
+pub struct SocketCanBus {
+    interface: String,
+    socket: socketcan::tokio::CanSocket,
+}
+
+impl SocketCanBus {
+    /// Opens `interface`, accepting only the 29-bit identifiers in `accept_ids` (all frames if
+    /// it is empty) and asking for a receive buffer of `rx_buffer_bytes`.
+    ///
+    /// # Errors
+    /// [`BusError::Open`] when the interface does not exist, the kernel has no CAN support,
+    /// or an option cannot be set.
+    pub fn open(interface: &str, accept_ids: &[u32], rx_buffer_bytes: usize) -> Result<Self, BusError> {
+        let open_err = |source| BusError::Open {
+            interface: interface.to_owned(),
+            source,
+        };
+        let socket = socketcan::tokio::CanSocket::open(interface).map_err(open_err)?;
+        if !accept_ids.is_empty() {
+            let filters: Vec<CanFilter> = accept_ids
+                .iter()
+                .map(|id| CanFilter::new((id & CAN_EFF_MASK) | CAN_EFF_FLAG, CAN_EFF_MASK | CAN_EFF_FLAG))
+                .collect();
+            socket.set_filters(&filters).map_err(open_err)?;
+        }
+        // Error frames are not consumed by the cycle; link loss shows as an I/O error.
+        socket.set_error_filter_drop_all().map_err(open_err)?;
+        let rcvbuf = i32::try_from(rx_buffer_bytes).unwrap_or(i32::MAX);
+        socket
+            .set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUF, rcvbuf)
+            .map_err(open_err)?;
+        Ok(Self {
+            interface: interface.to_owned(),
+            socket,
+        })
+    }
+
+    fn io_err(&self, source: std::io::Error) -> BusError {
+        BusError::Io {
+            interface: self.interface.clone(),
+            source,
+        }
+    }
+}
+
+/// Converts a kernel frame to the plain frame type; remote, error and 11-bit frames are not
+/// part of the contract and give `None`.
+fn from_kernel(frame: &CanFrame) -> Option<Frame> {
+    match frame {
+        CanFrame::Data(data) if data.is_extended() => Frame::new(data.raw_id() & CAN_EFF_MASK, data.data()).ok(),
+        _ => None,
+    }
+}
+
+fn to_kernel(frame: &Frame) -> Option<CanFrame> {
+    let id = ExtendedId::new(frame.id)?;
+    CanFrame::new(id, frame.payload())
+}
+
+impl Bus for SocketCanBus {
+    async fn recv(&mut self) -> Result<Frame, BusError> {
+        loop {
+            let kernel = self.socket.read_frame().await.map_err(|e| self.io_err(e))?;
+            if let Some(frame) = from_kernel(&kernel) {
+                return Ok(frame);
+            }
+        }
+    }
+
+    async fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
+        let kernel = to_kernel(frame).ok_or_else(|| {
+            self.io_err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "identifier is not a 29-bit CAN id",
+            ))
+        })?;
+        self.socket.write_frame(kernel).await.map_err(|e| self.io_err(e))
+    }
+}

@@ -1,0 +1,270 @@
+//! The daemon's configuration (`config/sheetpilerd.toml`), validated at start.
+//!
+//! The file is TOML; every section maps to one type, and the control core's and the
+//! supervisor's sections are those modules' own config types, so the machine is described
+//! once. A bad file is refused with a message naming the key and the allowed range, and the
+//! daemon exits with status 78 (`EX_CONFIG`) before it opens the bus.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::can::Addresses;
+use crate::core::ControllerConfig;
+use crate::core::supervisor::SupervisorConfig;
+
+/// The default configuration, embedded so that `sheetpilerd simulate` runs with no files.
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../config/sheetpilerd.toml");
+
+/// Why a configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        /// The path given.
+        path: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for this schema (unknown key, wrong type, missing key).
+    #[error("config: {0}")]
+    Parse(#[from] toml::de::Error),
+    /// A value is outside its allowed range.
+    #[error("config key `{key}`: {message}")]
+    Invalid {
+        /// Dotted key path, e.g. `cycle.period_ms`.
+        key: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+}
+
+impl ConfigError {
+    fn invalid(key: &str, message: impl Into<String>) -> Self {
+        Self::Invalid {
+            key: key.to_owned(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The whole daemon configuration.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonConfig {
+    /// CAN interface and socket options.
+    pub bus: BusConfig,
+    /// J1939 source addresses of every node.
+    pub addresses: Addresses,
+    /// Control cycle timing.
+    pub cycle: CycleConfig,
+    /// Operator interface: joystick scaling, line angle.
+    pub operator: OperatorConfig,
+    /// Sensor sign and zero calibration.
+    pub calibration: CalibrationConfig,
+    /// Geometry, servo loops, valves, feed limits (the control core's own config).
+    pub controller: ControllerConfig,
+    /// Timeouts and fault bounds (the supervisor's own config).
+    pub supervisor: SupervisorConfig,
+}
+
+/// CAN interface settings.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    /// SocketCAN interface name, e.g. `can0`.
+    pub interface: String,
+    /// The bus bitrate in bit/s. Informational: the interface is configured by
+    /// systemd-networkd; the daemon checks only that it is the project's 500 kbit/s.
+    pub bitrate_bit_per_s: u32,
+    /// Requested socket receive buffer (SO_RCVBUF) in bytes.
+    pub rx_buffer_bytes: usize,
+}
+
+/// What starts a control cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CycleTrigger {
+    /// A periodic timer (the machine).
+    Timer,
+    /// The plant model's SimSync frame (lock-step simulation on vcan).
+    SimSync,
+}
+
+/// Control cycle timing.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CycleConfig {
+    /// Cycle period in milliseconds (the control core's dt).
+    pub period_ms: u32,
+    /// Timer or lock-step trigger frame.
+    pub trigger: CycleTrigger,
+    /// A cycle that starts later than this after its due time counts as an overrun, and the
+    /// watchdog is not fed for it.
+    pub overrun_threshold_ms: u32,
+    /// SCHED_FIFO priority of the control thread (1..=99), 0 = normal scheduling.
+    pub rt_priority: u8,
+}
+
+/// Operator interface.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorConfig {
+    /// Feed rate at full joystick deflection, m/s.
+    pub feed_full_scale_m_per_s: f64,
+    /// Desired pile line angle θd in degrees (0 = vertical, positive tilts the tip forward).
+    pub line_angle_deg: f64,
+    /// Run the semi-automatic actuator-space mode (operator drives the boom) instead of
+    /// the single-lever assisted mode.
+    pub semi_automatic: bool,
+}
+
+/// Sign and zero of one sensor: calibrated = sign · raw + offset.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorCal {
+    /// +1 or −1.
+    pub sign: f64,
+    /// Offset in the sensor's unit (degrees for inclinometers, millimetres for strokes).
+    pub offset: f64,
+}
+
+/// Calibration of every sensor.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationConfig {
+    /// Boom inclinometer, degrees.
+    pub boom_incl: SensorCal,
+    /// Arm inclinometer, degrees.
+    pub arm_incl: SensorCal,
+    /// Piler inclinometer, degrees.
+    pub piler_incl: SensorCal,
+    /// Boom stroke sensor, millimetres.
+    pub boom_stroke: SensorCal,
+    /// Arm stroke sensor, millimetres.
+    pub arm_stroke: SensorCal,
+    /// Tilt stroke sensor, millimetres.
+    pub tilt_stroke: SensorCal,
+}
+
+impl DaemonConfig {
+    /// Parses and validates a TOML text.
+    ///
+    /// # Errors
+    /// [`ConfigError::Parse`] for syntax/schema errors, [`ConfigError::Invalid`] naming the
+    /// key for a value out of range.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let config: Self = toml::from_str(text)?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads, parses and validates a file.
+    ///
+    /// # Errors
+    /// As [`DaemonConfig::from_toml`], plus [`ConfigError::Read`].
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml(&text)
+    }
+
+    /// The embedded default (the same text as `config/sheetpilerd.toml`).
+    ///
+    /// # Errors
+    /// Only if the shipped default were invalid, which a test rules out.
+    pub fn embedded_default() -> Result<Self, ConfigError> {
+        Self::from_toml(DEFAULT_CONFIG_TOML)
+    }
+
+    /// Checks every value's range; the first violation is returned, naming its key.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let b = &self.bus;
+        if b.interface.is_empty() || b.interface.len() > 15 || b.interface.contains(['/', ' ']) {
+            return Err(ConfigError::invalid(
+                "bus.interface",
+                format!("`{}` is not an interface name (1..=15 characters, no '/' or spaces)", b.interface),
+            ));
+        }
+        if b.bitrate_bit_per_s != 500_000 {
+            return Err(ConfigError::invalid(
+                "bus.bitrate_bit_per_s",
+                format!("{} is not the bus contract's 500000 bit/s", b.bitrate_bit_per_s),
+            ));
+        }
+        if !(65_536..=64 * 1024 * 1024).contains(&b.rx_buffer_bytes) {
+            return Err(ConfigError::invalid(
+                "bus.rx_buffer_bytes",
+                format!("{} is outside 65536..=67108864", b.rx_buffer_bytes),
+            ));
+        }
+        self.addresses
+            .validate()
+            .map_err(|e| ConfigError::invalid("addresses", e.to_string()))?;
+        let c = &self.cycle;
+        if !(2..=100).contains(&c.period_ms) {
+            return Err(ConfigError::invalid(
+                "cycle.period_ms",
+                format!("{} is outside 2..=100", c.period_ms),
+            ));
+        }
+        if c.overrun_threshold_ms == 0 || c.overrun_threshold_ms > c.period_ms {
+            return Err(ConfigError::invalid(
+                "cycle.overrun_threshold_ms",
+                format!("{} is outside 1..=cycle.period_ms ({})", c.overrun_threshold_ms, c.period_ms),
+            ));
+        }
+        if c.rt_priority > 99 {
+            return Err(ConfigError::invalid(
+                "cycle.rt_priority",
+                format!("{} is outside 0..=99", c.rt_priority),
+            ));
+        }
+        let o = &self.operator;
+        if !(o.feed_full_scale_m_per_s.is_finite() && o.feed_full_scale_m_per_s > 0.0 && o.feed_full_scale_m_per_s <= 0.5) {
+            return Err(ConfigError::invalid(
+                "operator.feed_full_scale_m_per_s",
+                format!("{} is outside (0, 0.5] m/s", o.feed_full_scale_m_per_s),
+            ));
+        }
+        if !(o.line_angle_deg.is_finite() && o.line_angle_deg.abs() <= 30.0) {
+            return Err(ConfigError::invalid(
+                "operator.line_angle_deg",
+                format!("{} is outside [-30, 30] degrees", o.line_angle_deg),
+            ));
+        }
+        let cal = &self.calibration;
+        for (key, s) in [
+            ("calibration.boom_incl", cal.boom_incl),
+            ("calibration.arm_incl", cal.arm_incl),
+            ("calibration.piler_incl", cal.piler_incl),
+            ("calibration.boom_stroke", cal.boom_stroke),
+            ("calibration.arm_stroke", cal.arm_stroke),
+            ("calibration.tilt_stroke", cal.tilt_stroke),
+        ] {
+            #[allow(clippy::float_cmp)] // exact ±1 is what is required
+            if s.sign != 1.0 && s.sign != -1.0 {
+                return Err(ConfigError::invalid(&format!("{key}.sign"), format!("{} is not 1 or -1", s.sign)));
+            }
+            if !(s.offset.is_finite() && s.offset.abs() <= 360.0) {
+                return Err(ConfigError::invalid(
+                    &format!("{key}.offset"),
+                    format!("{} is outside [-360, 360]", s.offset),
+                ));
+            }
+        }
+        self.controller
+            .validate()
+            .map_err(|e| ConfigError::invalid("controller", e.to_string()))?;
+        self.supervisor
+            .validate()
+            .map_err(|e| ConfigError::invalid("supervisor", e.to_string()))?;
+        Ok(())
+    }
+}
