@@ -1,7 +1,8 @@
 //! Black-box checks of the deployment files under `systemd/`: the install script, the
 //! generated units (`systemd-analyze verify`, `systemd-analyze security` exposure at most
-//! 2.0) and the systemd-networkd files (every key one that systemd-networkd knows, and the
-//! project's bus settings).
+//! 2.0, `systemctl --root enable` linking each instance to its interface's device) and the
+//! systemd-networkd files (every key one that systemd-networkd knows, and the project's
+//! bus settings).
 //!
 //! These tests need systemd's tools (Debian package `systemd`, which on Debian 13 and later
 //! no longer ships systemd-networkd: add the package `systemd-networkd` there). Without them
@@ -52,29 +53,42 @@ fn find_in_path(program: &str) -> Option<PathBuf> {
         .find(|candidate| candidate.is_file())
 }
 
-fn skip_requested(what: &str) -> bool {
+/// A tool the test needs: its path, or `None` when it is missing and
+/// `SHEETPILER_SKIP_SYSTEMD=1` asks to skip. A missing tool without that request fails the
+/// test and says what to install.
+fn required_tool(
+    tool: &str,
+    found: Option<PathBuf>,
+    packages: &str,
+    test: &str,
+) -> Option<PathBuf> {
+    if found.is_some() {
+        return found;
+    }
     if std::env::var("SHEETPILER_SKIP_SYSTEMD").as_deref() == Ok("1") {
-        eprintln!("SKIPPED: {what} (SHEETPILER_SKIP_SYSTEMD=1)");
-        true
-    } else {
-        false
+        eprintln!("SKIPPED: {test}: {tool} is not installed (SHEETPILER_SKIP_SYSTEMD=1)");
+        return None;
     }
+    panic!(
+        "{tool} is not installed: install it with `apt-get install -y {packages}`, \
+         or set SHEETPILER_SKIP_SYSTEMD=1 to skip {test}"
+    );
 }
 
-/// systemd-analyze, or `None` when it is missing and skipping was asked for; a missing
-/// tool without that request fails the test with what to install.
 fn systemd_analyze(test: &str) -> Option<PathBuf> {
-    match find_in_path("systemd-analyze") {
-        Some(path) => Some(path),
-        None if skip_requested(test) => None,
-        None => panic!(
-            "systemd-analyze is not installed: install it with `apt-get install -y systemd` \
-             (Debian package systemd), or set SHEETPILER_SKIP_SYSTEMD=1 to skip {test}"
-        ),
-    }
+    required_tool(
+        "systemd-analyze",
+        find_in_path("systemd-analyze"),
+        "systemd",
+        test,
+    )
 }
 
-/// The systemd-networkd binary, found and handled like [`systemd_analyze`].
+fn systemctl(test: &str) -> Option<PathBuf> {
+    required_tool("systemctl", find_in_path("systemctl"), "systemd", test)
+}
+
+/// Debian 13 and later ship systemd-networkd in a package of its own.
 fn systemd_networkd(test: &str) -> Option<PathBuf> {
     let found = [
         "/usr/lib/systemd/systemd-networkd",
@@ -83,15 +97,12 @@ fn systemd_networkd(test: &str) -> Option<PathBuf> {
     .iter()
     .map(PathBuf::from)
     .find(|path| path.is_file());
-    match found {
-        Some(path) => Some(path),
-        None if skip_requested(test) => None,
-        None => panic!(
-            "systemd-networkd is not installed: install it with `apt-get install -y systemd` \
-             (on Debian 13 and later also `systemd-networkd`), or set \
-             SHEETPILER_SKIP_SYSTEMD=1 to skip {test}"
-        ),
-    }
+    required_tool(
+        "systemd-networkd",
+        found,
+        "systemd (and systemd-networkd on Debian 13+)",
+        test,
+    )
 }
 
 /// Placeholder default configurations: these tests check the deployment files, not the
@@ -417,6 +428,52 @@ fn install_stages_into_destdir_with_prefix_paths_in_the_units() {
             .join("usr/lib/systemd/network/80-vcan0.network")
             .is_file()
     );
+}
+
+#[test]
+fn enabling_an_instance_starts_it_with_its_interface() {
+    let Some(systemctl) = systemctl("the systemctl enable test") else {
+        return;
+    };
+    let scratch = scratch_dir("systemctl-enable");
+    let config = stub_config_dir(&scratch);
+    let root = scratch.join("root");
+    let output = run_install(&[("DESTDIR", &root)], &config, &["--bench"]);
+    assert_success(&output, "install.sh");
+
+    // `systemctl --root` enables offline, as on a machine: the template without an instance
+    // means its DefaultInstance, the daemon on can0.
+    let output = Command::new(systemctl)
+        .arg("--root")
+        .arg(&root)
+        .args([
+            "enable",
+            "sheetpilerd@.service",
+            "sheetpiler-plant@vcan0.service",
+        ])
+        .output()
+        .unwrap();
+    assert_success(&output, "systemctl --root enable");
+
+    let wants = root.join("etc/systemd/system");
+    for (device, instance, template) in [
+        ("can0", "sheetpilerd@can0.service", "sheetpilerd@.service"),
+        (
+            "vcan0",
+            "sheetpiler-plant@vcan0.service",
+            "sheetpiler-plant@.service",
+        ),
+    ] {
+        let link = wants
+            .join(format!("sys-subsystem-net-devices-{device}.device.wants"))
+            .join(instance);
+        let target =
+            fs::read_link(&link).unwrap_or_else(|e| panic!("{} not linked: {e}", link.display()));
+        assert_eq!(
+            target,
+            Path::new("/usr/local/lib/systemd/system").join(template)
+        );
+    }
 }
 
 #[test]
