@@ -36,14 +36,35 @@ fn repo_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// A fresh, empty scratch directory for one test.
-fn scratch_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    if dir.exists() {
-        fs::remove_dir_all(&dir).unwrap();
+/// A fresh, empty scratch directory for one test, removed when the test ends. It lives in
+/// the system's temporary directory rather than under target/: its path goes into generated
+/// unit files, and install.sh accepts only plain characters there, which the path of a
+/// checkout need not have.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(name: &str) -> Self {
+        let dir =
+            std::env::temp_dir().join(format!("sheetpiler-units-{}-{name}", std::process::id()));
+        if dir.exists() {
+            fs::remove_dir_all(&dir).unwrap();
+        }
+        fs::create_dir_all(&dir).unwrap();
+        Self(dir)
     }
-    fs::create_dir_all(&dir).unwrap();
-    dir
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
 }
 
 fn find_in_path(program: &str) -> Option<PathBuf> {
@@ -186,7 +207,7 @@ fn every_unit_passes_systemd_analyze_verify_without_warnings() {
     let Some(analyze) = systemd_analyze("the systemd-analyze verify test") else {
         return;
     };
-    let scratch = scratch_dir("systemd-verify");
+    let scratch = Scratch::new("systemd-verify");
     let unit_dir = install_into_scratch_prefix(&scratch);
 
     // The templates themselves and the instances that get enabled (an instance is loaded
@@ -233,7 +254,7 @@ fn units_expose_at_most_2_0_to_systemd_analyze_security() {
     let Some(analyze) = systemd_analyze("the systemd-analyze security test") else {
         return;
     };
-    let scratch = scratch_dir("systemd-security");
+    let scratch = Scratch::new("systemd-security");
     let unit_dir = install_into_scratch_prefix(&scratch);
 
     for unit in ["sheetpilerd@can0.service", "sheetpiler-plant@vcan0.service"] {
@@ -356,7 +377,7 @@ fn vcan0_netdev_creates_a_virtual_bus() {
 
 #[test]
 fn install_stages_into_destdir_with_prefix_paths_in_the_units() {
-    let scratch = scratch_dir("install-destdir");
+    let scratch = Scratch::new("install-destdir");
     let config = stub_config_dir(&scratch);
     let stage = scratch.join("stage");
     let settings: [(&str, &Path); 2] = [("DESTDIR", &stage), ("PREFIX", Path::new("/usr"))];
@@ -435,7 +456,7 @@ fn enabling_an_instance_starts_it_with_its_interface() {
     let Some(systemctl) = systemctl("the systemctl enable test") else {
         return;
     };
-    let scratch = scratch_dir("systemctl-enable");
+    let scratch = Scratch::new("systemctl-enable");
     let config = stub_config_dir(&scratch);
     let root = scratch.join("root");
     let output = run_install(&[("DESTDIR", &root)], &config, &["--bench"]);
@@ -478,7 +499,7 @@ fn enabling_an_instance_starts_it_with_its_interface() {
 
 #[test]
 fn install_refuses_a_relative_prefix_and_missing_binaries() {
-    let scratch = scratch_dir("install-refusals");
+    let scratch = Scratch::new("install-refusals");
     let config = stub_config_dir(&scratch);
     let stage = scratch.join("stage");
 
@@ -493,7 +514,7 @@ fn install_refuses_a_relative_prefix_and_missing_binaries() {
     let output = Command::new("sh")
         .arg(repo_dir().join("systemd/install.sh"))
         .arg("--bin-dir")
-        .arg(&scratch)
+        .arg(&*scratch)
         .arg("--config-dir")
         .arg(&config)
         .env("DESTDIR", &stage)
