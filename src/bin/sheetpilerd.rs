@@ -1,2 +1,121 @@
-//! sheetpilerd: the operator-assist daemon (placeholder until issue 5 lands).
-fn main() {}
+//! sheetpilerd: the operator-assist daemon for excavator-mounted sheet-pile drivers.
+//!
+//! Argument parsing and logging set-up only; everything else is in `sheetpiler::daemon`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use sheetpiler::daemon::{self, exit, runtime::RunOptions, simulate::SimulateOptions};
+
+#[derive(Parser)]
+#[command(version, about = "Operator-assist controller for excavator-mounted sheet-pile drivers")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the daemon on a SocketCAN interface (the systemd service).
+    Run {
+        /// Configuration file (TOML); the embedded default when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Override `bus.interface`, e.g. `can0` or `vcan0`.
+        #[arg(long)]
+        interface: Option<String>,
+        /// Test hook: stall the control cycle after this many seconds (watchdog tests).
+        #[arg(long, hide = true)]
+        stall_after_s: Option<f64>,
+    },
+    /// Validate a configuration file and exit (status 78 if it is invalid).
+    CheckConfig {
+        /// Configuration file (TOML); the embedded default when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Run the daemon against the in-process plant model: engage, align, feed a 2 m stroke at
+    /// 3 m/min, release; print a tracking summary and write the trace and an SVG plot.
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// Daemon configuration (TOML); the embedded default when omitted.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Plant configuration (TOML); the embedded default when omitted.
+    #[arg(long)]
+    plant_config: Option<PathBuf>,
+    /// Output folder for trace.csv, frames.log and tracking.svg.
+    #[arg(long, default_value = "results/simulate")]
+    out: PathBuf,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Run in real time (10 ms cycles on the wall clock) instead of lock-step as fast as
+    /// possible; used for the systemd notification tests.
+    #[arg(long)]
+    realtime: bool,
+    /// Test hook: stall the control cycle after this many seconds (watchdog tests).
+    #[arg(long, hide = true)]
+    stall_after_s: Option<f64>,
+    /// Use the paper's PID-only law (feed-forward off) as a baseline.
+    #[arg(long)]
+    no_feed_forward: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) => {
+            let _ = error.print();
+            return ExitCode::from(if error.use_stderr() { exit::USAGE } else { exit::OK });
+        }
+    };
+    daemon::service::init_logging();
+    let result = match cli.command {
+        Command::Run { config, interface, stall_after_s } => daemon::load_config(config.as_deref())
+            .map_err(daemon::DaemonError::from)
+            .and_then(|mut config| {
+                if let Some(interface) = interface {
+                    config.bus.interface = interface;
+                    config.validate()?;
+                }
+                let period_s = f64::from(config.cycle.period_ms) / 1000.0;
+                let options = RunOptions {
+                    max_cycles: None,
+                    stall_after_cycles: stall_after_s.map(|s| cycles_for(s, period_s)),
+                };
+                daemon::run_socketcan(config, options)
+            }),
+        Command::CheckConfig { config } => daemon::load_config(config.as_deref()).map(|_| {
+            println!("configuration OK");
+        }).map_err(daemon::DaemonError::from),
+        Command::Simulate(args) => daemon::simulate::run(&SimulateOptions {
+            config: args.config,
+            plant_config: args.plant_config,
+            out_dir: args.out,
+            seed: args.seed,
+            realtime: args.realtime,
+            stall_after_s: args.stall_after_s,
+            feed_forward: !args.no_feed_forward,
+            progress: true,
+        })
+        .map(|_| ()),
+    };
+    match result {
+        Ok(()) => ExitCode::from(exit::OK),
+        Err(error) => {
+            tracing::error!("{error}");
+            eprintln!("sheetpilerd: {error}");
+            ExitCode::from(error.exit_code())
+        }
+    }
+}
+
+fn cycles_for(seconds: f64, period_s: f64) -> u64 {
+    let n = (seconds / period_s).round();
+    if n.is_finite() && n > 0.0 { n as u64 } else { 0 }
+}

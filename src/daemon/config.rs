@@ -115,9 +115,6 @@ pub struct OperatorConfig {
     pub feed_full_scale_m_per_s: f64,
     /// Desired pile line angle θd in degrees (0 = vertical, positive tilts the tip forward).
     pub line_angle_deg: f64,
-    /// Run the semi-automatic actuator-space mode (operator drives the boom) instead of
-    /// the single-lever assisted mode.
-    pub semi_automatic: bool,
 }
 
 /// Sign and zero of one sensor: calibrated = sign · raw + offset.

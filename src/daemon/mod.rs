@@ -1,1 +1,164 @@
-//! placeholder: filled in by its issue.
+//! sheetpilerd: configuration, the control cycle and its service integration.
+//!
+//! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
+//! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
+//! - [`runtime`]: the async loop around the node: bus, cycle clock, shutdown, systemd.
+//! - [`service`]: logging set-up and the systemd notification protocol.
+//! - [`simulate`]: the simulation mode: the daemon against the in-process plant.
+
+pub mod config;
+pub mod node;
+pub mod runtime;
+pub mod service;
+pub mod simulate;
+
+use std::path::Path;
+
+use config::DaemonConfig;
+use node::DaemonNode;
+use runtime::RunOptions;
+
+/// Exit statuses of the binaries (sysexits.h where one fits), distinct per cause so that
+/// systemd and scripts can tell them apart.
+pub mod exit {
+    /// Clean shutdown.
+    pub const OK: u8 = 0;
+    /// A scenario or simulation check failed (simulate only).
+    pub const CHECK_FAILED: u8 = 1;
+    /// Bad command line (EX_USAGE).
+    pub const USAGE: u8 = 64;
+    /// The CAN interface could not be opened (EX_UNAVAILABLE).
+    pub const UNAVAILABLE: u8 = 69;
+    /// Internal error (EX_SOFTWARE).
+    pub const SOFTWARE: u8 = 70;
+    /// An output file could not be written (EX_CANTCREAT).
+    pub const CANT_CREATE: u8 = 73;
+    /// Bad configuration (EX_CONFIG); systemd's RestartPreventExitStatus=78 stops the loop.
+    pub const CONFIG: u8 = 78;
+}
+
+/// Why the daemon stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The configuration was refused.
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
+    /// The bus could not be opened or failed for good.
+    #[error(transparent)]
+    Bus(#[from] crate::bus::BusError),
+    /// The runtime could not be built or a thread could not be started.
+    #[error("runtime: {0}")]
+    Runtime(#[from] std::io::Error),
+    /// A simulation output could not be written.
+    #[error("cannot write {path}: {message}")]
+    Output {
+        /// The file.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// The simulation's tracking check failed.
+    #[error("simulation check failed: {0}")]
+    Check(String),
+}
+
+impl DaemonError {
+    /// The process exit status for this error.
+    #[must_use]
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Self::Config(_) => exit::CONFIG,
+            Self::Bus(_) => exit::UNAVAILABLE,
+            Self::Runtime(_) => exit::SOFTWARE,
+            Self::Output { .. } => exit::CANT_CREATE,
+            Self::Check(_) => exit::CHECK_FAILED,
+        }
+    }
+}
+
+/// Loads the configuration from `path`, or the embedded default when `path` is `None`.
+///
+/// # Errors
+/// [`config::ConfigError`] naming the key.
+pub fn load_config(path: Option<&Path>) -> Result<DaemonConfig, config::ConfigError> {
+    match path {
+        Some(path) => DaemonConfig::load(path),
+        None => DaemonConfig::embedded_default(),
+    }
+}
+
+/// Runs the daemon on a SocketCAN interface until SIGTERM/SIGINT (`sheetpilerd run`).
+///
+/// The control loop runs on a current-thread tokio runtime in a thread of its own, raised to
+/// SCHED_FIFO when `cycle.rt_priority` is set (the unit grants LimitRTPRIO for that; no
+/// capability is needed).
+///
+/// # Errors
+/// [`DaemonError`]; its [`DaemonError::exit_code`] is the process status.
+pub fn run_socketcan(config: DaemonConfig, options: RunOptions) -> Result<(), DaemonError> {
+    let node = DaemonNode::new(config)?;
+    let rt_priority = node.config().cycle.rt_priority;
+    let handle = std::thread::Builder::new()
+        .name("sheetpiler-cycle".into())
+        .spawn(move || -> Result<(), DaemonError> {
+            if rt_priority > 0 {
+                raise_to_realtime(rt_priority);
+            }
+            let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            runtime.block_on(run_socketcan_loop(node, options))
+        })?;
+    handle.join().unwrap_or_else(|_| {
+        Err(DaemonError::Runtime(std::io::Error::other("control thread panicked")))
+    })
+}
+
+async fn run_socketcan_loop(mut node: DaemonNode, options: RunOptions) -> Result<(), DaemonError> {
+    let interface = node.config().bus.interface.clone();
+    let mut bus = crate::bus::socketcan::SocketCanBus::open(&interface, &node.accept_ids(), node.config().bus.rx_buffer_bytes)?;
+    tracing::info!(%interface, trigger = ?node.config().cycle.trigger, "CAN interface open");
+    let mut notifier = service::Notifier::from_env();
+    let (reason, stats) = runtime::run(&mut bus, &mut node, &mut notifier, options, shutdown_signal()).await?;
+    let rx = node.rx_stats();
+    tracing::info!(?reason, cycles = stats.cycles, overruns = stats.overruns, missed_ticks = stats.missed_ticks,
+        max_jitter_us = stats.max_jitter_us, bus_errors = stats.bus_errors, frames_accepted = rx.accepted,
+        decode_errors = rx.decode_errors, counter_errors = rx.counter_errors, counter_gaps = rx.counter_gaps,
+        "stopped; valves commanded to zero");
+    Ok(())
+}
+
+/// Resolves on SIGTERM or SIGINT (Ctrl-C).
+async fn shutdown_signal() {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut term = match signal(SignalKind::terminate()) {
+        Ok(s) => s,
+        Err(error) => {
+            tracing::error!(%error, "cannot install the SIGTERM handler; stopping");
+            return;
+        }
+    };
+    tokio::select! {
+        _ = term.recv() => tracing::info!("SIGTERM"),
+        _ = tokio::signal::ctrl_c() => tracing::info!("SIGINT"),
+    }
+}
+
+fn raise_to_realtime(priority: u8) {
+    use thread_priority::{
+        RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+        set_thread_priority_and_policy, thread_native_id,
+    };
+    let result = ThreadPriorityValue::try_from(priority)
+        .map_err(|e| e.to_string())
+        .and_then(|value| {
+            set_thread_priority_and_policy(
+                thread_native_id(),
+                ThreadPriority::Crossplatform(value),
+                ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+            )
+            .map_err(|e| format!("{e:?}"))
+        });
+    match result {
+        Ok(()) => tracing::info!(priority, "control thread runs SCHED_FIFO"),
+        Err(error) => tracing::warn!(priority, %error, "cannot raise the control thread to SCHED_FIFO (LimitRTPRIO?); running with normal scheduling"),
+    }
+}

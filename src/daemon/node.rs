@@ -1,0 +1,665 @@
+//! The daemon as a sans-I/O state machine: frames and times in, frames out.
+//!
+//! [`DaemonNode::on_frame`] files each received frame (decoded, source address and counter
+//! checked) into the latest-value table with its arrival time. [`DaemonNode::cycle`] runs one
+//! control cycle: read the table → supervise → compute → encode. It never blocks, allocates
+//! only its small output list, and has no clock of its own, so tests drive it with any
+//! timeline, and the async runtime ([`super::runtime`]) is the only place that knows about
+//! tokio, sockets and signals.
+//!
+//! Safety: whatever the supervisor or the control core say, the valve command carries zero
+//! current and every channel disabled unless the supervisor enables the valves this very
+//! cycle and every current is finite.
+
+use crate::can::{
+    self, Addresses, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking,
+    DecodeError, Dm1, Frame, Inclination, JoystickState, Link, Message, ReachStatus, RxCounter,
+    Stroke, TxCounter, ValveCommand, ValveStatus,
+};
+use crate::core::supervisor::{
+    self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint,
+    SensorInput, StrokeInput, Supervisor, SupervisorInput, SupervisorOutput, ValveDriverInput,
+};
+use crate::core::{self as control, ControlInput, ControlOutput, Controller, Measurement, Reachability, Setpoints};
+
+use super::config::{DaemonConfig, SensorCal};
+
+/// What a received frame meant to the node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameEvent {
+    /// A sensor, joystick or valve-driver value was stored.
+    Stored,
+    /// The plant's lock-step clock frame: in trigger mode, run a cycle now.
+    SimSync,
+    /// A frame of the contract the daemon does not consume (its own diagnostics echoed, ...).
+    Ignored,
+    /// The frame was rejected (bad length, source address, range, counter, checksum).
+    Rejected,
+}
+
+/// Receive-side counters for diagnostics; never reset while the daemon runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RxStats {
+    /// Frames accepted.
+    pub accepted: u64,
+    /// Frames rejected by the decoder (length, range, reserved bits, checksum, address).
+    pub decode_errors: u64,
+    /// Frames with an identifier outside the contract (filtered out by the kernel on
+    /// SocketCAN; seen on the in-memory bus).
+    pub foreign: u64,
+    /// Frames rejected because their rolling counter repeated or went backwards.
+    pub counter_errors: u64,
+    /// Frames lost in transit, from gaps in rolling counters.
+    pub counter_gaps: u64,
+    /// Link-down events (reads or writes failing because the interface went down).
+    pub bus_down_events: u64,
+}
+
+/// One cycle's result for the runtime.
+#[derive(Debug, Clone)]
+pub struct CycleReport {
+    /// Frames to write, in order: the valve command first.
+    pub frames: Vec<Frame>,
+    /// Every sensor has delivered a valid value (READY=1 may be sent).
+    pub sensors_valid: bool,
+    /// One-line state for systemd STATUS= and the operator display.
+    pub status_line: String,
+    /// The supervisor's decision (mode, faults, events).
+    pub supervisor: SupervisorOutput,
+    /// The control core's output.
+    pub control: ControlOutput,
+    /// The valve currents actually commanded, mA (zero unless enabled).
+    pub commanded_ma: [f64; 3],
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Sample<T> {
+    value: T,
+    at_us: u64,
+}
+
+/// The latest value of every input with its arrival time.
+#[derive(Debug, Default)]
+struct Inputs {
+    incl: [Option<Sample<Inclination>>; 3],
+    stroke: [Option<Sample<Stroke>>; 3],
+    stroke_counter: [RxCounter; 3],
+    stroke_counter_advanced: [bool; 3],
+    joystick: Option<Sample<JoystickState>>,
+    valve_status: Option<Sample<ValveStatus>>,
+    valve_status_counter: RxCounter,
+}
+
+/// The daemon's whole state between cycles.
+pub struct DaemonNode {
+    config: DaemonConfig,
+    controller: Controller,
+    supervisor: Supervisor,
+    inputs: Inputs,
+    rx: RxStats,
+    bus_up: bool,
+    valve_counter: TxCounter,
+    status_counter: TxCounter,
+    cycles: u64,
+    last_cycle_us: Option<u64>,
+    last_control: ControlOutput,
+    last_supervisor_enabled: bool,
+    dm1_occurrences: u8,
+    last_dm1: Option<supervisor_fault::Fault>,
+}
+
+use crate::core::fault as supervisor_fault;
+
+/// The cycle runs the valve command and status every cycle, setpoints every second cycle and
+/// DM1 every hundredth (10 ms → 20 ms → 1 s, the DBC's GenMsgCycleTime).
+const SETPOINTS_EVERY: u64 = 2;
+const DM1_EVERY: u64 = 100;
+
+impl DaemonNode {
+    /// Builds the node from a validated configuration.
+    ///
+    /// # Errors
+    /// The control core's or the supervisor's own validation error.
+    pub fn new(config: DaemonConfig) -> Result<Self, super::config::ConfigError> {
+        let controller = Controller::new(config.controller.clone()).map_err(|e| {
+            super::config::ConfigError::Invalid {
+                key: "controller".into(),
+                message: e.to_string(),
+            }
+        })?;
+        let supervisor = Supervisor::new(config.supervisor.clone()).map_err(|e| {
+            super::config::ConfigError::Invalid {
+                key: "supervisor".into(),
+                message: e.to_string(),
+            }
+        })?;
+        Ok(Self {
+            config,
+            controller,
+            supervisor,
+            inputs: Inputs::default(),
+            rx: RxStats::default(),
+            bus_up: true,
+            valve_counter: TxCounter::default(),
+            status_counter: TxCounter::default(),
+            cycles: 0,
+            last_cycle_us: None,
+            last_control: ControlOutput::default(),
+            last_supervisor_enabled: false,
+            dm1_occurrences: 0,
+            last_dm1: None,
+        })
+    }
+
+    /// The configuration the node runs with.
+    #[must_use]
+    pub fn config(&self) -> &DaemonConfig {
+        &self.config
+    }
+
+    /// Receive statistics.
+    #[must_use]
+    pub fn rx_stats(&self) -> RxStats {
+        self.rx
+    }
+
+    /// The 29-bit identifiers the daemon consumes, for the kernel's receive filters.
+    #[must_use]
+    pub fn accept_ids(&self) -> Vec<u32> {
+        let a = &self.config.addresses;
+        let id = |spec: &can::spec::MessageSpec, sa: u8| can::j1939::id(spec.priority, spec.pgn, sa);
+        let mut ids = vec![
+            id(can::codec::incl_spec(Link::Boom), a.boom_incl),
+            id(can::codec::incl_spec(Link::Arm), a.arm_incl),
+            id(can::codec::incl_spec(Link::Piler), a.piler_incl),
+            id(can::codec::stroke_spec(Cylinder::Boom), a.boom_stroke),
+            id(can::codec::stroke_spec(Cylinder::Arm), a.arm_stroke),
+            id(can::codec::stroke_spec(Cylinder::Tilt), a.tilt_stroke),
+            id(&can::spec::JOYSTICK, a.joystick),
+            id(&can::spec::VALVE_STATUS, a.valve_driver),
+        ];
+        if self.config.cycle.trigger == super::config::CycleTrigger::SimSync {
+            ids.push(id(&can::spec::SIM_SYNC, a.sim_clock));
+        }
+        ids
+    }
+
+    /// Files one received frame. Bad frames are counted and dropped: they never reach the
+    /// control law, and a sensor whose frames are all bad times out in the supervisor.
+    pub fn on_frame(&mut self, frame: &Frame, now_us: u64) -> FrameEvent {
+        self.bus_up = true;
+        let message = match can::decode(frame, &self.config.addresses) {
+            Ok(message) => message,
+            Err(DecodeError::UnknownId { .. }) => {
+                self.rx.foreign += 1;
+                return FrameEvent::Ignored;
+            }
+            Err(error) => {
+                self.rx.decode_errors += 1;
+                tracing::debug!(id = format_args!("{:08X}", frame.id), %error, "frame rejected");
+                return FrameEvent::Rejected;
+            }
+        };
+        let event = match message {
+            Message::Inclination(link, value) => {
+                if let Some(slot) = self.inputs.incl.get_mut(link_index(link)) {
+                    *slot = Some(Sample { value, at_us: now_us });
+                }
+                FrameEvent::Stored
+            }
+            Message::Stroke(cylinder, value) => {
+                let i = cylinder_index(cylinder);
+                let (Some(counter), Some(slot), Some(advanced)) = (
+                    self.inputs.stroke_counter.get_mut(i),
+                    self.inputs.stroke.get_mut(i),
+                    self.inputs.stroke_counter_advanced.get_mut(i),
+                ) else {
+                    return FrameEvent::Ignored;
+                };
+                match counter.accept(value.counter) {
+                    Ok(step) => {
+                        self.rx.counter_gaps += u64::from(step.lost_frames());
+                        *advanced = true;
+                        *slot = Some(Sample { value, at_us: now_us });
+                        FrameEvent::Stored
+                    }
+                    Err(can::CounterError::Repeated { .. }) => {
+                        // A frozen sensor: the frame is fresh but says nothing new. Keep its
+                        // arrival (the sensor is alive) and let the supervisor judge the freeze.
+                        self.rx.counter_errors += 1;
+                        *advanced = false;
+                        *slot = Some(Sample { value, at_us: now_us });
+                        FrameEvent::Rejected
+                    }
+                    Err(_) => {
+                        self.rx.counter_errors += 1;
+                        FrameEvent::Rejected
+                    }
+                }
+            }
+            Message::Joystick(value) => {
+                self.inputs.joystick = Some(Sample { value, at_us: now_us });
+                FrameEvent::Stored
+            }
+            Message::ValveStatus(value) => match self.inputs.valve_status_counter.accept(value.counter) {
+                Ok(step) => {
+                    self.rx.counter_gaps += u64::from(step.lost_frames());
+                    self.inputs.valve_status = Some(Sample { value, at_us: now_us });
+                    FrameEvent::Stored
+                }
+                Err(_) => {
+                    self.rx.counter_errors += 1;
+                    FrameEvent::Rejected
+                }
+            },
+            Message::SimSync(_) => FrameEvent::SimSync,
+            _ => FrameEvent::Ignored,
+        };
+        if event == FrameEvent::Stored {
+            self.rx.accepted += 1;
+        }
+        event
+    }
+
+    /// Records that the bus failed (the interface went down); the next cycle holds.
+    pub fn on_bus_error(&mut self, error: &crate::bus::BusError, _now_us: u64) {
+        if self.bus_up {
+            self.rx.bus_down_events += 1;
+            tracing::warn!(%error, "CAN bus lost");
+        }
+        self.bus_up = false;
+    }
+
+    /// Runs one control cycle at `now_us`: supervise, compute, encode.
+    pub fn cycle(&mut self, now_us: u64, overrun: bool) -> CycleReport {
+        let period_s = f64::from(self.config.cycle.period_ms) / 1000.0;
+        let dt_s = match self.last_cycle_us {
+            // In lock-step (or after a hiccup) the cycle's dt is its nominal period: the law
+            // integrates ḋ per cycle, and an outlier dt is the supervisor's business.
+            Some(_) | None => period_s,
+        };
+        self.last_cycle_us = Some(now_us);
+        let _ = overrun;
+
+        let measurement = self.measurement();
+        let sup_input = self.supervisor_input(now_us, &measurement);
+        let sup = self.supervisor.step(&sup_input);
+
+        let mode = match sup.mode {
+            supervisor::Mode::Standby => control::Mode::Standby,
+            supervisor::Mode::Hold | supervisor::Mode::Fault => control::Mode::Hold,
+            supervisor::Mode::Align => control::Mode::Align,
+            supervisor::Mode::Feed => control::Mode::Feed,
+            supervisor::Mode::SemiAuto => control::Mode::SemiAuto,
+        };
+        let depth = (self.last_control.d_m - self.last_control.d_i_m).max(0.0);
+        let control_input = ControlInput {
+            mode,
+            theta_d_rad: self.config.operator.line_angle_deg.to_radians(),
+            d_dot_m_per_s: sup.feed_rate_m_per_s,
+            boom_lever: sup.boom_command,
+            dt_s,
+            measurement,
+            pile_depth_m: depth.is_finite().then_some(depth),
+        };
+        let control = self.controller.step(&control_input);
+        self.last_control = control;
+        self.last_supervisor_enabled = sup.valves_enabled;
+
+        let enabled = sup.valves_enabled && control.valve_ma.iter().all(|i| i.is_finite());
+        let commanded_ma = if enabled { control.valve_ma } else { [0.0; 3] };
+
+        let mut frames = Vec::with_capacity(5);
+        frames.push(self.valve_frame(commanded_ma, enabled));
+        self.log_events(&sup);
+        frames.extend(self.status_frames(&sup, &control, enabled));
+        if self.cycles % SETPOINTS_EVERY == 0 {
+            frames.extend(self.setpoints_frame(&control));
+        }
+        if self.cycles % DM1_EVERY == 0 {
+            frames.extend(self.dm1_frame(&sup));
+        }
+        self.cycles += 1;
+
+        let sensors_valid = self.inputs.incl.iter().all(Option::is_some)
+            && self.inputs.stroke.iter().all(Option::is_some)
+            && measurement_is_finite(&measurement);
+        let status_line = match sup.dm1 {
+            Some(fault) => format!("{}: {}", sup.mode.name(), fault.name()),
+            None => sup.mode.name().to_owned(),
+        };
+        CycleReport {
+            frames,
+            sensors_valid,
+            status_line,
+            supervisor: sup,
+            control,
+            commanded_ma,
+        }
+    }
+
+    /// The frames that put the machine in its safe state: a zero-current, all-disabled valve
+    /// command with the rolling counter advanced (so the driver accepts it).
+    pub fn safe_state_frames(&mut self) -> Vec<Frame> {
+        vec![self.valve_frame([0.0; 3], false)]
+    }
+
+    fn valve_frame(&mut self, current_ma: [f64; 3], enabled: bool) -> Frame {
+        let command = ValveCommand {
+            current_ma,
+            enabled: [enabled; 3],
+            counter: self.valve_counter.next(),
+        };
+        match can::encode(&Message::ValveCommand(command), &self.config.addresses) {
+            Ok(frame) => frame,
+            Err(error) => {
+                // Only a current outside the DBC range could fail; send zero instead.
+                tracing::error!(%error, "valve command encoding failed; sending zero current");
+                let zero = ValveCommand {
+                    current_ma: [0.0; 3],
+                    enabled: [false; 3],
+                    counter: command.counter,
+                };
+                can::encode(&Message::ValveCommand(zero), &self.config.addresses).unwrap_or(Frame {
+                    id: 0,
+                    len: 0,
+                    data: [0; 8],
+                })
+            }
+        }
+    }
+
+    fn status_frames(&mut self, sup: &SupervisorOutput, control: &ControlOutput, enabled: bool) -> Vec<Frame> {
+        let joystick = self.inputs.joystick.map(|s| s.value);
+        let status = DaemonStatus {
+            mode: daemon_mode(sup.mode),
+            counter: self.status_counter.next(),
+            active_fault: sup.dm1.map_or(0, supervisor_fault::Fault::code),
+            feed_coordinate_mm: clamp_finite(control.d_m * 1000.0, 800_000.0),
+            feed_rate_mm_per_s: clamp_finite(control.d_dot_m_per_s * 1000.0, 327.67),
+            reach_status: reach_status(&control.reach),
+            enable_held: joystick.is_some_and(|j| j.enable == can::Button::Pressed),
+            joystick_neutral: joystick.is_some_and(|j| j.feed_neutral && j.boom_neutral),
+            aligned: control.aligned,
+            valves_enabled: enabled,
+        };
+        let (e1, e2, e3) = match control.setpoints {
+            Setpoints::Actuator { .. } => (0.0, 0.0, control.errors[2].to_degrees()),
+            _ => (
+                control.errors[0].to_degrees(),
+                control.errors[1].to_degrees(),
+                control.errors[2].to_degrees(),
+            ),
+        };
+        let tracking = DaemonTracking {
+            lateral_deviation_mm: clamp_finite(control.lateral_m * 1000.0, 327.67),
+            orientation_error_deg: clamp_finite(e3, 32.767),
+            boom_error_deg: clamp_finite(e1, 32.767),
+            arm_error_deg: clamp_finite(e2, 32.767),
+        };
+        [Message::DaemonStatus(status), Message::DaemonTracking(tracking)]
+            .iter()
+            .filter_map(|m| self.encode_diag(m))
+            .collect()
+    }
+
+    fn setpoints_frame(&self, control: &ControlOutput) -> Option<Frame> {
+        let (boom, arm) = match control.setpoints {
+            Setpoints::Angular { theta1_rad, theta2_rad, .. } => (theta1_rad.to_degrees(), theta2_rad.to_degrees()),
+            Setpoints::Actuator { phi_rad, .. } => (phi_rad[0].to_degrees(), phi_rad[1].to_degrees()),
+            Setpoints::None => (0.0, 0.0),
+        };
+        let setpoints = DaemonSetpoints {
+            boom_angle_deg: clamp_finite(boom, 327.67),
+            arm_angle_deg: clamp_finite(arm, 327.67),
+            line_angle_deg: clamp_finite(self.config.operator.line_angle_deg, 327.67),
+            line_normal_distance_mm: clamp_finite(control.s_i_m * 1000.0, 13_000.0).max(0.0),
+        };
+        self.encode_diag(&Message::DaemonSetpoints(setpoints))
+    }
+
+    fn dm1_frame(&mut self, sup: &SupervisorOutput) -> Option<Frame> {
+        if sup.dm1 != self.last_dm1 && sup.dm1.is_some() {
+            self.dm1_occurrences = self.dm1_occurrences.saturating_add(1).min(126);
+        }
+        self.last_dm1 = sup.dm1;
+        let dm1 = match sup.dm1 {
+            Some(fault) => Dm1 {
+                lamps: can::Dm1Lamps {
+                    amber_warning: can::LampStatus::On,
+                    ..can::Dm1Lamps::OFF
+                },
+                spn: fault.spn(),
+                fmi: fault.fmi().code(),
+                occurrence_count: self.dm1_occurrences,
+            },
+            None => Dm1 {
+                lamps: can::Dm1Lamps::OFF,
+                spn: 0,
+                fmi: 0,
+                occurrence_count: 0,
+            },
+        };
+        self.encode_diag(&Message::Dm1(dm1))
+    }
+
+    fn encode_diag(&self, message: &Message) -> Option<Frame> {
+        match can::encode(message, &self.config.addresses) {
+            Ok(frame) => Some(frame),
+            Err(error) => {
+                tracing::warn!(%error, "diagnostic frame not encoded");
+                None
+            }
+        }
+    }
+
+    fn log_events(&self, sup: &SupervisorOutput) {
+        if let Some(change) = sup.mode_change {
+            tracing::info!(from = %change.from, to = %change.to, cause = change.cause.name(), "mode change");
+        }
+        for fault in sup.faults_raised.iter() {
+            tracing::warn!(fault = fault.name(), spn = fault.spn(), fmi = fault.fmi().code(), "{}", fault.description());
+        }
+        for fault in sup.faults_cleared.iter() {
+            tracing::info!(fault = fault.name(), "fault cleared");
+        }
+    }
+
+    fn measurement(&self) -> Measurement {
+        let cal = &self.config.calibration;
+        let incl = |i: usize, c: SensorCal| {
+            self.inputs
+                .incl
+                .get(i)
+                .copied()
+                .flatten()
+                .map_or(f64::NAN, |s| (c.sign * s.value.pitch_deg + c.offset).to_radians())
+        };
+        let joints = &self.config.controller.joints;
+        let stroke = |i: usize, c: SensorCal, retracted_m: f64| {
+            self.inputs
+                .stroke
+                .get(i)
+                .copied()
+                .flatten()
+                .map_or(f64::NAN, |s| retracted_m + (c.sign * s.value.position_mm + c.offset) / 1000.0)
+        };
+        Measurement {
+            boom_angle_rad: incl(0, cal.boom_incl),
+            arm_angle_rad: incl(1, cal.arm_incl),
+            piler_angle_rad: incl(2, cal.piler_incl),
+            cylinder_length_m: [
+                stroke(0, cal.boom_stroke, joints.boom.cylinder.retracted_m),
+                stroke(1, cal.arm_stroke, joints.arm.cylinder.retracted_m),
+                stroke(2, cal.tilt_stroke, joints.tilt.cylinder.retracted_m),
+            ],
+        }
+    }
+
+    /// |relative joint angle from the inclinometers − from the stroke sensor| per joint; NaN
+    /// when either side is unusable (the supervisor treats NaN as a fault).
+    fn plausibility(&self, m: &Measurement) -> PerJoint<f64> {
+        let from_stroke = |joint: control::Joint, z: f64| self.controller.joint(joint).angle_rad(z).unwrap_or(f64::NAN);
+        let phi1_incl = m.boom_angle_rad;
+        let phi2_incl = m.arm_angle_rad - m.boom_angle_rad;
+        let phi3_incl = m.piler_angle_rad - m.arm_angle_rad;
+        let diff = |a: f64, b: f64| control::geometry::wrap_angle_rad(a - b).abs();
+        PerJoint {
+            boom: diff(phi1_incl, from_stroke(control::Joint::Boom, m.cylinder_length_m[0])),
+            arm: diff(phi2_incl, from_stroke(control::Joint::Arm, m.cylinder_length_m[1])),
+            piler: diff(phi3_incl, from_stroke(control::Joint::Tilt, m.cylinder_length_m[2])),
+        }
+    }
+
+    fn supervisor_input(&mut self, now_us: u64, m: &Measurement) -> SupervisorInput {
+        let incl = |i: usize, value: f64| -> SensorInput {
+            match self.inputs.incl.get(i).copied().flatten() {
+                Some(s) => SensorInput {
+                    last_rx_us: Some(s.at_us),
+                    status_ok: s.value.pitch_fom == can::FigureOfMerit::FullyFunctional,
+                    value,
+                },
+                None => SensorInput::default(),
+            }
+        };
+        let stroke = |i: usize, value: f64| -> StrokeInput {
+            match self.inputs.stroke.get(i).copied().flatten() {
+                Some(s) => StrokeInput {
+                    sensor: SensorInput {
+                        last_rx_us: Some(s.at_us),
+                        status_ok: s.value.status == can::StrokeStatus::Ok && s.value.error_code == 0,
+                        value,
+                    },
+                    counter_advanced: self.inputs.stroke_counter_advanced.get(i).copied().unwrap_or(false),
+                },
+                None => StrokeInput::default(),
+            }
+        };
+        let joystick = match self.inputs.joystick {
+            Some(s) => JoystickInput {
+                last_rx_us: Some(s.at_us),
+                enable: match s.value.enable {
+                    can::Button::Released => supervisor::ButtonState::Released,
+                    can::Button::Pressed => supervisor::ButtonState::Pressed,
+                    can::Button::Error => supervisor::ButtonState::Error,
+                    can::Button::NotAvailable => supervisor::ButtonState::NotAvailable,
+                },
+                feed: LeverInput {
+                    position: s.value.feed_axis,
+                    neutral: s.value.feed_neutral,
+                },
+                boom: LeverInput {
+                    position: s.value.boom_axis,
+                    neutral: s.value.boom_neutral,
+                },
+            },
+            None => JoystickInput::default(),
+        };
+        let valve_driver = match self.inputs.valve_status {
+            Some(s) => ValveDriverInput {
+                last_rx_us: Some(s.at_us),
+                faulted: matches!(s.value.state, can::DriverState::Fault)
+                    || !matches!(s.value.reason, can::ReasonCode::None | can::ReasonCode::CommandTimeout),
+                reason_code: s.value.reason.raw(),
+            },
+            None => ValveDriverInput::default(),
+        };
+        let c = &self.last_control;
+        let report = ControllerReport {
+            aligned: c.aligned,
+            unreachable: matches!(
+                c.reach,
+                Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. }
+            ),
+            branch_ahead: matches!(c.reach, Reachability::BranchPointAhead { .. }),
+            near_end_stop: matches!(c.reach, Reachability::NearEndStop { .. }),
+            loop_errors: match c.setpoints {
+                Setpoints::Actuator { .. } => LoopErrors::ActuatorM(PerJoint {
+                    boom: c.errors[0].abs(),
+                    arm: c.errors[1].abs(),
+                    piler: c.errors[2].abs(),
+                }),
+                _ => LoopErrors::AngularRad(PerJoint {
+                    boom: c.errors[0].abs(),
+                    arm: c.errors[1].abs(),
+                    piler: c.errors[2].abs(),
+                }),
+            },
+            orientation_error_rad: c.errors[2].abs(),
+        };
+        let input = SupervisorInput {
+            now_us,
+            joystick,
+            mode_request: None,
+            inclinometers: PerJoint {
+                boom: incl(0, m.boom_angle_rad),
+                arm: incl(1, m.arm_angle_rad),
+                piler: incl(2, m.piler_angle_rad),
+            },
+            strokes: PerJoint {
+                boom: stroke(0, m.cylinder_length_m[0]),
+                arm: stroke(1, m.cylinder_length_m[1]),
+                piler: stroke(2, m.cylinder_length_m[2]),
+            },
+            valve_driver,
+            plausibility_rad: self.plausibility(m),
+            controller: report,
+            bus: BusInput {
+                up: self.bus_up,
+                down_events_total: self.rx.bus_down_events,
+                error_frames_total: 0,
+                decode_errors_total: self.rx.decode_errors + self.rx.counter_errors,
+            },
+            cycle_overruns_total: 0,
+        };
+        input
+    }
+}
+
+fn measurement_is_finite(m: &Measurement) -> bool {
+    m.boom_angle_rad.is_finite()
+        && m.arm_angle_rad.is_finite()
+        && m.piler_angle_rad.is_finite()
+        && m.cylinder_length_m.iter().all(|z| z.is_finite())
+}
+
+fn clamp_finite(value: f64, limit: f64) -> f64 {
+    if value.is_finite() { value.clamp(-limit, limit) } else { 0.0 }
+}
+
+fn link_index(link: Link) -> usize {
+    match link {
+        Link::Boom => 0,
+        Link::Arm => 1,
+        Link::Piler => 2,
+    }
+}
+
+fn cylinder_index(cylinder: Cylinder) -> usize {
+    match cylinder {
+        Cylinder::Boom => 0,
+        Cylinder::Arm => 1,
+        Cylinder::Tilt => 2,
+    }
+}
+
+fn daemon_mode(mode: supervisor::Mode) -> DaemonMode {
+    match mode {
+        supervisor::Mode::Standby => DaemonMode::Standby,
+        supervisor::Mode::Align => DaemonMode::Align,
+        supervisor::Mode::Feed => DaemonMode::Feed,
+        supervisor::Mode::Hold => DaemonMode::Hold,
+        supervisor::Mode::Fault => DaemonMode::Fault,
+        supervisor::Mode::SemiAuto => DaemonMode::SemiAuto,
+    }
+}
+
+fn reach_status(reach: &Reachability) -> ReachStatus {
+    match reach {
+        Reachability::Ok => ReachStatus::Ok,
+        Reachability::InvalidMeasurement { .. } | Reachability::InvalidCommand { .. } => ReachStatus::InvalidMeasurement,
+        Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. } => ReachStatus::Unreachable,
+        Reachability::NearEndStop { .. } => ReachStatus::NearEndStop,
+        Reachability::BranchPointAhead { .. } => ReachStatus::BranchPointAhead,
+    }
+}
