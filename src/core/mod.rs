@@ -2,4 +2,5 @@
 //!
 //! (Module map written by the control-core issue.)
 
+pub mod fault;
 pub mod supervisor;

@@ -1,0 +1,698 @@
+//! Fault catalogue of the safety supervisor: every fault with its J1939 DM1 code.
+//!
+//! Each [`Fault`] has a stable one-byte code (for the DBC value table and logs), a suspect
+//! parameter number (SPN) in the J1939 proprietary range 520192–524287 (`SPN_BASE + code`), a
+//! failure mode identifier (FMI) from J1939-73 that fits its meaning, a severity rank that picks
+//! the one fault DM1 reports when several are active, and whether it latches until the operator
+//! releases the enable button. [`FaultSet`] is a fixed-size bitset over the catalogue, so the
+//! supervisor's cycle never allocates.
+
+/// First SPN of the J1939 proprietary (manufacturer-assignable) range; a fault's SPN is this
+/// plus its code.
+pub const SPN_BASE: u32 = 520_192;
+
+/// Last SPN of the J1939 proprietary range.
+pub const SPN_LAST: u32 = 524_287;
+
+/// J1939-73 failure mode identifiers used by the catalogue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Fmi {
+    /// FMI 2: data erratic, intermittent or incorrect.
+    Erratic = 2,
+    /// FMI 7: mechanical system not responding or out of adjustment.
+    MechanicalNotResponding = 7,
+    /// FMI 9: abnormal update rate.
+    AbnormalUpdateRate = 9,
+    /// FMI 12: bad intelligent device or component.
+    BadDevice = 12,
+    /// FMI 14: special instructions.
+    SpecialInstructions = 14,
+    /// FMI 16: data valid but above normal operating range, moderately severe level.
+    AboveNormalModerate = 16,
+    /// FMI 19: received network data in error.
+    NetworkDataError = 19,
+    /// FMI 31: condition exists.
+    ConditionExists = 31,
+}
+
+impl Fmi {
+    /// The FMI as the 5-bit number carried in a DM1 DTC.
+    #[must_use]
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+}
+
+/// A fault the supervisor detects. The discriminant is the fault's stable code; never reuse
+/// or renumber one, the DBC value table and field logs depend on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum Fault {
+    /// The CAN interface is down or went down since the previous cycle.
+    BusDown = 1,
+    /// CAN error frames arrive faster than the configured rate.
+    BusErrorRate = 2,
+    /// Received frames fail decoding (length, checksum, range) faster than the configured rate.
+    DecodeErrorRate = 3,
+    /// The control cycle overran its period more often than the configured rate.
+    CycleOverrun = 4,
+    /// The valve driver reports a fault (its reason code is in its status frame).
+    ValveDriverFault = 5,
+    /// No valve driver status within its timeout.
+    ValveDriverTimeout = 6,
+    /// A decoded input is NaN or infinite.
+    InvalidMeasurement = 7,
+    /// No boom inclinometer frame within its timeout.
+    BoomInclinometerTimeout = 8,
+    /// No arm inclinometer frame within its timeout.
+    ArmInclinometerTimeout = 9,
+    /// No piler inclinometer frame within its timeout.
+    PilerInclinometerTimeout = 10,
+    /// No boom cylinder stroke frame within its timeout.
+    BoomStrokeTimeout = 11,
+    /// No arm cylinder stroke frame within its timeout.
+    ArmStrokeTimeout = 12,
+    /// No tilt cylinder stroke frame within its timeout.
+    TiltStrokeTimeout = 13,
+    /// No joystick frame within its timeout.
+    JoystickTimeout = 14,
+    /// Boom stroke frames keep arriving with a rolling counter that does not advance.
+    BoomStrokeFrozen = 15,
+    /// Arm stroke frames keep arriving with a rolling counter that does not advance.
+    ArmStrokeFrozen = 16,
+    /// Tilt stroke frames keep arriving with a rolling counter that does not advance.
+    TiltStrokeFrozen = 17,
+    /// The boom inclinometer reports an error or an unusable figure of merit.
+    BoomInclinometerError = 18,
+    /// The arm inclinometer reports an error or an unusable figure of merit.
+    ArmInclinometerError = 19,
+    /// The piler inclinometer reports an error or an unusable figure of merit.
+    PilerInclinometerError = 20,
+    /// The boom stroke sensor reports an error.
+    BoomStrokeError = 21,
+    /// The arm stroke sensor reports an error.
+    ArmStrokeError = 22,
+    /// The tilt stroke sensor reports an error.
+    TiltStrokeError = 23,
+    /// The joystick reports the enable button as error or not available.
+    JoystickInvalid = 24,
+    /// Boom angle from the inclinometer and from the stroke disagree beyond tolerance.
+    BoomPlausibility = 25,
+    /// Arm angle from the inclinometer and from the stroke disagree beyond tolerance.
+    ArmPlausibility = 26,
+    /// Piler angle from the inclinometer and from the stroke disagree beyond tolerance.
+    PilerPlausibility = 27,
+    /// A servo loop's tracking error exceeds its bound.
+    TrackingError = 28,
+    /// The pile orientation error exceeds its bound.
+    OrientationError = 29,
+    /// The commanded target is outside the reachable workspace.
+    TargetUnreachable = 30,
+    /// The trajectory approaches a branch point of the inverse kinematics.
+    BranchPointAhead = 31,
+    /// A cylinder is near its end stop.
+    NearEndStop = 32,
+    /// Alignment did not complete within its timeout.
+    AlignTimeout = 33,
+    /// Enable was pressed while a lever was out of neutral.
+    NotNeutralAtEngagement = 34,
+}
+
+/// One row of the fault catalogue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FaultInfo {
+    /// The fault.
+    pub fault: Fault,
+    /// Stable one-byte code (the enum discriminant).
+    pub code: u8,
+    /// J1939 suspect parameter number, `SPN_BASE + code`.
+    pub spn: u32,
+    /// J1939-73 failure mode identifier.
+    pub fmi: Fmi,
+    /// Severity rank: the active fault with the highest rank is the one DM1 reports. Unique.
+    pub severity: u8,
+    /// Latching faults stay active after their condition is gone until the operator releases
+    /// enable: their condition is momentary or only observable while the controller drives.
+    pub latching: bool,
+    /// Short identifier (snake case) for logs and the DBC value table.
+    pub name: &'static str,
+    /// One-line description for operators and the README.
+    pub description: &'static str,
+}
+
+impl Fault {
+    /// Number of faults in the catalogue.
+    pub const COUNT: usize = 34;
+
+    /// The fault catalogue, in code order.
+    pub const ALL: [FaultInfo; Self::COUNT] = [
+        Self::BusDown.info(),
+        Self::BusErrorRate.info(),
+        Self::DecodeErrorRate.info(),
+        Self::CycleOverrun.info(),
+        Self::ValveDriverFault.info(),
+        Self::ValveDriverTimeout.info(),
+        Self::InvalidMeasurement.info(),
+        Self::BoomInclinometerTimeout.info(),
+        Self::ArmInclinometerTimeout.info(),
+        Self::PilerInclinometerTimeout.info(),
+        Self::BoomStrokeTimeout.info(),
+        Self::ArmStrokeTimeout.info(),
+        Self::TiltStrokeTimeout.info(),
+        Self::JoystickTimeout.info(),
+        Self::BoomStrokeFrozen.info(),
+        Self::ArmStrokeFrozen.info(),
+        Self::TiltStrokeFrozen.info(),
+        Self::BoomInclinometerError.info(),
+        Self::ArmInclinometerError.info(),
+        Self::PilerInclinometerError.info(),
+        Self::BoomStrokeError.info(),
+        Self::ArmStrokeError.info(),
+        Self::TiltStrokeError.info(),
+        Self::JoystickInvalid.info(),
+        Self::BoomPlausibility.info(),
+        Self::ArmPlausibility.info(),
+        Self::PilerPlausibility.info(),
+        Self::TrackingError.info(),
+        Self::OrientationError.info(),
+        Self::TargetUnreachable.info(),
+        Self::BranchPointAhead.info(),
+        Self::NearEndStop.info(),
+        Self::AlignTimeout.info(),
+        Self::NotNeutralAtEngagement.info(),
+    ];
+
+    /// The fault's catalogue row.
+    #[must_use]
+    pub const fn info(self) -> FaultInfo {
+        // (FMI, severity rank, latching, name, description). Severity: loss of the bus, of the
+        // actuator or of trustworthy numbers first; then loss of a sensor; then sensors that
+        // talk but cannot be trusted; then process conditions; operator handling last.
+        let (fmi, severity, latching, name, description) = match self {
+            Self::InvalidMeasurement => (
+                Fmi::Erratic,
+                34,
+                false,
+                "invalid_measurement",
+                "a decoded input is NaN or infinite",
+            ),
+            Self::BusDown => (
+                Fmi::ConditionExists,
+                33,
+                true,
+                "bus_down",
+                "CAN interface down or went down and came back",
+            ),
+            Self::ValveDriverFault => (
+                Fmi::BadDevice,
+                32,
+                false,
+                "valve_driver_fault",
+                "valve driver reports a fault (see its reason code)",
+            ),
+            Self::ValveDriverTimeout => (
+                Fmi::AbnormalUpdateRate,
+                31,
+                false,
+                "valve_driver_timeout",
+                "no valve driver status within its timeout",
+            ),
+            Self::BusErrorRate => (
+                Fmi::NetworkDataError,
+                30,
+                false,
+                "bus_error_rate",
+                "CAN error frames beyond the allowed rate",
+            ),
+            Self::CycleOverrun => (
+                Fmi::AbnormalUpdateRate,
+                29,
+                false,
+                "cycle_overrun",
+                "control cycle overran its period beyond the allowed rate",
+            ),
+            Self::DecodeErrorRate => (
+                Fmi::NetworkDataError,
+                28,
+                false,
+                "decode_error_rate",
+                "received frames failing decoding beyond the allowed rate",
+            ),
+            Self::JoystickTimeout => (
+                Fmi::AbnormalUpdateRate,
+                27,
+                false,
+                "joystick_timeout",
+                "no joystick frame within its timeout",
+            ),
+            Self::JoystickInvalid => (
+                Fmi::Erratic,
+                26,
+                false,
+                "joystick_invalid",
+                "joystick reports the enable button as error or not available",
+            ),
+            Self::BoomInclinometerTimeout => (
+                Fmi::AbnormalUpdateRate,
+                25,
+                false,
+                "boom_inclinometer_timeout",
+                "no boom inclinometer frame within its timeout",
+            ),
+            Self::ArmInclinometerTimeout => (
+                Fmi::AbnormalUpdateRate,
+                24,
+                false,
+                "arm_inclinometer_timeout",
+                "no arm inclinometer frame within its timeout",
+            ),
+            Self::PilerInclinometerTimeout => (
+                Fmi::AbnormalUpdateRate,
+                23,
+                false,
+                "piler_inclinometer_timeout",
+                "no piler inclinometer frame within its timeout",
+            ),
+            Self::BoomStrokeTimeout => (
+                Fmi::AbnormalUpdateRate,
+                22,
+                false,
+                "boom_stroke_timeout",
+                "no boom stroke frame within its timeout",
+            ),
+            Self::ArmStrokeTimeout => (
+                Fmi::AbnormalUpdateRate,
+                21,
+                false,
+                "arm_stroke_timeout",
+                "no arm stroke frame within its timeout",
+            ),
+            Self::TiltStrokeTimeout => (
+                Fmi::AbnormalUpdateRate,
+                20,
+                false,
+                "tilt_stroke_timeout",
+                "no tilt stroke frame within its timeout",
+            ),
+            Self::BoomStrokeFrozen => (
+                Fmi::NetworkDataError,
+                19,
+                false,
+                "boom_stroke_frozen",
+                "boom stroke frames repeat with a rolling counter that does not advance",
+            ),
+            Self::ArmStrokeFrozen => (
+                Fmi::NetworkDataError,
+                18,
+                false,
+                "arm_stroke_frozen",
+                "arm stroke frames repeat with a rolling counter that does not advance",
+            ),
+            Self::TiltStrokeFrozen => (
+                Fmi::NetworkDataError,
+                17,
+                false,
+                "tilt_stroke_frozen",
+                "tilt stroke frames repeat with a rolling counter that does not advance",
+            ),
+            Self::BoomInclinometerError => (
+                Fmi::BadDevice,
+                16,
+                false,
+                "boom_inclinometer_error",
+                "boom inclinometer reports an error or a bad figure of merit",
+            ),
+            Self::ArmInclinometerError => (
+                Fmi::BadDevice,
+                15,
+                false,
+                "arm_inclinometer_error",
+                "arm inclinometer reports an error or a bad figure of merit",
+            ),
+            Self::PilerInclinometerError => (
+                Fmi::BadDevice,
+                14,
+                false,
+                "piler_inclinometer_error",
+                "piler inclinometer reports an error or a bad figure of merit",
+            ),
+            Self::BoomStrokeError => (
+                Fmi::BadDevice,
+                13,
+                false,
+                "boom_stroke_error",
+                "boom stroke sensor reports an error",
+            ),
+            Self::ArmStrokeError => (
+                Fmi::BadDevice,
+                12,
+                false,
+                "arm_stroke_error",
+                "arm stroke sensor reports an error",
+            ),
+            Self::TiltStrokeError => (
+                Fmi::BadDevice,
+                11,
+                false,
+                "tilt_stroke_error",
+                "tilt stroke sensor reports an error",
+            ),
+            Self::BoomPlausibility => (
+                Fmi::Erratic,
+                10,
+                false,
+                "boom_plausibility",
+                "boom angle from inclinometer and from stroke disagree beyond tolerance",
+            ),
+            Self::ArmPlausibility => (
+                Fmi::Erratic,
+                9,
+                false,
+                "arm_plausibility",
+                "arm angle from inclinometer and from stroke disagree beyond tolerance",
+            ),
+            Self::PilerPlausibility => (
+                Fmi::Erratic,
+                8,
+                false,
+                "piler_plausibility",
+                "piler angle from inclinometer and from stroke disagree beyond tolerance",
+            ),
+            Self::NearEndStop => (
+                Fmi::ConditionExists,
+                7,
+                true,
+                "near_end_stop",
+                "a cylinder is near its end stop",
+            ),
+            Self::TargetUnreachable => (
+                Fmi::ConditionExists,
+                6,
+                true,
+                "target_unreachable",
+                "commanded target outside the reachable workspace",
+            ),
+            Self::BranchPointAhead => (
+                Fmi::SpecialInstructions,
+                5,
+                true,
+                "branch_point_ahead",
+                "trajectory approaches an inverse-kinematics branch point",
+            ),
+            Self::TrackingError => (
+                Fmi::AboveNormalModerate,
+                4,
+                true,
+                "tracking_error",
+                "servo tracking error beyond its bound",
+            ),
+            Self::OrientationError => (
+                Fmi::AboveNormalModerate,
+                3,
+                true,
+                "orientation_error",
+                "pile orientation error beyond its bound",
+            ),
+            Self::AlignTimeout => (
+                Fmi::MechanicalNotResponding,
+                2,
+                true,
+                "align_timeout",
+                "alignment did not complete within its timeout",
+            ),
+            Self::NotNeutralAtEngagement => (
+                Fmi::SpecialInstructions,
+                1,
+                true,
+                "not_neutral_at_engagement",
+                "enable pressed with a lever out of neutral: release enable, centre the levers",
+            ),
+        };
+        let code = self as u8;
+        FaultInfo {
+            fault: self,
+            code,
+            spn: SPN_BASE + code as u32,
+            fmi,
+            severity,
+            latching,
+            name,
+            description,
+        }
+    }
+
+    /// Stable one-byte code.
+    #[must_use]
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// J1939 suspect parameter number for DM1.
+    #[must_use]
+    pub const fn spn(self) -> u32 {
+        self.info().spn
+    }
+
+    /// J1939-73 failure mode identifier for DM1.
+    #[must_use]
+    pub const fn fmi(self) -> Fmi {
+        self.info().fmi
+    }
+
+    /// Severity rank (higher is more severe).
+    #[must_use]
+    pub const fn severity(self) -> u8 {
+        self.info().severity
+    }
+
+    /// Whether the fault stays active until enable is released (see [`FaultInfo::latching`]).
+    #[must_use]
+    pub const fn is_latching(self) -> bool {
+        self.info().latching
+    }
+
+    /// Short snake-case name.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        self.info().name
+    }
+
+    /// One-line human description.
+    #[must_use]
+    pub const fn description(self) -> &'static str {
+        self.info().description
+    }
+
+    /// The fault with this code, if any.
+    #[must_use]
+    pub fn from_code(code: u8) -> Option<Self> {
+        Self::ALL.iter().find(|i| i.code == code).map(|i| i.fault)
+    }
+
+    /// Bit of this fault in a [`FaultSet`].
+    const fn bit(self) -> u64 {
+        1u64 << (self as u8)
+    }
+}
+
+impl core::fmt::Display for Fault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let i = self.info();
+        write!(f, "{} (SPN {} FMI {})", i.name, i.spn, i.fmi.code())
+    }
+}
+
+/// A set of faults as a bitset: `Copy`, fixed size, no allocation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct FaultSet(u64);
+
+impl FaultSet {
+    /// The empty set.
+    pub const EMPTY: Self = Self(0);
+
+    /// The set of one fault.
+    #[must_use]
+    pub const fn only(fault: Fault) -> Self {
+        Self(fault.bit())
+    }
+
+    /// Adds a fault.
+    pub fn insert(&mut self, fault: Fault) {
+        self.0 |= fault.bit();
+    }
+
+    /// Adds `fault` when `condition` holds; convenient for detectors.
+    pub fn set_if(&mut self, fault: Fault, condition: bool) {
+        if condition {
+            self.insert(fault);
+        }
+    }
+
+    /// Removes a fault.
+    pub fn remove(&mut self, fault: Fault) {
+        self.0 &= !fault.bit();
+    }
+
+    /// Whether the fault is in the set.
+    #[must_use]
+    pub const fn contains(self, fault: Fault) -> bool {
+        self.0 & fault.bit() != 0
+    }
+
+    /// Whether the set is empty.
+    #[must_use]
+    pub const fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// Number of faults in the set.
+    #[must_use]
+    pub const fn len(self) -> usize {
+        self.0.count_ones() as usize
+    }
+
+    /// Faults in either set.
+    #[must_use]
+    pub const fn union(self, other: Self) -> Self {
+        Self(self.0 | other.0)
+    }
+
+    /// Faults in both sets.
+    #[must_use]
+    pub const fn intersection(self, other: Self) -> Self {
+        Self(self.0 & other.0)
+    }
+
+    /// Faults in `self` but not in `other`.
+    #[must_use]
+    pub const fn difference(self, other: Self) -> Self {
+        Self(self.0 & !other.0)
+    }
+
+    /// The faults of the set in code order.
+    pub fn iter(self) -> impl Iterator<Item = Fault> {
+        Fault::ALL
+            .iter()
+            .map(|i| i.fault)
+            .filter(move |f| self.contains(*f))
+    }
+
+    /// The most severe fault of the set: the one DM1 reports.
+    #[must_use]
+    pub fn most_severe(self) -> Option<Fault> {
+        self.iter().max_by_key(|f| f.severity())
+    }
+
+    /// The raw bits (bit n is the fault with code n), e.g. for a status frame.
+    #[must_use]
+    pub const fn bits(self) -> u64 {
+        self.0
+    }
+}
+
+impl FromIterator<Fault> for FaultSet {
+    fn from_iter<T: IntoIterator<Item = Fault>>(iter: T) -> Self {
+        let mut set = Self::EMPTY;
+        for f in iter {
+            set.insert(f);
+        }
+        set
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn catalogue_is_in_code_order_and_complete() {
+        for (i, info) in Fault::ALL.iter().enumerate() {
+            assert_eq!(usize::from(info.code), i + 1, "{}", info.name);
+            assert_eq!(info.fault.code(), info.code);
+            assert_eq!(Fault::from_code(info.code), Some(info.fault));
+        }
+        assert_eq!(Fault::from_code(0), None);
+        assert_eq!(Fault::from_code(35), None);
+        // Codes must fit the bitset.
+        assert!(Fault::COUNT < 64);
+    }
+
+    #[test]
+    fn spns_are_unique_and_proprietary() {
+        for (i, a) in Fault::ALL.iter().enumerate() {
+            assert!((SPN_BASE..=SPN_LAST).contains(&a.spn), "{}", a.name);
+            for b in Fault::ALL.iter().skip(i + 1) {
+                assert_ne!(a.spn, b.spn);
+                assert_ne!(a.name, b.name);
+            }
+        }
+    }
+
+    #[test]
+    fn severities_are_unique() {
+        let mut seen = [false; Fault::COUNT + 1];
+        for info in &Fault::ALL {
+            let s = usize::from(info.severity);
+            assert!((1..=Fault::COUNT).contains(&s));
+            assert!(!seen[s], "duplicate severity {s}");
+            seen[s] = true;
+        }
+    }
+
+    #[test]
+    fn fmis_fit_their_meaning() {
+        // Every timeout is an abnormal update rate, every plausibility failure erratic data.
+        for info in &Fault::ALL {
+            if info.name.ends_with("_timeout") && info.fault != Fault::AlignTimeout {
+                assert_eq!(info.fmi, Fmi::AbnormalUpdateRate, "{}", info.name);
+            }
+            if info.name.ends_with("_plausibility") {
+                assert_eq!(info.fmi, Fmi::Erratic, "{}", info.name);
+            }
+            if info.name.ends_with("_frozen") {
+                assert_eq!(info.fmi, Fmi::NetworkDataError, "{}", info.name);
+            }
+        }
+    }
+
+    #[test]
+    fn set_operations() {
+        let mut s = FaultSet::EMPTY;
+        assert!(s.is_empty());
+        assert_eq!(s.most_severe(), None);
+        s.insert(Fault::TrackingError);
+        s.insert(Fault::JoystickTimeout);
+        s.insert(Fault::NotNeutralAtEngagement);
+        assert_eq!(s.len(), 3);
+        assert!(s.contains(Fault::JoystickTimeout));
+        assert_eq!(s.most_severe(), Some(Fault::JoystickTimeout));
+        let v: Vec<Fault> = s.iter().collect();
+        assert_eq!(
+            v,
+            vec![
+                Fault::JoystickTimeout,
+                Fault::TrackingError,
+                Fault::NotNeutralAtEngagement
+            ]
+        );
+        s.remove(Fault::JoystickTimeout);
+        assert_eq!(s.most_severe(), Some(Fault::TrackingError));
+        let t = FaultSet::only(Fault::TrackingError);
+        assert_eq!(s.difference(t), FaultSet::only(Fault::NotNeutralAtEngagement));
+        assert_eq!(s.intersection(t), t);
+        assert_eq!(t.union(s), s);
+        assert_eq!(
+            FaultSet::only(Fault::BusDown).bits(),
+            1 << Fault::BusDown.code()
+        );
+    }
+
+    #[test]
+    fn display_names_dm1_code() {
+        assert_eq!(
+            Fault::BusDown.to_string(),
+            format!("bus_down (SPN {} FMI 31)", SPN_BASE + 1)
+        );
+    }
+}
