@@ -679,7 +679,10 @@ mod tests {
         s.remove(Fault::JoystickTimeout);
         assert_eq!(s.most_severe(), Some(Fault::TrackingError));
         let t = FaultSet::only(Fault::TrackingError);
-        assert_eq!(s.difference(t), FaultSet::only(Fault::NotNeutralAtEngagement));
+        assert_eq!(
+            s.difference(t),
+            FaultSet::only(Fault::NotNeutralAtEngagement)
+        );
         assert_eq!(s.intersection(t), t);
         assert_eq!(t.union(s), s);
         assert_eq!(
