@@ -1,0 +1,388 @@
+//! Supervisor mode sequence: engagement, hold-to-run, alignment, feed, semi-auto, overrides.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
+
+mod supervisor_common;
+
+use sheetpiler::core::fault::Fault;
+use sheetpiler::core::supervisor::{
+    ButtonState, Cause, EngageMode, LeverInput, Mode, ModeChange, Supervisor, SupervisorConfig,
+};
+use supervisor_common::{PERIOD_US, Rig};
+
+#[test]
+fn starts_in_standby_with_valves_off() {
+    let mut rig = Rig::new();
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Standby);
+    assert!(!out.valves_enabled);
+    assert!(out.faults.is_empty(), "{:?}", out.faults);
+    assert_eq!(out.dm1, None);
+    assert_eq!(out.mode_change, None);
+    assert!(out.armed, "enable released at start arms");
+}
+
+#[test]
+fn enable_held_since_start_does_not_engage() {
+    let mut rig = Rig::new();
+    rig.set_enable(ButtonState::Pressed);
+    for _ in 0..50 {
+        let out = rig.step();
+        assert_eq!(out.mode, Mode::Standby);
+        assert!(!out.valves_enabled);
+        assert!(!out.armed);
+    }
+    // Only a release followed by a press engages.
+    let out = rig.engage();
+    assert_eq!(out.mode, Mode::Align);
+    assert!(out.valves_enabled);
+}
+
+#[test]
+fn assisted_sequence_standby_align_feed_hold() {
+    let mut rig = Rig::new();
+    rig.step();
+    rig.set_enable(ButtonState::Pressed);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Align);
+    assert!(out.valves_enabled);
+    assert_eq!(
+        out.mode_change,
+        Some(ModeChange {
+            from: Mode::Standby,
+            to: Mode::Align,
+            cause: Cause::Engaged
+        })
+    );
+
+    // During Align the feed lever is ignored: no feed, no fault, P holds still.
+    rig.set_feed_lever(0.8);
+    for _ in 0..20 {
+        let out = rig.step();
+        assert_eq!(out.mode, Mode::Align);
+        assert_eq!(out.feed_rate_m_per_s, 0.0);
+        assert_eq!(out.mode_change, None);
+    }
+
+    rig.base.controller.aligned = true;
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Feed);
+    assert_eq!(out.mode_change.unwrap().cause, Cause::Aligned);
+    assert!(out.feed_rate_m_per_s > 0.0);
+
+    rig.set_enable(ButtonState::Released);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Hold);
+    assert!(!out.valves_enabled, "release zeroes in the same cycle");
+    assert_eq!(out.feed_rate_m_per_s, 0.0);
+    assert_eq!(out.mode_change.unwrap().cause, Cause::EnableReleased);
+}
+
+#[test]
+fn feed_rate_follows_lever_with_dead_zone_and_limits() {
+    let cfg = SupervisorConfig::default();
+    let (dz, vmax, vmin) = (
+        cfg.lever_dead_zone,
+        cfg.feed_rate_max_m_per_s,
+        cfg.feed_rate_min_m_per_s,
+    );
+    let mut rig = Rig::new();
+    rig.to_running();
+    let cases = [
+        (1.0, vmax),
+        (-1.0, vmin),
+        (2.0, vmax), // out-of-range lever is clamped
+        (-3.0, vmin),
+        (dz, 0.0),
+        (-dz, 0.0),
+        (0.5, (0.5 - dz) / (1.0 - dz) * vmax),
+        (-0.5, (0.5 - dz) / (1.0 - dz) * vmin),
+    ];
+    for (lever, expected) in cases {
+        rig.set_feed_lever(lever);
+        let out = rig.step();
+        assert_eq!(out.mode, Mode::Feed);
+        assert!(
+            (out.feed_rate_m_per_s - expected).abs() < 1e-12,
+            "lever {lever}: {} vs {expected}",
+            out.feed_rate_m_per_s
+        );
+        assert_eq!(out.boom_command, 0.0);
+    }
+}
+
+#[test]
+fn hold_needs_release_neutral_and_new_press() {
+    let mut rig = Rig::new();
+    rig.to_running();
+    rig.set_feed_lever(0.5);
+    rig.set_enable(ButtonState::Released);
+    assert_eq!(rig.step().mode, Mode::Hold);
+    // Pressing again with the lever still pushed is refused.
+    rig.set_enable(ButtonState::Pressed);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Fault);
+    assert!(!out.valves_enabled);
+    assert!(out.faults.contains(Fault::NotNeutralAtEngagement));
+    // Centring the lever while still holding enable does not help.
+    rig.set_feed_lever(0.0);
+    for _ in 0..10 {
+        let out = rig.step();
+        assert_eq!(out.mode, Mode::Fault);
+        assert!(!out.valves_enabled);
+    }
+    // Release: the latching refusal clears, back to Standby; then a new press engages.
+    rig.set_enable(ButtonState::Released);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Standby);
+    assert!(out.faults_cleared.contains(Fault::NotNeutralAtEngagement));
+    rig.set_enable(ButtonState::Pressed);
+    assert_eq!(rig.step().mode, Mode::Align);
+}
+
+#[test]
+fn hold_reengages_with_neutral_lever() {
+    let mut rig = Rig::new();
+    rig.to_running();
+    rig.set_enable(ButtonState::Released);
+    assert_eq!(rig.step().mode, Mode::Hold);
+    for _ in 0..10 {
+        assert_eq!(rig.step().mode, Mode::Hold);
+    }
+    rig.base.controller.aligned = false;
+    rig.set_enable(ButtonState::Pressed);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Align, "re-engagement re-aligns first");
+    assert_eq!(
+        out.mode_change,
+        Some(ModeChange {
+            from: Mode::Hold,
+            to: Mode::Align,
+            cause: Cause::Engaged
+        })
+    );
+}
+
+#[test]
+fn engagement_needs_neutral_bit_and_position() {
+    // Neutral bit set but position outside the dead zone: not neutral.
+    let mut rig = Rig::new();
+    rig.step();
+    rig.base.joystick.feed = LeverInput {
+        position: 0.2,
+        neutral: true,
+    };
+    rig.set_enable(ButtonState::Pressed);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Fault);
+    assert!(out.faults.contains(Fault::NotNeutralAtEngagement));
+
+    // Position centred but the joystick does not report neutral: not neutral either.
+    let mut rig = Rig::new();
+    rig.step();
+    rig.base.joystick.feed = LeverInput {
+        position: 0.0,
+        neutral: false,
+    };
+    rig.set_enable(ButtonState::Pressed);
+    assert_eq!(rig.step().mode, Mode::Fault);
+
+    // The boom lever counts too.
+    let mut rig = Rig::new();
+    rig.step();
+    rig.set_boom_lever(-0.4);
+    rig.set_enable(ButtonState::Pressed);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Fault);
+    assert_eq!(out.dm1, Some(Fault::NotNeutralAtEngagement));
+}
+
+#[test]
+fn boom_lever_in_assisted_mode_is_an_override() {
+    let mut rig = Rig::new();
+    rig.to_running();
+    rig.set_boom_lever(0.3);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Hold);
+    assert!(!out.valves_enabled);
+    assert_eq!(out.mode_change.unwrap().cause, Cause::ManualOverride);
+    // Enable is still held: no re-engagement until it is released and pressed again.
+    rig.set_boom_lever(0.0);
+    for _ in 0..10 {
+        assert_eq!(rig.step().mode, Mode::Hold);
+    }
+    assert_eq!(rig.engage().mode, Mode::Align);
+}
+
+#[test]
+fn semi_auto_passes_the_boom_lever() {
+    let mut rig = Rig::new();
+    rig.base.mode_request = Some(EngageMode::SemiAuto);
+    let out = rig.to_running();
+    assert_eq!(out.mode, Mode::SemiAuto);
+    assert_eq!(out.target, EngageMode::SemiAuto);
+    assert!(out.valves_enabled);
+    rig.set_boom_lever(-1.0);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::SemiAuto);
+    assert_eq!(out.boom_command, -1.0);
+    assert_eq!(out.feed_rate_m_per_s, 0.0);
+    rig.set_boom_lever(0.02);
+    assert_eq!(rig.step().boom_command, 0.0, "inside the dead zone");
+    // The feed lever has no function here: moving it cancels the assistance.
+    rig.set_feed_lever(0.5);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Hold);
+    assert_eq!(out.mode_change.unwrap().cause, Cause::ManualOverride);
+    assert_eq!(out.boom_command, 0.0);
+}
+
+#[test]
+fn semi_auto_by_config_default() {
+    let cfg = SupervisorConfig {
+        default_mode: EngageMode::SemiAuto,
+        ..SupervisorConfig::default()
+    };
+    let mut rig = Rig::with_config(cfg);
+    assert_eq!(rig.to_running().mode, Mode::SemiAuto);
+}
+
+#[test]
+fn mode_request_change_holds_then_restarts_from_standby() {
+    let mut rig = Rig::new();
+    rig.to_running();
+    rig.base.mode_request = Some(EngageMode::SemiAuto);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Hold);
+    assert_eq!(out.mode_change.unwrap().cause, Cause::ModeRequestChanged);
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Standby);
+    assert_eq!(out.mode_change.unwrap().cause, Cause::ModeRequestChanged);
+    assert_eq!(out.target, EngageMode::SemiAuto);
+    // Enable is still held from before: a new engagement needs release + press.
+    assert_eq!(rig.step().mode, Mode::Standby);
+    rig.base.controller.aligned = false;
+    assert_eq!(rig.engage().mode, Mode::Align);
+    rig.base.controller.aligned = true;
+    assert_eq!(rig.step().mode, Mode::SemiAuto);
+}
+
+#[test]
+fn align_timeout_faults() {
+    let cfg = SupervisorConfig::default();
+    let limit_cycles = (cfg.align_timeout_s * 1e6 / PERIOD_US as f64).round() as u64;
+    let mut rig = Rig::new();
+    rig.engage();
+    // Align ran for `limit_cycles` periods exactly: still allowed.
+    for _ in 0..limit_cycles {
+        assert_eq!(rig.step().mode, Mode::Align);
+    }
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Fault);
+    assert_eq!(out.dm1, Some(Fault::AlignTimeout));
+}
+
+#[test]
+fn transitions_are_emitted_once() {
+    let mut rig = Rig::new();
+    let mut outs = vec![rig.step()];
+    let mut script: Vec<Box<dyn Fn(&mut Rig)>> = vec![
+        Box::new(|r| r.set_enable(ButtonState::Pressed)),
+        Box::new(|r| r.base.controller.aligned = true),
+        Box::new(|r| r.set_feed_lever(0.7)),
+        Box::new(|r| r.set_enable(ButtonState::Released)),
+        Box::new(|r| r.set_feed_lever(0.0)),
+        Box::new(|r| r.set_enable(ButtonState::Pressed)),
+        Box::new(|r| r.base.plausibility_rad.arm = 0.5),
+        Box::new(|r| r.base.plausibility_rad.arm = 0.0),
+        Box::new(|r| r.set_enable(ButtonState::Released)),
+    ];
+    for action in script.drain(..) {
+        action(&mut rig);
+        for _ in 0..12 {
+            outs.push(rig.step());
+        }
+    }
+    let mut changes = 0;
+    for pair in outs.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        match b.mode_change {
+            Some(mc) => {
+                changes += 1;
+                assert_eq!(mc.from, a.mode);
+                assert_eq!(mc.to, b.mode);
+                assert_ne!(mc.from, mc.to);
+            }
+            None => assert_eq!(a.mode, b.mode),
+        }
+        assert_eq!(b.faults_raised, b.faults.difference(a.faults));
+        assert_eq!(b.faults_cleared, a.faults.difference(b.faults));
+    }
+    // Standby→Align→Feed→Hold→Align→Feed→Fault→Standby.
+    let modes: Vec<Mode> = outs
+        .iter()
+        .filter_map(|o| o.mode_change.map(|m| m.to))
+        .collect();
+    assert_eq!(
+        modes,
+        vec![
+            Mode::Align,
+            Mode::Feed,
+            Mode::Hold,
+            Mode::Align,
+            Mode::Feed,
+            Mode::Fault,
+            Mode::Standby
+        ]
+    );
+    assert_eq!(changes, 7);
+    let raised: usize = outs.iter().map(|o| o.faults_raised.len()).sum();
+    let cleared: usize = outs.iter().map(|o| o.faults_cleared.len()).sum();
+    assert_eq!((raised, cleared), (1, 1));
+}
+
+#[test]
+fn invalid_config_is_refused_with_its_key() {
+    let cfg = SupervisorConfig {
+        feed_rate_min_m_per_s: 0.1,
+        ..SupervisorConfig::default()
+    };
+    let err = Supervisor::new(cfg).unwrap_err();
+    assert_eq!(err.key, "feed_rate_min_m_per_s");
+    assert!(err.to_string().contains("feed_rate_min_m_per_s"));
+    let cfg = SupervisorConfig {
+        plausibility_tolerance_rad: f64::NAN,
+        ..SupervisorConfig::default()
+    };
+    assert_eq!(
+        Supervisor::new(cfg).unwrap_err().key,
+        "plausibility_tolerance_rad"
+    );
+    let cfg = SupervisorConfig {
+        sensor_timeout_periods: 0,
+        ..SupervisorConfig::default()
+    };
+    assert_eq!(
+        Supervisor::new(cfg).unwrap_err().key,
+        "sensor_timeout_periods"
+    );
+}
+
+#[test]
+fn config_round_trips_through_toml_and_rejects_unknown_keys() {
+    let cfg = SupervisorConfig::default();
+    cfg.validate().unwrap();
+    let text = toml::to_string(&cfg).unwrap();
+    let back: SupervisorConfig = toml::from_str(&text).unwrap();
+    assert_eq!(back, cfg);
+    let partial: SupervisorConfig = toml::from_str("joystick_period_ms = 50").unwrap();
+    assert_eq!(partial.joystick_period_ms, 50);
+    assert_eq!(partial.stroke_period_ms, cfg.stroke_period_ms);
+    assert!(toml::from_str::<SupervisorConfig>("joystick_perod_ms = 50").is_err());
+    let mode: SupervisorConfig = toml::from_str("default_mode = \"semi_auto\"").unwrap();
+    assert_eq!(mode.default_mode, EngageMode::SemiAuto);
+}
