@@ -4,7 +4,8 @@
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::indexing_slicing,
-    clippy::panic
+    clippy::panic,
+    clippy::float_cmp // the supervisor outputs exact zeros by construction
 )]
 
 mod supervisor_common;
@@ -139,7 +140,7 @@ fn every_fault_zeroes_current_in_its_detection_cycle_and_latches() {
     for (k, (fault, inject)) in injections().into_iter().enumerate() {
         let mut rig = Rig::new();
         rig.set_feed_lever(0.0);
-        rig.to_running();
+        rig.enter_running();
         rig.set_feed_lever(0.6);
         let before = rig.step();
         assert!(before.valves_enabled && before.feed_rate_m_per_s > 0.0);
@@ -193,7 +194,7 @@ fn every_fault_zeroes_current_in_its_detection_cycle_and_latches() {
 #[test]
 fn fault_stays_while_condition_persists_after_release() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     rig.base.inclinometers.arm.status_ok = false;
     assert_eq!(rig.step().mode, Mode::Fault);
     rig.set_enable(ButtonState::Released);
@@ -219,7 +220,7 @@ fn faults_also_stop_standby_and_hold() {
     for mode in [Mode::Standby, Mode::Hold] {
         let mut rig = Rig::new();
         if mode == Mode::Hold {
-            rig.to_running();
+            rig.enter_running();
             rig.set_enable(ButtonState::Released);
         }
         assert_eq!(rig.step().mode, mode);
@@ -324,7 +325,7 @@ fn frozen_stroke_counter_detected_after_configured_cycles() {
     let freeze = SupervisorConfig::default().stroke_freeze_cycles;
     assert_eq!(freeze, 3);
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     // New frames keep arriving (fresh receive time) but the counter repeats.
     rig.base.strokes.arm.counter_advanced = false;
     for n in 1..freeze {
@@ -372,7 +373,7 @@ fn plausibility_needs_persistence_both_ways() {
     let n = cfg.plausibility_persistence_cycles;
     let over = cfg.plausibility_tolerance_rad * 1.5;
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     // Noise that crosses the tolerance every other cycle never raises the fault.
     for k in 0..50 {
         rig.base.plausibility_rad.piler = if k % 2 == 0 { over } else { 0.0 };
@@ -425,7 +426,7 @@ fn semi_auto_tracking_bound_is_in_metres() {
     let cfg = SupervisorConfig::default();
     let mut rig = Rig::new();
     rig.base.mode_request = Some(sheetpiler::core::supervisor::EngageMode::SemiAuto);
-    rig.to_running();
+    rig.enter_running();
     rig.base.controller.loop_errors =
         LoopErrors::ActuatorM(PerJoint::splat(cfg.cylinder_error_max_m));
     assert_eq!(rig.step().mode, Mode::SemiAuto, "at the bound is allowed");
@@ -442,7 +443,7 @@ fn semi_auto_tracking_bound_is_in_metres() {
 #[test]
 fn bus_down_and_back_needs_new_engagement() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     // The interface goes down; frames stop too.
     let down_at = rig.now_us;
     let out = rig.step_with(|i| i.bus.up = false);
@@ -486,7 +487,7 @@ fn bus_down_and_back_needs_new_engagement() {
 #[test]
 fn bus_blip_between_cycles_is_caught_by_the_event_counter() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     // The cycle never sees `up == false`, but the adapter counted a down event.
     rig.base.bus.down_events_total = 1;
     let out = rig.step();
@@ -503,7 +504,7 @@ fn decode_error_rate_uses_a_leaky_bucket() {
     );
     // 4 errors/s (one every 25 cycles) is below the sustained rate: never a fault.
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     for k in 0..1000u64 {
         if k % 25 == 0 {
             rig.base.bus.decode_errors_total += 1;
@@ -512,7 +513,7 @@ fn decode_error_rate_uses_a_leaky_bucket() {
     }
     // One error every 7 cycles (≈ 14.3/s): the level grows and passes the burst of 10.
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     let mut faulted_at = None;
     for k in 0..1000u64 {
         if k % 7 == 0 {
@@ -533,7 +534,7 @@ fn decode_error_rate_uses_a_leaky_bucket() {
 #[test]
 fn a_burst_within_the_limit_is_tolerated() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     let out = rig.step_with(|i| i.bus.error_frames_total = 10);
     assert_eq!(out.mode, Mode::Feed);
     let out = rig.step_with(|i| i.cycle_overruns_total = 3);
@@ -572,7 +573,7 @@ fn dm1_reports_the_most_severe_active_fault() {
     ];
     for (injects, expected) in combos {
         let mut rig = Rig::new();
-        rig.to_running();
+        rig.enter_running();
         let out = rig.step_with(|i| injects.iter().for_each(|f| f(i)));
         assert_eq!(out.faults.len(), injects.len(), "{:?}", out.faults);
         assert_eq!(out.dm1, Some(expected));
@@ -589,7 +590,7 @@ fn dm1_reports_the_most_severe_active_fault() {
 #[test]
 fn each_fault_is_raised_and_cleared_once() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     rig.base.strokes.piler.sensor.status_ok = false;
     let mut raised = 0;
     let mut cleared = 0;

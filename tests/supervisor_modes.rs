@@ -3,7 +3,8 @@
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::indexing_slicing,
-    clippy::panic
+    clippy::panic,
+    clippy::float_cmp // the supervisor outputs exact zeros by construction
 )]
 
 mod supervisor_common;
@@ -91,7 +92,7 @@ fn feed_rate_follows_lever_with_dead_zone_and_limits() {
         cfg.feed_rate_min_m_per_s,
     );
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     let cases = [
         (1.0, vmax),
         (-1.0, vmin),
@@ -118,7 +119,7 @@ fn feed_rate_follows_lever_with_dead_zone_and_limits() {
 #[test]
 fn hold_needs_release_neutral_and_new_press() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     rig.set_feed_lever(0.5);
     rig.set_enable(ButtonState::Released);
     assert_eq!(rig.step().mode, Mode::Hold);
@@ -147,7 +148,7 @@ fn hold_needs_release_neutral_and_new_press() {
 #[test]
 fn hold_reengages_with_neutral_lever() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     rig.set_enable(ButtonState::Released);
     assert_eq!(rig.step().mode, Mode::Hold);
     for _ in 0..10 {
@@ -204,7 +205,7 @@ fn engagement_needs_neutral_bit_and_position() {
 #[test]
 fn boom_lever_in_assisted_mode_is_an_override() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     rig.set_boom_lever(0.3);
     let out = rig.step();
     assert_eq!(out.mode, Mode::Hold);
@@ -222,7 +223,7 @@ fn boom_lever_in_assisted_mode_is_an_override() {
 fn semi_auto_passes_the_boom_lever() {
     let mut rig = Rig::new();
     rig.base.mode_request = Some(EngageMode::SemiAuto);
-    let out = rig.to_running();
+    let out = rig.enter_running();
     assert_eq!(out.mode, Mode::SemiAuto);
     assert_eq!(out.target, EngageMode::SemiAuto);
     assert!(out.valves_enabled);
@@ -248,13 +249,13 @@ fn semi_auto_by_config_default() {
         ..SupervisorConfig::default()
     };
     let mut rig = Rig::with_config(cfg);
-    assert_eq!(rig.to_running().mode, Mode::SemiAuto);
+    assert_eq!(rig.enter_running().mode, Mode::SemiAuto);
 }
 
 #[test]
 fn mode_request_change_holds_then_restarts_from_standby() {
     let mut rig = Rig::new();
-    rig.to_running();
+    rig.enter_running();
     rig.base.mode_request = Some(EngageMode::SemiAuto);
     let out = rig.step();
     assert_eq!(out.mode, Mode::Hold);
@@ -274,6 +275,7 @@ fn mode_request_change_holds_then_restarts_from_standby() {
 #[test]
 fn align_timeout_faults() {
     let cfg = SupervisorConfig::default();
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let limit_cycles = (cfg.align_timeout_s * 1e6 / PERIOD_US as f64).round() as u64;
     let mut rig = Rig::new();
     rig.engage();
@@ -290,7 +292,8 @@ fn align_timeout_faults() {
 fn transitions_are_emitted_once() {
     let mut rig = Rig::new();
     let mut outs = vec![rig.step()];
-    let mut script: Vec<Box<dyn Fn(&mut Rig)>> = vec![
+    type Action = Box<dyn Fn(&mut Rig)>;
+    let mut script: Vec<Action> = vec![
         Box::new(|r| r.set_enable(ButtonState::Pressed)),
         Box::new(|r| r.base.controller.aligned = true),
         Box::new(|r| r.set_feed_lever(0.7)),

@@ -503,6 +503,9 @@ impl core::fmt::Display for Fault {
     }
 }
 
+// Codes are 1..=COUNT and index the bits of a u64.
+const _: () = assert!(Fault::COUNT < 64);
+
 /// A set of faults as a bitset: `Copy`, fixed size, no allocation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct FaultSet(u64);
@@ -614,8 +617,6 @@ mod tests {
         }
         assert_eq!(Fault::from_code(0), None);
         assert_eq!(Fault::from_code(35), None);
-        // Codes must fit the bitset.
-        assert!(Fault::COUNT < 64);
     }
 
     #[test]

@@ -61,6 +61,8 @@ pub fn healthy(now_us: u64) -> SupervisorInput {
 pub struct Rig {
     pub sup: Supervisor,
     pub now_us: u64,
+    /// Time between two steps, µs.
+    pub period_us: u64,
     pub base: SupervisorInput,
     pub last: Option<SupervisorOutput>,
 }
@@ -74,6 +76,7 @@ impl Rig {
         Self {
             sup: Supervisor::new(config).unwrap(),
             now_us: T0_US,
+            period_us: PERIOD_US,
             base: healthy(T0_US),
             last: None,
         }
@@ -94,7 +97,7 @@ impl Rig {
         input.strokes.piler.sensor.last_rx_us = Some(self.now_us);
         f(&mut input);
         let out = self.sup.step(&input);
-        self.now_us += PERIOD_US;
+        self.now_us += self.period_us;
         self.last = Some(out);
         out
     }
@@ -130,7 +133,7 @@ impl Rig {
     }
 
     /// From a fresh rig: engage, let the controller report aligned, reach Feed (or SemiAuto).
-    pub fn to_running(&mut self) -> SupervisorOutput {
+    pub fn enter_running(&mut self) -> SupervisorOutput {
         let out = self.engage();
         assert_eq!(out.mode, Mode::Align);
         self.base.controller.aligned = true;
