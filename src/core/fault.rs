@@ -587,6 +587,16 @@ impl FaultSet {
         self.iter().max_by_key(|f| f.severity())
     }
 
+    /// All latching faults of the catalogue.
+    #[must_use]
+    pub fn latching() -> Self {
+        Fault::ALL
+            .iter()
+            .filter(|i| i.latching)
+            .map(|i| i.fault)
+            .collect()
+    }
+
     /// The raw bits (bit n is the fault with code n), e.g. for a status frame.
     #[must_use]
     pub const fn bits(self) -> u64 {

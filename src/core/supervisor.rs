@@ -177,6 +177,11 @@ impl<T> PerJoint<T> {
     pub const fn as_array(&self) -> [&T; 3] {
         [&self.boom, &self.arm, &self.piler]
     }
+
+    /// The three values in joint order, mutable.
+    pub fn each_mut(&mut self) -> [&mut T; 3] {
+        [&mut self.boom, &mut self.arm, &mut self.piler]
+    }
 }
 
 /// The valve driver's status frame.
@@ -653,6 +658,42 @@ impl SupervisorConfig {
     }
 }
 
+/// (timeout, error) faults of the inclinometers in joint order.
+const INCLINOMETER_FAULTS: [(Fault, Fault); 3] = [
+    (Fault::BoomInclinometerTimeout, Fault::BoomInclinometerError),
+    (Fault::ArmInclinometerTimeout, Fault::ArmInclinometerError),
+    (
+        Fault::PilerInclinometerTimeout,
+        Fault::PilerInclinometerError,
+    ),
+];
+
+/// (timeout, error, frozen) faults of the stroke sensors in joint order.
+const STROKE_FAULTS: [(Fault, Fault, Fault); 3] = [
+    (
+        Fault::BoomStrokeTimeout,
+        Fault::BoomStrokeError,
+        Fault::BoomStrokeFrozen,
+    ),
+    (
+        Fault::ArmStrokeTimeout,
+        Fault::ArmStrokeError,
+        Fault::ArmStrokeFrozen,
+    ),
+    (
+        Fault::TiltStrokeTimeout,
+        Fault::TiltStrokeError,
+        Fault::TiltStrokeFrozen,
+    ),
+];
+
+/// Plausibility faults in joint order.
+const PLAUSIBILITY_FAULTS: [Fault; 3] = [
+    Fault::BoomPlausibility,
+    Fault::ArmPlausibility,
+    Fault::PilerPlausibility,
+];
+
 /// Timeout in µs: more than `periods` periods of `period_ms` without a frame.
 fn timeout_us(period_ms: u32, periods: u32) -> u64 {
     u64::from(period_ms) * u64::from(periods) * 1000
@@ -792,13 +833,6 @@ impl Supervisor {
         &self.config
     }
 
-    /// Age of a frame received at `last_rx_us`; before the first frame the supervisor's start
-    /// counts as the last reception, so a sensor has one timeout to appear.
-    fn age_us(&self, now_us: u64, last_rx_us: Option<u64>) -> u64 {
-        let since = last_rx_us.or(self.start_us).unwrap_or(now_us);
-        now_us.saturating_sub(since)
-    }
-
     /// Conditions present in this cycle's input (everything but the engagement check).
     fn detect(&mut self, input: &SupervisorInput) -> FaultSet {
         let c = &self.config;
@@ -809,72 +843,35 @@ impl Supervisor {
         let mut f = FaultSet::EMPTY;
         let mut invalid = false;
 
-        // Sensors.
+        // Sensors. Before its first frame a sensor counts as last heard at the supervisor's
+        // start, so it has one timeout to appear.
+        let start_us = self.start_us;
+        let age_us = move |rx: Option<u64>| now.saturating_sub(rx.or(start_us).unwrap_or(now));
         let incl_to = timeout_us(c.inclinometer_period_ms, c.sensor_timeout_periods);
-        let stroke_to = timeout_us(c.stroke_period_ms, c.sensor_timeout_periods);
-        let incl_faults = PerJoint {
-            boom: (Fault::BoomInclinometerTimeout, Fault::BoomInclinometerError),
-            arm: (Fault::ArmInclinometerTimeout, Fault::ArmInclinometerError),
-            piler: (
-                Fault::PilerInclinometerTimeout,
-                Fault::PilerInclinometerError,
-            ),
-        };
         for (s, (timeout, error)) in input
             .inclinometers
             .as_array()
             .into_iter()
-            .zip(incl_faults.as_array())
+            .zip(INCLINOMETER_FAULTS)
         {
-            f.set_if(*timeout, self.age_us(now, s.last_rx_us) > incl_to);
+            f.set_if(timeout, age_us(s.last_rx_us) > incl_to);
             if s.last_rx_us.is_some() {
-                f.set_if(*error, !s.status_ok);
+                f.set_if(error, !s.status_ok);
                 invalid |= !s.value.is_finite();
             }
         }
-        let stroke_faults = PerJoint {
-            boom: (
-                Fault::BoomStrokeTimeout,
-                Fault::BoomStrokeError,
-                Fault::BoomStrokeFrozen,
-            ),
-            arm: (
-                Fault::ArmStrokeTimeout,
-                Fault::ArmStrokeError,
-                Fault::ArmStrokeFrozen,
-            ),
-            piler: (
-                Fault::TiltStrokeTimeout,
-                Fault::TiltStrokeError,
-                Fault::TiltStrokeFrozen,
-            ),
-        };
-        let freeze_limit = c.stroke_freeze_cycles;
-        let mut frozen = [false; 3];
-        for ((s, tracker), out) in input
+        let stroke_to = timeout_us(c.stroke_period_ms, c.sensor_timeout_periods);
+        for ((s, tracker), (timeout, error, frozen)) in input
             .strokes
             .as_array()
             .into_iter()
-            .zip([
-                &mut self.freeze.boom,
-                &mut self.freeze.arm,
-                &mut self.freeze.piler,
-            ])
-            .zip(frozen.iter_mut())
+            .zip(self.freeze.each_mut())
+            .zip(STROKE_FAULTS)
         {
-            *out = tracker.update(s, freeze_limit);
-        }
-        for ((s, (timeout, error, freeze)), is_frozen) in input
-            .strokes
-            .as_array()
-            .into_iter()
-            .zip(stroke_faults.as_array())
-            .zip(frozen)
-        {
-            f.set_if(*timeout, self.age_us(now, s.sensor.last_rx_us) > stroke_to);
-            f.set_if(*freeze, is_frozen);
+            f.set_if(timeout, age_us(s.sensor.last_rx_us) > stroke_to);
+            f.set_if(frozen, tracker.update(s, c.stroke_freeze_cycles));
             if s.sensor.last_rx_us.is_some() {
-                f.set_if(*error, !s.sensor.status_ok);
+                f.set_if(error, !s.sensor.status_ok);
                 invalid |= !s.sensor.value.is_finite();
             }
         }
@@ -882,10 +879,7 @@ impl Supervisor {
         // Joystick.
         let js = &input.joystick;
         let js_to = timeout_us(c.joystick_period_ms, c.joystick_timeout_periods);
-        f.set_if(
-            Fault::JoystickTimeout,
-            self.age_us(now, js.last_rx_us) > js_to,
-        );
+        f.set_if(Fault::JoystickTimeout, age_us(js.last_rx_us) > js_to);
         if js.last_rx_us.is_some() {
             f.set_if(
                 Fault::JoystickInvalid,
@@ -897,10 +891,7 @@ impl Supervisor {
         // Valve driver.
         let vd = &input.valve_driver;
         let vd_to = timeout_us(c.valve_status_period_ms, c.sensor_timeout_periods);
-        f.set_if(
-            Fault::ValveDriverTimeout,
-            self.age_us(now, vd.last_rx_us) > vd_to,
-        );
+        f.set_if(Fault::ValveDriverTimeout, age_us(vd.last_rx_us) > vd_to);
         if vd.last_rx_us.is_some() {
             f.set_if(Fault::ValveDriverFault, vd.faulted);
         }
@@ -912,16 +903,8 @@ impl Supervisor {
             .plausibility_rad
             .as_array()
             .into_iter()
-            .zip([
-                &mut self.plausibility.boom,
-                &mut self.plausibility.arm,
-                &mut self.plausibility.piler,
-            ])
-            .zip([
-                Fault::BoomPlausibility,
-                Fault::ArmPlausibility,
-                Fault::PilerPlausibility,
-            ])
+            .zip(self.plausibility.each_mut())
+            .zip(PLAUSIBILITY_FAULTS)
         {
             invalid |= !d.is_finite();
             // A NaN counts as beyond tolerance so the debounce never reads it as good.
@@ -1017,12 +1000,9 @@ impl Supervisor {
         }
 
         // Latching faults stay until their condition is gone and enable is released.
-        let latching: FaultSet = Fault::ALL
-            .iter()
-            .filter(|i| i.latching)
-            .map(|i| i.fault)
-            .collect();
-        self.latched = self.latched.union(present.intersection(latching));
+        self.latched = self
+            .latched
+            .union(present.intersection(FaultSet::latching()));
         if released {
             self.latched = self.latched.intersection(present);
         }
@@ -1121,6 +1101,118 @@ impl Supervisor {
             mode_change,
             faults_raised: raised,
             faults_cleared: cleared,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn debounce_needs_n_consecutive_cycles_each_way() {
+        let mut d = Debounce::default();
+        assert!(!d.update(true, 3));
+        assert!(!d.update(true, 3));
+        assert!(!d.update(false, 3), "a good cycle restarts the count");
+        assert!(!d.update(true, 3));
+        assert!(!d.update(true, 3));
+        assert!(d.update(true, 3));
+        assert!(d.update(false, 3));
+        assert!(d.update(false, 3));
+        assert!(d.update(true, 3), "a bad cycle restarts the clearing count");
+        assert!(d.update(false, 3));
+        assert!(d.update(false, 3));
+        assert!(!d.update(false, 3));
+        // n = 1 follows the input directly.
+        assert!(d.update(true, 1));
+        assert!(!d.update(false, 1));
+    }
+
+    #[test]
+    fn leaky_bucket_drains_at_its_rate() {
+        let mut b = LeakyBucket::default();
+        assert!(
+            !b.update(4, 0.0, 2.0, 4.0),
+            "4 at once is within a burst of 4"
+        );
+        assert!(b.update(5, 0.0, 2.0, 4.0));
+        // 1 s drains 2: level 3.
+        assert!(!b.update(5, 1.0, 2.0, 4.0));
+        assert!((b.level - 3.0).abs() < 1e-12);
+        // Long silence empties it, never below zero.
+        assert!(!b.update(5, 100.0, 2.0, 4.0));
+        assert!(b.level.abs() < 1e-12);
+        // A counter reset adds nothing.
+        assert!(!b.update(0, 0.0, 2.0, 4.0));
+        assert!(b.level.abs() < 1e-12);
+    }
+
+    #[test]
+    fn freeze_tracker_counts_new_frames_without_counter_advance() {
+        let frame = |t: u64, advanced: bool| StrokeInput {
+            sensor: SensorInput {
+                last_rx_us: Some(t),
+                status_ok: true,
+                value: 1.0,
+            },
+            counter_advanced: advanced,
+        };
+        let mut tr = FreezeTracker::default();
+        assert!(
+            !tr.update(&frame(0, false), 2),
+            "first frame has no predecessor"
+        );
+        assert!(!tr.update(&frame(10, false), 2));
+        assert!(!tr.update(&frame(10, false), 2), "same frame again");
+        assert!(tr.update(&frame(20, false), 2));
+        assert!(!tr.update(&frame(30, true), 2));
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp)] // exact zeros and clamped ends by construction
+    fn lever_unit_removes_the_dead_zone_continuously() {
+        assert_eq!(lever_unit(0.05, 0.05), 0.0);
+        assert!(lever_unit(0.050_001, 0.05) > 0.0 && lever_unit(0.050_001, 0.05) < 1e-5);
+        assert_eq!(lever_unit(1.0, 0.05), 1.0);
+        assert_eq!(lever_unit(-7.0, 0.05), -1.0);
+        assert!((lever_unit(0.525, 0.05) - 0.5).abs() < 1e-12);
+        assert_eq!(lever_unit(f64::NAN, 0.05), 0.0);
+        assert_eq!(lever_unit(f64::INFINITY, 0.05), 0.0);
+        assert_eq!(lever_unit(0.3, 0.0), 0.3);
+    }
+
+    #[test]
+    fn timeouts_are_periods_times_count() {
+        assert_eq!(timeout_us(10, 3), 30_000);
+        assert_eq!(timeout_us(20, 3), 60_000);
+        assert_eq!(timeout_us(10_000, 100), 1_000_000_000);
+    }
+
+    #[test]
+    fn default_config_is_valid_and_every_bound_is_checked() {
+        SupervisorConfig::default().validate().unwrap();
+        type Breaker = fn(&mut SupervisorConfig);
+        let bad: [(&str, Breaker); 8] = [
+            ("inclinometer_period_ms", |c| c.inclinometer_period_ms = 0),
+            ("valve_status_period_ms", |c| {
+                c.valve_status_period_ms = 10_001
+            }),
+            ("joystick_timeout_periods", |c| {
+                c.joystick_timeout_periods = 0
+            }),
+            ("stroke_freeze_cycles", |c| c.stroke_freeze_cycles = 0),
+            ("joint_error_max_rad", |c| c.joint_error_max_rad = 0.0),
+            ("align_timeout_s", |c| c.align_timeout_s = f64::INFINITY),
+            ("feed_rate_max_m_per_s", |c| c.feed_rate_max_m_per_s = 0.0),
+            ("lever_dead_zone", |c| c.lever_dead_zone = -0.1),
+        ];
+        for (key, f) in bad {
+            let mut c = SupervisorConfig::default();
+            f(&mut c);
+            let e = c.validate().unwrap_err();
+            assert_eq!(e.key, key);
+            assert!(e.to_string().starts_with(&format!("supervisor.{key} = ")));
         }
     }
 }
