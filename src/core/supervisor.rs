@@ -211,9 +211,11 @@ impl Default for LoopErrors {
     }
 }
 
-/// What the controller reported in the previous cycle. Its flags are evaluated only when the
-/// supervisor's previous output let the controller drive (the report then describes motion
-/// that was commanded).
+/// What the controller reported in the previous cycle. The reach flags count only when the
+/// supervisor's previous output let the controller drive (Align, Feed, SemiAuto: the report
+/// then describes commanded motion); the tracking and orientation bounds only in Feed and
+/// SemiAuto, since removing the orientation error is what Align is for. Non-finite numbers
+/// are a fault in every mode.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ControllerReport {
     /// θ reached θd within the controller's alignment tolerance.
