@@ -1,0 +1,982 @@
+//! [`encode`] and [`decode`]: plain values ↔ J1939 frames.
+//!
+//! Bit layout comes from the dbc-codegen structs (`crate::can::messages`, raw accessors only),
+//! scaling and ranges from the generated [`spec`](crate::can::spec) consts, conversion from
+//! [`scale`](crate::can::scale). This file only maps each message's signals to the fields of
+//! its value type.
+
+use super::addresses::Addresses;
+use super::error::{DecodeError, EncodeError};
+use super::frame::Frame;
+use super::j1939;
+use super::messages as dbc;
+use super::scale::{check_raw, decode_physical, int_to_raw, to_raw};
+use super::spec::{self, MessageSpec, SignalSpec};
+use super::values::{
+    Button, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps,
+    DriverState, FaultKind, FaultTarget, FigureOfMerit, Inclination, JOYSTICK_NEUTRAL_TOLERANCE,
+    JoystickState, LampStatus, Link, ReachStatus, ReasonCode, SimFaultCmd, SimSync, Stroke,
+    StrokeStatus, ValveCommand, ValveStatus,
+};
+
+/// Any message of the sheetpiler bus, decoded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Message {
+    /// SSI2 from the inclinometer on a link.
+    Inclination(Link, Inclination),
+    /// Stroke sensor frame of a cylinder.
+    Stroke(Cylinder, Stroke),
+    /// BJM1 from the operator joystick.
+    Joystick(JoystickState),
+    /// Valve current command from the daemon.
+    ValveCommand(ValveCommand),
+    /// Valve driver status.
+    ValveStatus(ValveStatus),
+    /// Daemon status (diagnostics).
+    DaemonStatus(DaemonStatus),
+    /// Daemon tracking errors (diagnostics).
+    DaemonTracking(DaemonTracking),
+    /// Daemon setpoints (diagnostics).
+    DaemonSetpoints(DaemonSetpoints),
+    /// Daemon DM1.
+    Dm1(Dm1),
+    /// Lock-step simulation clock (bench only).
+    SimSync(SimSync),
+    /// Simulator fault injection (bench only).
+    SimFaultCmd(SimFaultCmd),
+}
+
+impl Message {
+    /// The DBC metadata of this message (cycle time, timeout, size, PGN ...).
+    pub fn spec(&self) -> &'static MessageSpec {
+        match self {
+            Message::Inclination(link, _) => incl_spec(*link),
+            Message::Stroke(cyl, _) => stroke_spec(*cyl),
+            Message::Joystick(_) => &spec::joystick::MESSAGE,
+            Message::ValveCommand(_) => &spec::valve_cmd::MESSAGE,
+            Message::ValveStatus(_) => &spec::valve_status::MESSAGE,
+            Message::DaemonStatus(_) => &spec::daemon_status::MESSAGE,
+            Message::DaemonTracking(_) => &spec::daemon_tracking::MESSAGE,
+            Message::DaemonSetpoints(_) => &spec::daemon_setpoints::MESSAGE,
+            Message::Dm1(_) => &spec::dm1::MESSAGE,
+            Message::SimSync(_) => &spec::sim_sync::MESSAGE,
+            Message::SimFaultCmd(_) => &spec::sim_fault_cmd::MESSAGE,
+        }
+    }
+
+    /// The source address this message is sent from under `addrs`.
+    pub fn source_address(&self, addrs: &Addresses) -> u8 {
+        match self {
+            Message::Inclination(Link::Boom, _) => addrs.boom_incl,
+            Message::Inclination(Link::Arm, _) => addrs.arm_incl,
+            Message::Inclination(Link::Piler, _) => addrs.piler_incl,
+            Message::Stroke(Cylinder::Boom, _) => addrs.boom_stroke,
+            Message::Stroke(Cylinder::Arm, _) => addrs.arm_stroke,
+            Message::Stroke(Cylinder::Tilt, _) => addrs.tilt_stroke,
+            Message::Joystick(_) => addrs.joystick,
+            Message::ValveStatus(_) => addrs.valve_driver,
+            Message::ValveCommand(_)
+            | Message::DaemonStatus(_)
+            | Message::DaemonTracking(_)
+            | Message::DaemonSetpoints(_)
+            | Message::Dm1(_) => addrs.daemon,
+            Message::SimSync(_) => addrs.sim_clock,
+            Message::SimFaultCmd(_) => addrs.service_tool,
+        }
+    }
+
+    /// The 29-bit identifier of this message under `addrs` (DBC priority and PGN).
+    pub fn id(&self, addrs: &Addresses) -> u32 {
+        let spec = self.spec();
+        j1939::id(spec.priority, spec.pgn, self.source_address(addrs))
+    }
+}
+
+/// The SSI2 spec of the inclinometer on `link`.
+pub fn incl_spec(link: Link) -> &'static MessageSpec {
+    match link {
+        Link::Boom => &spec::boom_incl::MESSAGE,
+        Link::Arm => &spec::arm_incl::MESSAGE,
+        Link::Piler => &spec::piler_incl::MESSAGE,
+    }
+}
+
+/// The stroke message spec of `cylinder`.
+pub fn stroke_spec(cylinder: Cylinder) -> &'static MessageSpec {
+    match cylinder {
+        Cylinder::Boom => &spec::boom_stroke::MESSAGE,
+        Cylinder::Arm => &spec::arm_stroke::MESSAGE,
+        Cylinder::Tilt => &spec::tilt_stroke::MESSAGE,
+    }
+}
+
+const ALL_ONES: [u8; 8] = [0xFF; 8];
+
+// ---- encode helpers -------------------------------------------------------------------
+
+/// A generated message with every bit 1 (reserved bits are sent as 1).
+fn blank<M>(spec: &MessageSpec) -> Result<M, EncodeError>
+where
+    M: for<'a> TryFrom<&'a [u8]>,
+{
+    ALL_ONES
+        .get(..spec.size)
+        .and_then(|ones| M::try_from(ones).ok())
+        .ok_or(EncodeError::Inconsistent {
+            message: spec.name,
+            reason: "DBC message size is not a classic CAN payload",
+        })
+}
+
+/// Physical value → raw in the generated setter's integer type.
+fn phys<T: TryFrom<i64>>(sig: &SignalSpec, value: f64) -> Result<T, EncodeError> {
+    narrow(sig, to_raw(sig, value)?)
+}
+
+/// Integer value → raw in the generated setter's integer type, range-checked.
+fn int<T: TryFrom<i64>>(sig: &SignalSpec, value: impl Into<i64>) -> Result<T, EncodeError> {
+    narrow(sig, int_to_raw(sig, value.into())?)
+}
+
+fn narrow<T: TryFrom<i64>>(sig: &SignalSpec, raw: i64) -> Result<T, EncodeError> {
+    T::try_from(raw).map_err(|_| EncodeError::OutOfRange {
+        message: sig.message,
+        signal: sig.name,
+        value: raw as f64,
+        min: sig.raw_min as f64,
+        max: sig.raw_max as f64,
+    })
+}
+
+fn finish(spec: &MessageSpec, id: u32, raw: &[u8]) -> Result<Frame, EncodeError> {
+    let payload = raw.get(..spec.size).unwrap_or(raw);
+    Frame::new(id, payload).map_err(|source| EncodeError::Frame {
+        message: spec.name,
+        source,
+    })
+}
+
+// ---- decode helpers -------------------------------------------------------------------
+
+/// Raw value → physical, with the range and J1939 code checks.
+fn dphys(sig: &SignalSpec, raw: impl Into<i64>) -> Result<f64, DecodeError> {
+    decode_physical(sig, raw.into())
+}
+
+/// Raw value → small integer, range-checked.
+fn dint(sig: &SignalSpec, raw: impl Into<i64>) -> Result<u8, DecodeError> {
+    let raw = check_raw(sig, raw.into())?;
+    u8::try_from(raw).map_err(|_| DecodeError::OutOfRange {
+        message: sig.message,
+        signal: sig.name,
+        raw,
+    })
+}
+
+/// Raw value → enum variant of the DBC value table.
+fn denum<E>(sig: &SignalSpec, raw: u8, from_raw: fn(u8) -> Option<E>) -> Result<E, DecodeError> {
+    let raw = dint(sig, raw)?;
+    from_raw(raw).ok_or(DecodeError::UndefinedValue {
+        message: sig.message,
+        signal: sig.name,
+        raw: i64::from(raw),
+    })
+}
+
+/// A J1939 two-bit state (0 off, 1 on, 2 error, 3 not available) → bool.
+fn dflag(sig: &SignalSpec, raw: u8) -> Result<bool, DecodeError> {
+    match dint(sig, raw)? {
+        0 => Ok(false),
+        1 => Ok(true),
+        2 => Err(DecodeError::ErrorIndicated {
+            message: sig.message,
+            signal: sig.name,
+        }),
+        _ => Err(DecodeError::NotAvailable {
+            message: sig.message,
+            signal: sig.name,
+        }),
+    }
+}
+
+/// A one-bit flag → bool.
+fn dbit(sig: &SignalSpec, raw: u8) -> Result<bool, DecodeError> {
+    Ok(dint(sig, raw)? == 1)
+}
+
+fn generated<M>(spec: &MessageSpec, payload: &[u8]) -> Result<M, DecodeError>
+where
+    M: for<'a> TryFrom<&'a [u8]>,
+{
+    M::try_from(payload).map_err(|_| DecodeError::WrongLength {
+        message: spec.name,
+        expected: spec.size,
+        got: payload.len(),
+    })
+}
+
+// ---- per message ----------------------------------------------------------------------
+
+macro_rules! inclination_codec {
+    ($enc:ident, $dec:ident, $ty:ty, $s:ident) => {
+        fn $enc(v: &Inclination) -> Result<[u8; 8], EncodeError> {
+            use spec::$s as s;
+            let mut m: $ty = blank(&s::MESSAGE)?;
+            m.set_pitch_angle_raw_val(phys(&s::PITCH_ANGLE, v.pitch_deg)?);
+            m.set_roll_angle_raw_val(phys(&s::ROLL_ANGLE, v.roll_deg)?);
+            m.set_pitch_compensation_raw_val(int(&s::PITCH_COMPENSATION, v.pitch_compensation)?);
+            m.set_roll_compensation_raw_val(int(&s::ROLL_COMPENSATION, v.pitch_compensation)?);
+            m.set_pitch_figure_of_merit_raw_val(int(&s::PITCH_FIGURE_OF_MERIT, v.pitch_fom.raw())?);
+            m.set_roll_figure_of_merit_raw_val(int(&s::ROLL_FIGURE_OF_MERIT, v.roll_fom.raw())?);
+            m.set_measurement_latency_raw_val(phys(&s::MEASUREMENT_LATENCY, v.latency_ms)?);
+            Ok(*m.raw())
+        }
+
+        fn $dec(payload: &[u8]) -> Result<Inclination, DecodeError> {
+            use spec::$s as s;
+            let m: $ty = generated(&s::MESSAGE, payload)?;
+            Ok(Inclination {
+                pitch_deg: dphys(&s::PITCH_ANGLE, m.pitch_angle_raw_val())?,
+                roll_deg: dphys(&s::ROLL_ANGLE, m.roll_angle_raw_val())?,
+                pitch_compensation: dint(&s::PITCH_COMPENSATION, m.pitch_compensation_raw_val())?,
+                pitch_fom: denum(
+                    &s::PITCH_FIGURE_OF_MERIT,
+                    m.pitch_figure_of_merit_raw_val(),
+                    FigureOfMerit::from_raw,
+                )?,
+                roll_fom: denum(
+                    &s::ROLL_FIGURE_OF_MERIT,
+                    m.roll_figure_of_merit_raw_val(),
+                    FigureOfMerit::from_raw,
+                )?,
+                latency_ms: dphys(&s::MEASUREMENT_LATENCY, m.measurement_latency_raw_val())?,
+            })
+        }
+    };
+}
+
+inclination_codec!(encode_boom_incl, decode_boom_incl, dbc::BoomIncl, boom_incl);
+inclination_codec!(encode_arm_incl, decode_arm_incl, dbc::ArmIncl, arm_incl);
+inclination_codec!(
+    encode_piler_incl,
+    decode_piler_incl,
+    dbc::PilerIncl,
+    piler_incl
+);
+
+macro_rules! stroke_codec {
+    ($enc:ident, $dec:ident, $ty:ty, $s:ident) => {
+        fn $enc(v: &Stroke) -> Result<[u8; 8], EncodeError> {
+            use spec::$s as s;
+            let mut m: $ty = blank(&s::MESSAGE)?;
+            m.set_position_raw_val(phys(&s::POSITION, v.position_mm)?);
+            m.set_speed_raw_val(phys(&s::SPEED, v.speed_mm_per_s)?);
+            m.set_status_raw_val(int(&s::STATUS, v.status.raw())?);
+            m.set_message_counter_raw_val(int(&s::MESSAGE_COUNTER, v.counter)?);
+            m.set_error_code_raw_val(int(&s::ERROR_CODE, v.error_code)?);
+            Ok(*m.raw())
+        }
+
+        fn $dec(payload: &[u8]) -> Result<Stroke, DecodeError> {
+            use spec::$s as s;
+            let m: $ty = generated(&s::MESSAGE, payload)?;
+            Ok(Stroke {
+                position_mm: dphys(&s::POSITION, m.position_raw_val())?,
+                speed_mm_per_s: dphys(&s::SPEED, m.speed_raw_val())?,
+                status: denum(&s::STATUS, m.status_raw_val(), StrokeStatus::from_raw)?,
+                error_code: dint(&s::ERROR_CODE, m.error_code_raw_val())?,
+                counter: dint(&s::MESSAGE_COUNTER, m.message_counter_raw_val())?,
+            })
+        }
+    };
+}
+
+stroke_codec!(
+    encode_boom_stroke,
+    decode_boom_stroke,
+    dbc::BoomStroke,
+    boom_stroke
+);
+stroke_codec!(
+    encode_arm_stroke,
+    decode_arm_stroke,
+    dbc::ArmStroke,
+    arm_stroke
+);
+stroke_codec!(
+    encode_tilt_stroke,
+    decode_tilt_stroke,
+    dbc::TiltStroke,
+    tilt_stroke
+);
+
+/// BJM1 raw value for "not available" of the two-bit fields the daemon does not use.
+const TWO_BIT_NOT_AVAILABLE: u8 = 3;
+
+/// One joystick axis on the bus: (neutral, negative, positive, position) raw values.
+fn encode_axis(
+    position: &SignalSpec,
+    axis: f64,
+    neutral: bool,
+) -> Result<(u8, u8, u8, u16), EncodeError> {
+    if !axis.is_finite() {
+        return Err(EncodeError::NotFinite {
+            message: position.message,
+            signal: position.name,
+        });
+    }
+    if neutral && axis.abs() > JOYSTICK_NEUTRAL_TOLERANCE {
+        return Err(EncodeError::Inconsistent {
+            message: position.message,
+            reason: "neutral switch set with a deflection beyond the tolerance",
+        });
+    }
+    // Position is the magnitude in %, the direction goes into the status bits.
+    let percent = axis.abs() * 100.0;
+    let pos: u16 = phys(position, percent).map_err(|e| match e {
+        EncodeError::OutOfRange {
+            message,
+            signal,
+            value,
+            ..
+        } => EncodeError::OutOfRange {
+            message,
+            signal,
+            value: value.copysign(axis) / 100.0,
+            min: -1.0,
+            max: 1.0,
+        },
+        other => other,
+    })?;
+    Ok((
+        u8::from(neutral),
+        u8::from(axis < 0.0),
+        u8::from(axis > 0.0),
+        pos,
+    ))
+}
+
+/// One joystick axis from the bus → (axis −1..=1, neutral).
+fn decode_axis(
+    sigs: [&SignalSpec; 4],
+    raws: (u8, u8, u8, u16),
+) -> Result<(f64, bool), DecodeError> {
+    let [s_neutral, s_neg, s_pos, s_position] = sigs;
+    let neutral = dflag(s_neutral, raws.0)?;
+    let negative = dflag(s_neg, raws.1)?;
+    let positive = dflag(s_pos, raws.2)?;
+    let magnitude = dphys(s_position, raws.3)? / 100.0;
+    let message = s_position.message;
+    if negative && positive {
+        return Err(DecodeError::Inconsistent {
+            message,
+            reason: "negative and positive direction both set",
+        });
+    }
+    if neutral && magnitude > JOYSTICK_NEUTRAL_TOLERANCE {
+        return Err(DecodeError::Inconsistent {
+            message,
+            reason: "neutral switch set with a deflection beyond the tolerance",
+        });
+    }
+    let axis = if negative {
+        -magnitude
+    } else if positive {
+        magnitude
+    } else if magnitude > JOYSTICK_NEUTRAL_TOLERANCE {
+        return Err(DecodeError::Inconsistent {
+            message,
+            reason: "deflection beyond the tolerance without a direction bit",
+        });
+    } else {
+        // Inside the neutral band without a direction: the sign is unknown, so no command.
+        0.0
+    };
+    Ok((axis, neutral))
+}
+
+fn encode_joystick(v: &JoystickState) -> Result<[u8; 8], EncodeError> {
+    use spec::joystick as s;
+    let mut m: dbc::Joystick = blank(&s::MESSAGE)?;
+    let (n, neg, pos, p) = encode_axis(&s::Y_AXIS_POSITION, v.feed_axis, v.feed_neutral)?;
+    m.set_y_axis_neutral_status_raw_val(n);
+    m.set_y_axis_back_negative_status_raw_val(neg);
+    m.set_y_axis_forward_positive_status_raw_val(pos);
+    m.set_y_axis_position_raw_val(p);
+    let (n, neg, pos, p) = encode_axis(&s::X_AXIS_POSITION, v.boom_axis, v.boom_neutral)?;
+    m.set_x_axis_neutral_status_raw_val(n);
+    m.set_x_axis_left_negative_status_raw_val(neg);
+    m.set_x_axis_right_positive_status_raw_val(pos);
+    m.set_x_axis_position_raw_val(p);
+    m.set_button1_raw_val(int(&s::BUTTON1, v.enable.raw())?);
+    for set in [
+        dbc::Joystick::set_button2_raw_val,
+        dbc::Joystick::set_button3_raw_val,
+        dbc::Joystick::set_button4_raw_val,
+        dbc::Joystick::set_x_axis_detent_status_raw_val,
+        dbc::Joystick::set_y_axis_detent_status_raw_val,
+    ] {
+        set(&mut m, TWO_BIT_NOT_AVAILABLE);
+    }
+    Ok(*m.raw())
+}
+
+fn decode_joystick(payload: &[u8]) -> Result<JoystickState, DecodeError> {
+    use spec::joystick as s;
+    let m: dbc::Joystick = generated(&s::MESSAGE, payload)?;
+    let (feed_axis, feed_neutral) = decode_axis(
+        [
+            &s::Y_AXIS_NEUTRAL_STATUS,
+            &s::Y_AXIS_BACK_NEGATIVE_STATUS,
+            &s::Y_AXIS_FORWARD_POSITIVE_STATUS,
+            &s::Y_AXIS_POSITION,
+        ],
+        (
+            m.y_axis_neutral_status_raw_val(),
+            m.y_axis_back_negative_status_raw_val(),
+            m.y_axis_forward_positive_status_raw_val(),
+            m.y_axis_position_raw_val(),
+        ),
+    )?;
+    let (boom_axis, boom_neutral) = decode_axis(
+        [
+            &s::X_AXIS_NEUTRAL_STATUS,
+            &s::X_AXIS_LEFT_NEGATIVE_STATUS,
+            &s::X_AXIS_RIGHT_POSITIVE_STATUS,
+            &s::X_AXIS_POSITION,
+        ],
+        (
+            m.x_axis_neutral_status_raw_val(),
+            m.x_axis_left_negative_status_raw_val(),
+            m.x_axis_right_positive_status_raw_val(),
+            m.x_axis_position_raw_val(),
+        ),
+    )?;
+    Ok(JoystickState {
+        feed_axis,
+        boom_axis,
+        feed_neutral,
+        boom_neutral,
+        enable: denum(&s::BUTTON1, m.button1_raw_val(), Button::from_raw)?,
+    })
+}
+
+/// Payload bytes covered by the ValveCmd checksum (all but the counter/checksum byte).
+const CHECKSUM_DATA_BYTES: usize = 7;
+
+fn valve_cmd_checksum(id: u32, raw: &[u8], counter: u8) -> u8 {
+    j1939::checksum(id, raw.get(..CHECKSUM_DATA_BYTES).unwrap_or(raw), counter)
+}
+
+fn encode_valve_cmd(v: &ValveCommand, id: u32) -> Result<[u8; 8], EncodeError> {
+    use spec::valve_cmd as s;
+    let mut m: dbc::ValveCmd = blank(&s::MESSAGE)?;
+    let [boom, arm, tilt] = v.current_ma;
+    m.set_boom_current_raw_val(phys(&s::BOOM_CURRENT, boom)?);
+    m.set_arm_current_raw_val(phys(&s::ARM_CURRENT, arm)?);
+    m.set_tilt_current_raw_val(phys(&s::TILT_CURRENT, tilt)?);
+    let [boom, arm, tilt] = v.enabled;
+    m.set_boom_enable_raw_val(u8::from(boom));
+    m.set_arm_enable_raw_val(u8::from(arm));
+    m.set_tilt_enable_raw_val(u8::from(tilt));
+    let counter: u8 = int(&s::MESSAGE_COUNTER, v.counter)?;
+    m.set_message_counter_raw_val(counter);
+    let sum = valve_cmd_checksum(id, m.raw(), counter);
+    m.set_message_checksum_raw_val(sum);
+    Ok(*m.raw())
+}
+
+fn decode_valve_cmd(payload: &[u8], id: u32) -> Result<ValveCommand, DecodeError> {
+    use spec::valve_cmd as s;
+    let m: dbc::ValveCmd = generated(&s::MESSAGE, payload)?;
+    let counter = dint(&s::MESSAGE_COUNTER, m.message_counter_raw_val())?;
+    let expected = valve_cmd_checksum(id, payload, counter);
+    let got = m.message_checksum_raw_val();
+    if expected != got {
+        return Err(DecodeError::BadChecksum { expected, got });
+    }
+    Ok(ValveCommand {
+        current_ma: [
+            dphys(&s::BOOM_CURRENT, m.boom_current_raw_val())?,
+            dphys(&s::ARM_CURRENT, m.arm_current_raw_val())?,
+            dphys(&s::TILT_CURRENT, m.tilt_current_raw_val())?,
+        ],
+        enabled: [
+            dflag(&s::BOOM_ENABLE, m.boom_enable_raw_val())?,
+            dflag(&s::ARM_ENABLE, m.arm_enable_raw_val())?,
+            dflag(&s::TILT_ENABLE, m.tilt_enable_raw_val())?,
+        ],
+        counter,
+    })
+}
+
+fn encode_valve_status(v: &ValveStatus) -> Result<[u8; 8], EncodeError> {
+    use spec::valve_status as s;
+    let mut m: dbc::ValveStatus = blank(&s::MESSAGE)?;
+    let [boom, arm, tilt] = v.measured_ma;
+    m.set_boom_current_measured_raw_val(phys(&s::BOOM_CURRENT_MEASURED, boom)?);
+    m.set_arm_current_measured_raw_val(phys(&s::ARM_CURRENT_MEASURED, arm)?);
+    m.set_tilt_current_measured_raw_val(phys(&s::TILT_CURRENT_MEASURED, tilt)?);
+    m.set_driver_state_raw_val(int(&s::DRIVER_STATE, v.state.raw())?);
+    m.set_message_counter_raw_val(int(&s::MESSAGE_COUNTER, v.counter)?);
+    m.set_reason_code_raw_val(int(&s::REASON_CODE, v.reason.raw())?);
+    Ok(*m.raw())
+}
+
+fn decode_valve_status(payload: &[u8]) -> Result<ValveStatus, DecodeError> {
+    use spec::valve_status as s;
+    let m: dbc::ValveStatus = generated(&s::MESSAGE, payload)?;
+    Ok(ValveStatus {
+        measured_ma: [
+            dphys(&s::BOOM_CURRENT_MEASURED, m.boom_current_measured_raw_val())?,
+            dphys(&s::ARM_CURRENT_MEASURED, m.arm_current_measured_raw_val())?,
+            dphys(&s::TILT_CURRENT_MEASURED, m.tilt_current_measured_raw_val())?,
+        ],
+        state: denum(
+            &s::DRIVER_STATE,
+            m.driver_state_raw_val(),
+            DriverState::from_raw,
+        )?,
+        reason: denum(
+            &s::REASON_CODE,
+            m.reason_code_raw_val(),
+            ReasonCode::from_raw,
+        )?,
+        counter: dint(&s::MESSAGE_COUNTER, m.message_counter_raw_val())?,
+    })
+}
+
+fn encode_daemon_status(v: &DaemonStatus) -> Result<[u8; 8], EncodeError> {
+    use spec::daemon_status as s;
+    let mut m: dbc::DaemonStatus = blank(&s::MESSAGE)?;
+    m.set_mode_raw_val(int(&s::MODE, v.mode.raw())?);
+    m.set_message_counter_raw_val(int(&s::MESSAGE_COUNTER, v.counter)?);
+    m.set_active_fault_raw_val(int(&s::ACTIVE_FAULT, v.active_fault)?);
+    m.set_feed_coordinate_raw_val(phys(&s::FEED_COORDINATE, v.feed_coordinate_mm)?);
+    m.set_feed_rate_raw_val(phys(&s::FEED_RATE, v.feed_rate_mm_per_s)?);
+    m.set_reach_status_raw_val(int(&s::REACH_STATUS, v.reach_status.raw())?);
+    m.set_enable_held_raw_val(u8::from(v.enable_held));
+    m.set_joystick_neutral_raw_val(u8::from(v.joystick_neutral));
+    m.set_aligned_raw_val(u8::from(v.aligned));
+    m.set_valves_enabled_raw_val(u8::from(v.valves_enabled));
+    Ok(*m.raw())
+}
+
+fn decode_daemon_status(payload: &[u8]) -> Result<DaemonStatus, DecodeError> {
+    use spec::daemon_status as s;
+    let m: dbc::DaemonStatus = generated(&s::MESSAGE, payload)?;
+    Ok(DaemonStatus {
+        mode: denum(&s::MODE, m.mode_raw_val(), DaemonMode::from_raw)?,
+        counter: dint(&s::MESSAGE_COUNTER, m.message_counter_raw_val())?,
+        active_fault: dint(&s::ACTIVE_FAULT, m.active_fault_raw_val())?,
+        feed_coordinate_mm: dphys(&s::FEED_COORDINATE, m.feed_coordinate_raw_val())?,
+        feed_rate_mm_per_s: dphys(&s::FEED_RATE, m.feed_rate_raw_val())?,
+        reach_status: denum(
+            &s::REACH_STATUS,
+            m.reach_status_raw_val(),
+            ReachStatus::from_raw,
+        )?,
+        enable_held: dbit(&s::ENABLE_HELD, m.enable_held_raw_val())?,
+        joystick_neutral: dbit(&s::JOYSTICK_NEUTRAL, m.joystick_neutral_raw_val())?,
+        aligned: dbit(&s::ALIGNED, m.aligned_raw_val())?,
+        valves_enabled: dbit(&s::VALVES_ENABLED, m.valves_enabled_raw_val())?,
+    })
+}
+
+fn encode_daemon_tracking(v: &DaemonTracking) -> Result<[u8; 8], EncodeError> {
+    use spec::daemon_tracking as s;
+    let mut m: dbc::DaemonTracking = blank(&s::MESSAGE)?;
+    m.set_lateral_deviation_raw_val(phys(&s::LATERAL_DEVIATION, v.lateral_deviation_mm)?);
+    m.set_orientation_error_raw_val(phys(&s::ORIENTATION_ERROR, v.orientation_error_deg)?);
+    m.set_boom_error_raw_val(phys(&s::BOOM_ERROR, v.boom_error_deg)?);
+    m.set_arm_error_raw_val(phys(&s::ARM_ERROR, v.arm_error_deg)?);
+    Ok(*m.raw())
+}
+
+fn decode_daemon_tracking(payload: &[u8]) -> Result<DaemonTracking, DecodeError> {
+    use spec::daemon_tracking as s;
+    let m: dbc::DaemonTracking = generated(&s::MESSAGE, payload)?;
+    Ok(DaemonTracking {
+        lateral_deviation_mm: dphys(&s::LATERAL_DEVIATION, m.lateral_deviation_raw_val())?,
+        orientation_error_deg: dphys(&s::ORIENTATION_ERROR, m.orientation_error_raw_val())?,
+        boom_error_deg: dphys(&s::BOOM_ERROR, m.boom_error_raw_val())?,
+        arm_error_deg: dphys(&s::ARM_ERROR, m.arm_error_raw_val())?,
+    })
+}
+
+fn encode_daemon_setpoints(v: &DaemonSetpoints) -> Result<[u8; 8], EncodeError> {
+    use spec::daemon_setpoints as s;
+    let mut m: dbc::DaemonSetpoints = blank(&s::MESSAGE)?;
+    m.set_boom_angle_setpoint_raw_val(phys(&s::BOOM_ANGLE_SETPOINT, v.boom_angle_deg)?);
+    m.set_arm_angle_setpoint_raw_val(phys(&s::ARM_ANGLE_SETPOINT, v.arm_angle_deg)?);
+    m.set_line_angle_raw_val(phys(&s::LINE_ANGLE, v.line_angle_deg)?);
+    m.set_line_normal_distance_raw_val(phys(&s::LINE_NORMAL_DISTANCE, v.line_normal_distance_mm)?);
+    Ok(*m.raw())
+}
+
+fn decode_daemon_setpoints(payload: &[u8]) -> Result<DaemonSetpoints, DecodeError> {
+    use spec::daemon_setpoints as s;
+    let m: dbc::DaemonSetpoints = generated(&s::MESSAGE, payload)?;
+    Ok(DaemonSetpoints {
+        boom_angle_deg: dphys(&s::BOOM_ANGLE_SETPOINT, m.boom_angle_setpoint_raw_val())?,
+        arm_angle_deg: dphys(&s::ARM_ANGLE_SETPOINT, m.arm_angle_setpoint_raw_val())?,
+        line_angle_deg: dphys(&s::LINE_ANGLE, m.line_angle_raw_val())?,
+        line_normal_distance_mm: dphys(&s::LINE_NORMAL_DISTANCE, m.line_normal_distance_raw_val())?,
+    })
+}
+
+/// Bits of the SPN carried in `Dtc1SpnLow`; the rest go into `Dtc1SpnHigh`.
+const SPN_LOW_BITS: u32 = spec::dm1::DTC1_SPN_LOW.bits;
+/// Largest SPN the two fields can carry (19 bits).
+const SPN_MAX: u32 = (1 << (SPN_LOW_BITS + spec::dm1::DTC1_SPN_HIGH.bits)) - 1;
+
+fn encode_dm1(v: &Dm1) -> Result<[u8; 8], EncodeError> {
+    use spec::dm1 as s;
+    let mut m: dbc::Dm1 = blank(&s::MESSAGE)?;
+    m.set_protect_lamp_status_raw_val(v.lamps.protect.raw());
+    m.set_amber_warning_lamp_status_raw_val(v.lamps.amber_warning.raw());
+    m.set_red_stop_lamp_status_raw_val(v.lamps.red_stop.raw());
+    m.set_malfunction_indicator_lamp_status_raw_val(v.lamps.malfunction.raw());
+    for set in [
+        dbc::Dm1::set_flash_protect_lamp_raw_val,
+        dbc::Dm1::set_flash_amber_warning_lamp_raw_val,
+        dbc::Dm1::set_flash_red_stop_lamp_raw_val,
+        dbc::Dm1::set_flash_malfunction_indicator_lamp_raw_val,
+    ] {
+        set(&mut m, TWO_BIT_NOT_AVAILABLE);
+    }
+    if v.spn > SPN_MAX {
+        return Err(EncodeError::OutOfRange {
+            message: s::MESSAGE.name,
+            signal: "SPN",
+            value: f64::from(v.spn),
+            min: 0.0,
+            max: f64::from(SPN_MAX),
+        });
+    }
+    let low_mask = (1u32 << SPN_LOW_BITS) - 1;
+    m.set_dtc1_spn_low_raw_val(int(&s::DTC1_SPN_LOW, v.spn & low_mask)?);
+    m.set_dtc1_spn_high_raw_val(int(&s::DTC1_SPN_HIGH, v.spn >> SPN_LOW_BITS)?);
+    m.set_dtc1_fmi_raw_val(int(&s::DTC1_FMI, v.fmi)?);
+    m.set_dtc1_occurrence_count_raw_val(int(&s::DTC1_OCCURRENCE_COUNT, v.occurrence_count)?);
+    m.set_dtc1_spn_conversion_method_raw_val(0);
+    Ok(*m.raw())
+}
+
+fn decode_dm1(payload: &[u8]) -> Result<Dm1, DecodeError> {
+    use spec::dm1 as s;
+    let m: dbc::Dm1 = generated(&s::MESSAGE, payload)?;
+    if m.dtc1_spn_conversion_method_raw_val() != 0 {
+        return Err(DecodeError::Inconsistent {
+            message: s::MESSAGE.name,
+            reason: "SPN conversion method 1 (J1939-73 before version 4) is not supported",
+        });
+    }
+    let low = u32::from(m.dtc1_spn_low_raw_val());
+    let high = u32::from(dint(&s::DTC1_SPN_HIGH, m.dtc1_spn_high_raw_val())?);
+    Ok(Dm1 {
+        lamps: Dm1Lamps {
+            protect: denum(
+                &s::PROTECT_LAMP_STATUS,
+                m.protect_lamp_status_raw_val(),
+                LampStatus::from_raw,
+            )?,
+            amber_warning: denum(
+                &s::AMBER_WARNING_LAMP_STATUS,
+                m.amber_warning_lamp_status_raw_val(),
+                LampStatus::from_raw,
+            )?,
+            red_stop: denum(
+                &s::RED_STOP_LAMP_STATUS,
+                m.red_stop_lamp_status_raw_val(),
+                LampStatus::from_raw,
+            )?,
+            malfunction: denum(
+                &s::MALFUNCTION_INDICATOR_LAMP_STATUS,
+                m.malfunction_indicator_lamp_status_raw_val(),
+                LampStatus::from_raw,
+            )?,
+        },
+        spn: (high << SPN_LOW_BITS) | low,
+        fmi: dint(&s::DTC1_FMI, m.dtc1_fmi_raw_val())?,
+        occurrence_count: dint(&s::DTC1_OCCURRENCE_COUNT, m.dtc1_occurrence_count_raw_val())?,
+    })
+}
+
+fn encode_sim_sync(v: &SimSync) -> Result<[u8; 8], EncodeError> {
+    use spec::sim_sync as s;
+    let mut m: dbc::SimSync = blank(&s::MESSAGE)?;
+    m.set_cycle_index_raw_val(int(&s::CYCLE_INDEX, v.cycle_index)?);
+    m.set_sim_time_raw_val(int(&s::SIM_TIME, v.sim_time_ms)?);
+    Ok(*m.raw())
+}
+
+fn decode_sim_sync(payload: &[u8]) -> Result<SimSync, DecodeError> {
+    use spec::sim_sync as s;
+    let m: dbc::SimSync = generated(&s::MESSAGE, payload)?;
+    Ok(SimSync {
+        cycle_index: m.cycle_index_raw_val(),
+        sim_time_ms: m.sim_time_raw_val(),
+    })
+}
+
+fn encode_sim_fault_cmd(v: &SimFaultCmd) -> Result<[u8; 8], EncodeError> {
+    use spec::sim_fault_cmd as s;
+    let mut m: dbc::SimFaultCmd = blank(&s::MESSAGE)?;
+    m.set_fault_kind_raw_val(int(&s::FAULT_KIND, v.kind.raw())?);
+    m.set_target_raw_val(int(&s::TARGET, v.target.raw())?);
+    m.set_value_raw_val(phys(&s::VALUE, v.value)?);
+    Ok(*m.raw())
+}
+
+fn decode_sim_fault_cmd(payload: &[u8]) -> Result<SimFaultCmd, DecodeError> {
+    use spec::sim_fault_cmd as s;
+    let m: dbc::SimFaultCmd = generated(&s::MESSAGE, payload)?;
+    Ok(SimFaultCmd {
+        kind: denum(&s::FAULT_KIND, m.fault_kind_raw_val(), FaultKind::from_raw)?,
+        target: denum(&s::TARGET, m.target_raw_val(), FaultTarget::from_raw)?,
+        value: dphys(&s::VALUE, m.value_raw_val())?,
+    })
+}
+
+// ---- public entry points --------------------------------------------------------------
+
+/// Encodes `msg` into its J1939 frame, sent from the source address `addrs` gives its sender.
+///
+/// Physical values are rounded to the nearest raw step; NaN, infinite or out-of-range values
+/// and contradicting fields are errors, never clamped. Reserved bits are sent as 1; the
+/// ValveCmd checksum is computed here (the counter is the caller's, see
+/// [`TxCounter`](crate::can::j1939::TxCounter)).
+pub fn encode(msg: &Message, addrs: &Addresses) -> Result<Frame, EncodeError> {
+    let spec = msg.spec();
+    let id = msg.id(addrs);
+    let raw = match msg {
+        Message::Inclination(Link::Boom, v) => encode_boom_incl(v)?,
+        Message::Inclination(Link::Arm, v) => encode_arm_incl(v)?,
+        Message::Inclination(Link::Piler, v) => encode_piler_incl(v)?,
+        Message::Stroke(Cylinder::Boom, v) => encode_boom_stroke(v)?,
+        Message::Stroke(Cylinder::Arm, v) => encode_arm_stroke(v)?,
+        Message::Stroke(Cylinder::Tilt, v) => encode_tilt_stroke(v)?,
+        Message::Joystick(v) => encode_joystick(v)?,
+        Message::ValveCommand(v) => encode_valve_cmd(v, id)?,
+        Message::ValveStatus(v) => encode_valve_status(v)?,
+        Message::DaemonStatus(v) => encode_daemon_status(v)?,
+        Message::DaemonTracking(v) => encode_daemon_tracking(v)?,
+        Message::DaemonSetpoints(v) => encode_daemon_setpoints(v)?,
+        Message::Dm1(v) => encode_dm1(v)?,
+        Message::SimSync(v) => encode_sim_sync(v)?,
+        Message::SimFaultCmd(v) => encode_sim_fault_cmd(v)?,
+    };
+    finish(spec, id, &raw)
+}
+
+/// Which message a frame is; the shared PGNs are told apart by the link or cylinder.
+#[derive(Clone, Copy)]
+enum Kind {
+    Incl(Link),
+    Stroke(Cylinder),
+    Joystick,
+    ValveCmd,
+    ValveStatus,
+    DaemonStatus,
+    DaemonTracking,
+    DaemonSetpoints,
+    Dm1,
+    SimSync,
+    SimFaultCmd,
+}
+
+impl Kind {
+    fn spec(self) -> &'static MessageSpec {
+        match self {
+            Kind::Incl(link) => incl_spec(link),
+            Kind::Stroke(cyl) => stroke_spec(cyl),
+            Kind::Joystick => &spec::joystick::MESSAGE,
+            Kind::ValveCmd => &spec::valve_cmd::MESSAGE,
+            Kind::ValveStatus => &spec::valve_status::MESSAGE,
+            Kind::DaemonStatus => &spec::daemon_status::MESSAGE,
+            Kind::DaemonTracking => &spec::daemon_tracking::MESSAGE,
+            Kind::DaemonSetpoints => &spec::daemon_setpoints::MESSAGE,
+            Kind::Dm1 => &spec::dm1::MESSAGE,
+            Kind::SimSync => &spec::sim_sync::MESSAGE,
+            Kind::SimFaultCmd => &spec::sim_fault_cmd::MESSAGE,
+        }
+    }
+}
+
+/// Matches a frame's PGN and source address against the DBC and `addrs`.
+fn classify(id: u32, addrs: &Addresses) -> Result<Kind, DecodeError> {
+    let pgn = j1939::pgn(id);
+    let sa = j1939::source_address(id);
+    // Every (message, configured sender); the SSI2 and stroke PGNs appear three times.
+    let senders: [(Kind, u8); 15] = [
+        (Kind::Incl(Link::Boom), addrs.boom_incl),
+        (Kind::Incl(Link::Arm), addrs.arm_incl),
+        (Kind::Incl(Link::Piler), addrs.piler_incl),
+        (Kind::Stroke(Cylinder::Boom), addrs.boom_stroke),
+        (Kind::Stroke(Cylinder::Arm), addrs.arm_stroke),
+        (Kind::Stroke(Cylinder::Tilt), addrs.tilt_stroke),
+        (Kind::Joystick, addrs.joystick),
+        (Kind::ValveCmd, addrs.daemon),
+        (Kind::ValveStatus, addrs.valve_driver),
+        (Kind::DaemonStatus, addrs.daemon),
+        (Kind::DaemonTracking, addrs.daemon),
+        (Kind::DaemonSetpoints, addrs.daemon),
+        (Kind::Dm1, addrs.daemon),
+        (Kind::SimSync, addrs.sim_clock),
+        (Kind::SimFaultCmd, addrs.service_tool),
+    ];
+    let mut same_pgn = senders
+        .iter()
+        .filter(|(k, _)| k.spec().pgn == pgn)
+        .peekable();
+    let Some(&(first, _)) = same_pgn.peek() else {
+        return Err(DecodeError::UnknownId { id, pgn });
+    };
+    same_pgn
+        .find(|(_, expected)| *expected == sa)
+        .map(|&(kind, _)| kind)
+        .ok_or(DecodeError::WrongSourceAddress {
+            message: first.spec().name,
+            sa,
+        })
+}
+
+/// Decodes one frame. Stateless: checks, in this order, PGN and source address against
+/// `addrs`, payload length, reserved bits (must be 1), the ValveCmd checksum, then every
+/// signal's raw value (range, J1939 error / not-available codes, value tables, joystick
+/// consistency). The priority bits are ignored, as J1939 receivers do. Counter sequencing
+/// is left to the receiver's [`RxCounter`](crate::can::j1939::RxCounter) per stream.
+pub fn decode(frame: &Frame, addrs: &Addresses) -> Result<Message, DecodeError> {
+    let kind = classify(frame.id, addrs)?;
+    let spec = kind.spec();
+    let payload = frame.payload();
+    if payload.len() != spec.size {
+        return Err(DecodeError::WrongLength {
+            message: spec.name,
+            expected: spec.size,
+            got: payload.len(),
+        });
+    }
+    let reserved_ok = payload
+        .iter()
+        .zip(spec.reserved_mask.iter())
+        .all(|(b, mask)| b & mask == *mask);
+    if !reserved_ok {
+        return Err(DecodeError::ReservedBits { message: spec.name });
+    }
+    Ok(match kind {
+        Kind::Incl(link) => {
+            let v = match link {
+                Link::Boom => decode_boom_incl(payload)?,
+                Link::Arm => decode_arm_incl(payload)?,
+                Link::Piler => decode_piler_incl(payload)?,
+            };
+            Message::Inclination(link, v)
+        }
+        Kind::Stroke(cyl) => {
+            let v = match cyl {
+                Cylinder::Boom => decode_boom_stroke(payload)?,
+                Cylinder::Arm => decode_arm_stroke(payload)?,
+                Cylinder::Tilt => decode_tilt_stroke(payload)?,
+            };
+            Message::Stroke(cyl, v)
+        }
+        Kind::Joystick => Message::Joystick(decode_joystick(payload)?),
+        Kind::ValveCmd => Message::ValveCommand(decode_valve_cmd(payload, frame.id)?),
+        Kind::ValveStatus => Message::ValveStatus(decode_valve_status(payload)?),
+        Kind::DaemonStatus => Message::DaemonStatus(decode_daemon_status(payload)?),
+        Kind::DaemonTracking => Message::DaemonTracking(decode_daemon_tracking(payload)?),
+        Kind::DaemonSetpoints => Message::DaemonSetpoints(decode_daemon_setpoints(payload)?),
+        Kind::Dm1 => Message::Dm1(decode_dm1(payload)?),
+        Kind::SimSync => Message::SimSync(decode_sim_sync(payload)?),
+        Kind::SimFaultCmd => Message::SimFaultCmd(decode_sim_fault_cmd(payload)?),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn addrs() -> Addresses {
+        Addresses::default()
+    }
+
+    #[test]
+    fn ids_are_the_dbc_ids_with_default_addresses() {
+        let s = Stroke {
+            position_mm: 1.0,
+            speed_mm_per_s: 0.0,
+            status: StrokeStatus::Ok,
+            error_code: 0,
+            counter: 0,
+        };
+        for (cyl, spec) in [
+            (Cylinder::Boom, &spec::boom_stroke::MESSAGE),
+            (Cylinder::Arm, &spec::arm_stroke::MESSAGE),
+            (Cylinder::Tilt, &spec::tilt_stroke::MESSAGE),
+        ] {
+            let f = encode(&Message::Stroke(cyl, s), &addrs()).unwrap();
+            assert_eq!(f.id, spec.id);
+        }
+        for spec in spec::ALL {
+            assert_eq!(j1939::id(spec.priority, spec.pgn, spec.default_sa), spec.id);
+        }
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp, reason = "whole mA are exact in f64")]
+    fn valve_command_round_trip_and_checksum() {
+        let cmd = ValveCommand {
+            current_ma: [412.4, -1200.6, 0.0],
+            enabled: [true, true, false],
+            counter: 9,
+        };
+        let f = encode(&Message::ValveCommand(cmd), &addrs()).unwrap();
+        let data7 = f.data.get(..7).unwrap();
+        assert_eq!(f.data[7] & 0x0F, 9);
+        assert_eq!(f.data[7] >> 4, j1939::checksum(f.id, data7, 9));
+        // Bits 54 and 55 are reserved: sent as 1.
+        assert_eq!(f.data[6] & 0xC0, 0xC0);
+        let Message::ValveCommand(back) = decode(&f, &addrs()).unwrap() else {
+            panic!("not a valve command");
+        };
+        assert_eq!(back.current_ma, [412.0, -1201.0, 0.0]);
+        assert_eq!(back.enabled, cmd.enabled);
+        assert_eq!(back.counter, 9);
+    }
+
+    #[test]
+    fn negative_24_bit_signal_is_sign_extended() {
+        let st = DaemonStatus {
+            mode: DaemonMode::Feed,
+            counter: 3,
+            active_fault: 0,
+            feed_coordinate_mm: -1234.5,
+            feed_rate_mm_per_s: -12.34,
+            reach_status: ReachStatus::Ok,
+            enable_held: true,
+            joystick_neutral: false,
+            aligned: true,
+            valves_enabled: true,
+        };
+        let f = encode(&Message::DaemonStatus(st), &addrs()).unwrap();
+        assert_eq!(decode(&f, &addrs()).unwrap(), Message::DaemonStatus(st));
+    }
+
+    #[test]
+    fn joystick_direction_from_status_bits() {
+        let js = JoystickState {
+            feed_axis: -0.5,
+            boom_axis: 0.25,
+            feed_neutral: false,
+            boom_neutral: false,
+            enable: Button::Pressed,
+        };
+        let f = encode(&Message::Joystick(js), &addrs()).unwrap();
+        // Y back/negative status (bits 18..20) = 1, forward (20..22) = 0.
+        assert_eq!((f.data[2] >> 2) & 0x3, 1);
+        assert_eq!((f.data[2] >> 4) & 0x3, 0);
+        assert_eq!(decode(&f, &addrs()).unwrap(), Message::Joystick(js));
+    }
+}
