@@ -1,0 +1,542 @@
+//! Bad frames and bad values get a typed error, never a panic: one test per error kind.
+//!
+//! Frames are built from valid encodings with single signals overwritten at the bit position
+//! the DBC gives (`SignalSpec::start_bit`/`bits`), written here independently of the
+//! generated code.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
+
+use proptest::prelude::*;
+use sheetpiler::can::spec::{self, SignalSpec};
+use sheetpiler::can::{
+    Addresses, Button, CounterError, CounterStep, Cylinder, DecodeError, Dm1, Dm1Lamps,
+    EncodeError, FigureOfMerit, Frame, Inclination, JoystickState, Link, Message, RxCounter,
+    Stroke, StrokeStatus, ValveCommand, decode, encode, j1939,
+};
+
+fn addrs() -> Addresses {
+    Addresses::default()
+}
+
+/// Little-endian (Intel) bit write of `raw` into `data`, as the DBC defines it.
+fn put(data: &mut [u8; 8], sig: &SignalSpec, raw: u64) {
+    for i in 0..sig.bits {
+        let bit = (sig.start_bit + i) as usize;
+        let mask = 1u8 << (bit % 8);
+        if (raw >> i) & 1 == 1 {
+            data[bit / 8] |= mask;
+        } else {
+            data[bit / 8] &= !mask;
+        }
+    }
+}
+
+fn with(frame: Frame, sig: &SignalSpec, raw: u64) -> Frame {
+    let mut f = frame;
+    put(&mut f.data, sig, raw);
+    f
+}
+
+fn incl_frame() -> Frame {
+    let v = Inclination {
+        pitch_deg: 12.5,
+        roll_deg: -3.0,
+        pitch_compensation: 1,
+        pitch_fom: FigureOfMerit::FullyFunctional,
+        roll_fom: FigureOfMerit::FullyFunctional,
+        latency_ms: 2.0,
+    };
+    encode(&Message::Inclination(Link::Boom, v), &addrs()).unwrap()
+}
+
+fn stroke(counter: u8) -> Stroke {
+    Stroke {
+        position_mm: 812.34,
+        speed_mm_per_s: -41.0,
+        status: StrokeStatus::Ok,
+        error_code: 0,
+        counter,
+    }
+}
+
+fn stroke_frame() -> Frame {
+    encode(&Message::Stroke(Cylinder::Boom, stroke(5)), &addrs()).unwrap()
+}
+
+fn joystick() -> JoystickState {
+    JoystickState {
+        feed_axis: 0.5,
+        boom_axis: -0.25,
+        feed_neutral: false,
+        boom_neutral: false,
+        enable: Button::Pressed,
+    }
+}
+
+fn joystick_frame() -> Frame {
+    encode(&Message::Joystick(joystick()), &addrs()).unwrap()
+}
+
+fn valve_cmd_frame() -> Frame {
+    let v = ValveCommand {
+        current_ma: [600.0, -450.0, 0.0],
+        enabled: [true, true, false],
+        counter: 7,
+    };
+    encode(&Message::ValveCommand(v), &addrs()).unwrap()
+}
+
+#[test]
+fn unknown_pgn() {
+    let f = Frame::new(j1939::id(6, 0xFF99, 0xA0), &[0xFF; 8]).unwrap();
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::UnknownId {
+            id: f.id,
+            pgn: 0xFF99
+        })
+    );
+}
+
+#[test]
+fn wrong_source_address() {
+    let mut f = incl_frame();
+    f.id = j1939::id(3, spec::boom_incl::MESSAGE.pgn, 0x93);
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::WrongSourceAddress { sa: 0x93, .. })
+    ));
+    // A valve command that claims to come from the valve driver.
+    let mut f = valve_cmd_frame();
+    f.id = j1939::id(3, spec::valve_cmd::MESSAGE.pgn, addrs().valve_driver);
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::WrongSourceAddress {
+            message: "ValveCmd",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn configured_addresses_are_used_both_ways() {
+    let custom = Addresses {
+        arm_incl: 0x95,
+        ..addrs()
+    };
+    let v = Inclination {
+        pitch_deg: 1.0,
+        roll_deg: 0.0,
+        pitch_compensation: 0,
+        pitch_fom: FigureOfMerit::Degraded,
+        roll_fom: FigureOfMerit::Error,
+        latency_ms: 0.0,
+    };
+    let f = encode(&Message::Inclination(Link::Arm, v), &custom).unwrap();
+    assert_eq!(j1939::source_address(f.id), 0x95);
+    assert!(matches!(
+        decode(&f, &custom),
+        Ok(Message::Inclination(Link::Arm, _))
+    ));
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::WrongSourceAddress { sa: 0x95, .. })
+    ));
+}
+
+#[test]
+fn priority_is_ignored_on_receipt() {
+    let mut f = stroke_frame();
+    f.id = j1939::id(7, spec::boom_stroke::MESSAGE.pgn, addrs().boom_stroke);
+    assert!(decode(&f, &addrs()).is_ok());
+}
+
+#[test]
+fn wrong_length() {
+    let good = stroke_frame();
+    for len in [0usize, 1, 7] {
+        let f = Frame::new(good.id, &good.data[..len]).unwrap();
+        assert_eq!(
+            decode(&f, &addrs()),
+            Err(DecodeError::WrongLength {
+                message: "BoomStroke",
+                expected: 8,
+                got: len
+            })
+        );
+    }
+}
+
+#[test]
+fn out_of_range_raw_values() {
+    // Position 2000.01 mm: above the DBC maximum, not a J1939 code.
+    let f = with(stroke_frame(), &spec::boom_stroke::POSITION, 200_001);
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::OutOfRange {
+            message: "BoomStroke",
+            signal: "Position",
+            raw: 200_001
+        })
+    );
+    // Signed: valve current −1501 mA (two's complement in 16 bits).
+    let f = with(
+        valve_cmd_frame(),
+        &spec::valve_cmd::ARM_CURRENT,
+        u64::from((-1501i16).cast_unsigned()),
+    );
+    let f = reseal(f);
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::OutOfRange {
+            message: "ValveCmd",
+            signal: "ArmCurrent",
+            raw: -1501
+        })
+    );
+}
+
+/// Recomputes the ValveCmd checksum after a test changed the payload.
+fn reseal(mut f: Frame) -> Frame {
+    let counter = f.data[7] & 0x0F;
+    let sum = j1939::checksum(f.id, &f.data[..7], counter);
+    put(&mut f.data, &spec::valve_cmd::MESSAGE_CHECKSUM, u64::from(sum));
+    f
+}
+
+#[test]
+fn value_missing_from_value_table() {
+    let f = with(stroke_frame(), &spec::boom_stroke::STATUS, 7);
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::UndefinedValue {
+            message: "BoomStroke",
+            signal: "Status",
+            raw: 7
+        })
+    );
+}
+
+#[test]
+fn reserved_bits_must_be_one() {
+    // Byte 8 of the stroke frame is reserved.
+    assert_eq!(spec::boom_stroke::MESSAGE.reserved_mask[7], 0xFF);
+    assert_eq!(stroke_frame().data[7], 0xFF);
+    let mut f = stroke_frame();
+    f.data[7] = 0x7F;
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::ReservedBits {
+            message: "BoomStroke"
+        })
+    );
+    // ValveCmd bits 54 and 55.
+    let mut f = valve_cmd_frame();
+    f.data[6] &= !0x80;
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::ReservedBits {
+            message: "ValveCmd"
+        })
+    );
+}
+
+#[test]
+fn bad_checksum() {
+    let good = valve_cmd_frame();
+    let mut f = good;
+    f.data[0] ^= 0x01;
+    let expected = j1939::checksum(f.id, &f.data[..7], 7);
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::BadChecksum {
+            expected,
+            got: good.data[7] >> 4
+        })
+    );
+}
+
+#[test]
+fn every_single_bit_flip_of_a_valve_command_is_rejected() {
+    let good = valve_cmd_frame();
+    assert!(decode(&good, &addrs()).is_ok());
+    for bit in 0..64 {
+        let mut f = good;
+        f.data[bit / 8] ^= 1 << (bit % 8);
+        assert!(decode(&f, &addrs()).is_err(), "flip of bit {bit} accepted");
+    }
+    // The checksum covers every identifier byte: the same payload under another priority
+    // is rejected.
+    let mut f = good;
+    f.id = j1939::id(6, spec::valve_cmd::MESSAGE.pgn, addrs().daemon);
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::BadChecksum { .. })
+    ));
+}
+
+#[test]
+fn not_available_and_error_codes() {
+    let f = with(incl_frame(), &spec::boom_incl::PITCH_ANGLE, 0xFF_FFFF);
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::NotAvailable {
+            message: "BoomIncl",
+            signal: "PitchAngle"
+        })
+    );
+    let f = with(incl_frame(), &spec::boom_incl::ROLL_ANGLE, 0xFE_0001);
+    assert_eq!(
+        decode(&f, &addrs()),
+        Err(DecodeError::ErrorIndicated {
+            message: "BoomIncl",
+            signal: "RollAngle"
+        })
+    );
+    let f = with(joystick_frame(), &spec::joystick::Y_AXIS_POSITION, 1023);
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::NotAvailable {
+            signal: "YAxisPosition",
+            ..
+        })
+    ));
+    let f = with(joystick_frame(), &spec::joystick::X_AXIS_NEUTRAL_STATUS, 2);
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::ErrorIndicated {
+            signal: "XAxisNeutralStatus",
+            ..
+        })
+    ));
+    let f = reseal(with(valve_cmd_frame(), &spec::valve_cmd::TILT_ENABLE, 3));
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::NotAvailable {
+            signal: "TiltEnable",
+            ..
+        })
+    ));
+    // A FOM of Error is data, not a decode error: the receiver decides.
+    let f = with(incl_frame(), &spec::boom_incl::PITCH_FIGURE_OF_MERIT, 2);
+    let Ok(Message::Inclination(_, v)) = decode(&f, &addrs()) else {
+        panic!("FOM error must decode");
+    };
+    assert_eq!(v.pitch_fom, FigureOfMerit::Error);
+    // So is the enable button's error state.
+    let f = with(joystick_frame(), &spec::joystick::BUTTON1, 2);
+    let Ok(Message::Joystick(js)) = decode(&f, &addrs()) else {
+        panic!("button error must decode");
+    };
+    assert_eq!(js.enable, Button::Error);
+}
+
+#[test]
+fn inconsistent_joystick_bits() {
+    // Forward and back both set.
+    let f = with(
+        joystick_frame(),
+        &spec::joystick::Y_AXIS_BACK_NEGATIVE_STATUS,
+        1,
+    );
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::Inconsistent { .. })
+    ));
+    // Neutral switch with 50 % deflection.
+    let f = with(joystick_frame(), &spec::joystick::Y_AXIS_NEUTRAL_STATUS, 1);
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::Inconsistent { .. })
+    ));
+    // Deflection without a direction.
+    let f = with(
+        joystick_frame(),
+        &spec::joystick::X_AXIS_LEFT_NEGATIVE_STATUS,
+        0,
+    );
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::Inconsistent { .. })
+    ));
+    // Within the 2 % tolerance the neutral switch may be set.
+    let small = JoystickState {
+        feed_axis: 0.015,
+        feed_neutral: true,
+        ..joystick()
+    };
+    let f = encode(&Message::Joystick(small), &addrs()).unwrap();
+    assert!(decode(&f, &addrs()).is_ok());
+}
+
+#[test]
+fn dm1_old_conversion_method_is_rejected() {
+    let dm1 = Dm1 {
+        lamps: Dm1Lamps::OFF,
+        spn: 520_192,
+        fmi: 12,
+        occurrence_count: 1,
+    };
+    let good = encode(&Message::Dm1(dm1), &addrs()).unwrap();
+    assert_eq!(decode(&good, &addrs()), Ok(Message::Dm1(dm1)));
+    let f = with(good, &spec::dm1::DTC1_SPN_CONVERSION_METHOD, 1);
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::Inconsistent { message: "DM1", .. })
+    ));
+}
+
+#[test]
+fn stale_and_repeated_counters() {
+    let mut rx = RxCounter::new(3);
+    let step = |rx: &mut RxCounter, counter: u8| {
+        let f = encode(&Message::Stroke(Cylinder::Boom, stroke(counter)), &addrs()).unwrap();
+        let Ok(Message::Stroke(_, s)) = decode(&f, &addrs()) else {
+            panic!("stroke frame must decode");
+        };
+        rx.accept(s.counter)
+    };
+    assert_eq!(step(&mut rx, 4), Ok(CounterStep::First));
+    assert_eq!(step(&mut rx, 5), Ok(CounterStep::Next));
+    assert_eq!(
+        step(&mut rx, 5),
+        Err(CounterError::Repeated { counter: 5 })
+    );
+    assert_eq!(step(&mut rx, 7), Ok(CounterStep::Gap(2)));
+    assert_eq!(
+        step(&mut rx, 6),
+        Err(CounterError::Stale {
+            last: 7,
+            got: 6,
+            window: 3
+        })
+    );
+    assert_eq!(
+        step(&mut rx, 11),
+        Err(CounterError::Stale {
+            last: 6,
+            got: 11,
+            window: 3
+        })
+    );
+}
+
+#[test]
+fn encode_rejects_bad_values_without_clamping() {
+    let a = addrs();
+    let nan = Stroke {
+        position_mm: f64::NAN,
+        ..stroke(0)
+    };
+    assert!(matches!(
+        encode(&Message::Stroke(Cylinder::Arm, nan), &a),
+        Err(EncodeError::NotFinite {
+            signal: "Position",
+            ..
+        })
+    ));
+    let inf = ValveCommand {
+        current_ma: [0.0, f64::NEG_INFINITY, 0.0],
+        enabled: [true; 3],
+        counter: 0,
+    };
+    assert!(matches!(
+        encode(&Message::ValveCommand(inf), &a),
+        Err(EncodeError::NotFinite { .. })
+    ));
+    let big = ValveCommand {
+        current_ma: [1500.4, 0.0, 0.0],
+        enabled: [true; 3],
+        counter: 0,
+    };
+    assert!(matches!(
+        encode(&Message::ValveCommand(big), &a),
+        Err(EncodeError::OutOfRange {
+            signal: "BoomCurrent",
+            ..
+        })
+    ));
+    let counter = Stroke {
+        counter: 16,
+        ..stroke(0)
+    };
+    assert!(matches!(
+        encode(&Message::Stroke(Cylinder::Tilt, counter), &a),
+        Err(EncodeError::OutOfRange {
+            signal: "MessageCounter",
+            ..
+        })
+    ));
+    let js = JoystickState {
+        feed_axis: 1.2,
+        ..joystick()
+    };
+    assert!(matches!(
+        encode(&Message::Joystick(js), &a),
+        Err(EncodeError::OutOfRange { .. })
+    ));
+    let js = JoystickState {
+        boom_axis: -0.3,
+        boom_neutral: true,
+        ..joystick()
+    };
+    assert!(matches!(
+        encode(&Message::Joystick(js), &a),
+        Err(EncodeError::Inconsistent { .. })
+    ));
+    let dm1 = Dm1 {
+        lamps: Dm1Lamps::OFF,
+        spn: 1 << 19,
+        fmi: 0,
+        occurrence_count: 0,
+    };
+    assert!(matches!(
+        encode(&Message::Dm1(dm1), &a),
+        Err(EncodeError::OutOfRange { signal: "SPN", .. })
+    ));
+    let comp = Inclination {
+        pitch_deg: 0.0,
+        roll_deg: 0.0,
+        pitch_compensation: 4,
+        pitch_fom: FigureOfMerit::FullyFunctional,
+        roll_fom: FigureOfMerit::FullyFunctional,
+        latency_ms: 0.0,
+    };
+    assert!(matches!(
+        encode(&Message::Inclination(Link::Boom, comp), &a),
+        Err(EncodeError::OutOfRange { .. })
+    ));
+}
+
+/// Known identifiers, so random payloads reach the signal checks and not only `UnknownId`.
+fn known_ids() -> Vec<u32> {
+    spec::ALL.iter().map(|m| m.id).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 4096, ..ProptestConfig::default() })]
+
+    /// Arbitrary frames decode to a message or a typed error, never a panic; a frame that
+    /// decodes has the DBC length and a configured sender.
+    #[test]
+    fn arbitrary_frames_never_panic(
+        pick in any::<proptest::sample::Index>(),
+        random_id in 0u32..=0x1FFF_FFFF,
+        use_known in any::<bool>(),
+        len in 0usize..=8,
+        data in any::<[u8; 8]>(),
+    ) {
+        let ids = known_ids();
+        let id = if use_known { ids[pick.index(ids.len())] } else { random_id };
+        let f = Frame::new(id, &data[..len]).unwrap();
+        if let Ok(msg) = decode(&f, &addrs()) {
+            prop_assert_eq!(usize::from(f.len), msg.spec().size);
+            prop_assert_eq!(j1939::source_address(f.id), msg.source_address(&addrs()));
+            prop_assert_eq!(j1939::pgn(f.id), msg.spec().pgn);
+        }
+    }
+}
