@@ -473,6 +473,7 @@ impl Linkage {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // exact limits and zeros are the point of these checks
 mod tests {
     use super::*;
 

@@ -392,6 +392,7 @@ impl JointTransform {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // exact limits and zeros are the point of these checks
 mod tests {
     use super::*;
 

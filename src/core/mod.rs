@@ -1,15 +1,34 @@
 //! The pure control core: plain values in, plain values out; no I/O, no clock, no async.
 //!
 //! # Module map
+//! - [`config`]: [`ControllerConfig`] (serde, `deny_unknown_fields`), its validation with
+//!   key-path errors, and the notes' test geometry as `Default`.
 //! - [`geometry`]: forward kinematics (eqs 5, 6), absolute ↔ relative angles, the line frame
 //!   (E_d, D_d, s, d), the line-constrained inverse kinematics (eq 11 and the corrected
 //!   eq 13), the eq 7 follower and the inverse Jacobian.
 //! - [`joint`]: cylinder joints, angle ↔ length (eq 9 and the corrected eq 10), behind the
 //!   [`joint::JointTransform`] type.
+//! - [`hydraulics`]: cylinder end stops and areas; the valve flow law (eqs 3, 4) inverted at
+//!   a nominal pressure drop and the coil current map (dead band, saturation, polarity).
+//! - [`pid`]: the discrete PID of eq 2 (filtered derivative, saturation, anti-windup,
+//!   bumpless engagement) and the depth gain schedule.
+//! - [`reach`]: the typed cycle status [`Reachability`] and the joint/sensor/command names.
+//! - [`controller`]: [`Controller::step`], both assisted laws (angular space: Align, Feed;
+//!   actuator space: SemiAuto), feed-forward and output limiting.
+//! - [`supervisor`]: the safety supervisor state machine.
 //!
 //! Conventions and corrections follow the project's kinematics notes: world frame at the
 //! boom-foot pin, angles CCW from +x, θ2 = −(φ1 + φ2) clockwise for the angular-space law.
 
+pub mod config;
+pub mod controller;
 pub mod geometry;
+pub mod hydraulics;
 pub mod joint;
+pub mod pid;
+pub mod reach;
 pub mod supervisor;
+
+pub use config::{ConfigError, ControllerConfig};
+pub use controller::{ControlInput, ControlOutput, Controller, Measurement, Mode, Setpoints};
+pub use reach::{Command, Joint, Reachability, Sensor, UnreachableReason};

@@ -1,0 +1,717 @@
+//! Configuration of the control core: the machine geometry (described once), the hydraulics,
+//! the servo loops and the feed, reachability and alignment limits.
+//!
+//! The types derive serde with `deny_unknown_fields` so the daemon's TOML embeds them
+//! directly. Angles are given in degrees (`_deg`), lengths in m, bores in mm, flows in L/min,
+//! pressures in bar and currents in mA, as a machine maker writes them; the core converts to SI
+//! once, at construction. [`ControllerConfig::default`] is the test geometry of the kinematics
+//! notes (§a), not a real machine.
+
+use serde::{Deserialize, Serialize};
+
+use crate::core::joint::{CylinderJoint, JointTransform, PinSide};
+
+/// An invalid configuration value; the message names the key path and the allowed range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// A number lies outside its allowed range (or is not finite).
+    #[error("{key} = {value} is out of range; allowed {allowed}")]
+    OutOfRange {
+        /// Key path, e.g. `joints.boom.phi_max_deg`.
+        key: String,
+        /// The value found.
+        value: f64,
+        /// The allowed range, in words.
+        allowed: String,
+    },
+    /// Values that are each valid but do not fit together (geometry, ordering).
+    #[error("{key}: {reason}")]
+    Inconsistent {
+        /// Key path of the section or value at fault.
+        key: String,
+        /// What does not fit.
+        reason: String,
+    },
+}
+
+/// The whole core configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Link lengths.
+    pub linkage: LinkageConfig,
+    /// Cylinder joints: boom (0), arm (1), piler tilt (2).
+    pub joints: JointsConfig,
+    /// Proportional valve data per channel, same indexing.
+    pub valves: ValvesConfig,
+    /// Servo loop gains.
+    pub pid: PidSetConfig,
+    /// Velocity feed-forward switch.
+    pub feed_forward: FeedForwardConfig,
+    /// Feed-rate and stroke limits of the angular-space law.
+    pub feed: FeedConfig,
+    /// The actuator-space (semi-automatic) mode's boom lever mapping.
+    pub semi_auto: SemiAutoConfig,
+    /// Margins of the reachability report.
+    pub reach: ReachConfig,
+    /// Alignment phase tolerances.
+    pub alignment: AlignmentConfig,
+    /// Longest accepted cycle time, s; a larger or non-positive dt is an invalid command.
+    pub max_dt_s: f64,
+}
+
+/// Link lengths, pin centre to pin centre.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkageConfig {
+    /// Boom length l1 (foot pin → boom/arm pin), m.
+    pub l1_m: f64,
+    /// Arm length l2 (boom/arm pin → boom end P), m.
+    pub l2_m: f64,
+}
+
+/// The three cylinder joints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointsConfig {
+    /// Boom joint (φ1, turret → boom).
+    pub boom: JointConfig,
+    /// Arm joint (φ2, boom → arm).
+    pub arm: JointConfig,
+    /// Piler tilt joint (φ3, arm → piler); a direct cylinder for now.
+    pub tilt: JointConfig,
+}
+
+/// One joint's pins, working range and cylinder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointConfig {
+    /// Pin A on the proximal element, in the proximal frame, from the joint axis, m.
+    pub pin_a_m: [f64; 2],
+    /// Pin B on the distal element, in the distal frame, from the joint axis, m.
+    pub pin_b_m: [f64; 2],
+    /// σ = +1 or −1 (orientation of the pin triangle); absent = chosen from the geometry.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<i8>,
+    /// Lower end of the working range of the relative joint angle, degrees.
+    pub phi_min_deg: f64,
+    /// Upper end of the working range, degrees.
+    pub phi_max_deg: f64,
+    /// The cylinder acting on this joint.
+    pub cylinder: CylinderConfig,
+}
+
+/// Cylinder stroke, end stops and areas.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderConfig {
+    /// Pin-to-pin length when fully retracted, m.
+    pub retracted_m: f64,
+    /// Stroke, m (fully extended = retracted + stroke).
+    pub stroke_m: f64,
+    /// Distance from each end stop inside which the reach report warns and the feed stops, m.
+    pub end_margin_m: f64,
+    /// Piston bore, mm.
+    pub bore_mm: f64,
+    /// Rod diameter, mm.
+    pub rod_mm: f64,
+    /// Number of identical cylinders in parallel (the boom has 2).
+    pub count: u32,
+}
+
+/// Valve data for the three channels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValvesConfig {
+    /// Boom valve (channel 0).
+    pub boom: ValveConfig,
+    /// Arm valve (channel 1).
+    pub arm: ValveConfig,
+    /// Piler tilt valve (channel 2).
+    pub tilt: ValveConfig,
+}
+
+/// One proportional valve: flow law data (eqs 3, 4) and the coil's current characteristic.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValveConfig {
+    /// Nominal flow per metering edge at full spool and `dp_nom_bar`, L/min.
+    pub q_nom_l_per_min: f64,
+    /// Pressure drop per edge at which `q_nom_l_per_min` is rated, bar.
+    pub dp_nom_bar: f64,
+    /// Pressure drop per edge assumed by the feed-forward when it inverts the flow law, bar.
+    pub dp_ff_bar: f64,
+    /// Coil current at which flow starts (dead band edge), mA.
+    pub deadband_ma: f64,
+    /// Coil current for full flow, mA.
+    pub full_flow_ma: f64,
+    /// Hard limit on the commanded current magnitude, mA.
+    pub limit_ma: f64,
+    /// Sign of the current (+1/−1) that increases the joint angle. With the bus convention
+    /// "positive current extends the cylinder" it equals the sign of ∂z/∂φ (−σ).
+    pub polarity: i8,
+    /// Below this spool fraction the dead-band jump is replaced by a linear ramp from 0, so a
+    /// small command gives a small current instead of chattering across the dead band (0..0.2).
+    pub ramp_fraction: f64,
+}
+
+/// PID gains of all loops, with an optional depth schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidSetConfig {
+    /// Angular-space loops; errors in rad, output a spool fraction (gains per rad).
+    pub angular: AngularLoopsConfig,
+    /// Actuator-space loops (stroke sensors); errors in m, output a spool fraction (per m).
+    pub actuator: ActuatorLoopsConfig,
+    /// Gain scale over pile depth, piecewise linear, held constant outside; empty = no
+    /// scheduling. Depths strictly increasing.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub depth_schedule: Vec<GainPoint>,
+}
+
+/// Loops of the angular-space law.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AngularLoopsConfig {
+    /// θ1 loop (boom valve).
+    pub boom: PidConfig,
+    /// θ2 loop (arm valve).
+    pub arm: PidConfig,
+    /// θ loop (tilt valve).
+    pub tilt: PidConfig,
+}
+
+/// Loops of the actuator-space law (the boom is the operator's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorLoopsConfig {
+    /// Arm cylinder length loop.
+    pub arm: PidConfig,
+    /// Tilt cylinder length loop.
+    pub tilt: PidConfig,
+}
+
+/// Gains of one discrete PID (eq 2). The output is a valve spool fraction (−1..1, positive
+/// increases the loop's variable); gains are per unit of the loop's error (rad or m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidConfig {
+    /// Proportional gain, per error unit.
+    pub kp: f64,
+    /// Integral gain, per error unit and second.
+    pub ki_per_s: f64,
+    /// Derivative gain, s per error unit.
+    pub kd_s: f64,
+    /// Time constant of the first-order derivative filter, s (> 0).
+    pub tf_s: f64,
+    /// Output saturation (spool fraction, 0 < u_max ≤ 1), including the feed-forward share.
+    pub u_max: f64,
+}
+
+/// One point of the depth gain schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainPoint {
+    /// Pile depth, m.
+    pub depth_m: f64,
+    /// Factor applied to all gains at that depth (K̃ = c·K).
+    pub scale: f64,
+}
+
+/// Velocity feed-forward switch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeedForwardConfig {
+    /// On: ḋ·E_d is mapped to valve commands and added to the PID outputs. Off: the paper's
+    /// PID-only law.
+    pub enabled: bool,
+}
+
+/// Limits of the feed of the angular-space law.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeedConfig {
+    /// Most negative feed rate (withdrawal), m/s (≤ 0).
+    pub d_dot_min_m_per_s: f64,
+    /// Largest feed rate (into the ground), m/s (> 0).
+    pub d_dot_max_m_per_s: f64,
+    /// Feed range from the captured start d_i: d − d_i ∈ [0, max_stroke_m], m.
+    pub max_stroke_m: f64,
+    /// Largest accepted |θd|, degrees.
+    pub theta_d_max_deg: f64,
+}
+
+/// Boom lever mapping of the actuator-space (semi-automatic) mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SemiAutoConfig {
+    /// Boom spool fraction at full lever (lever +1 raises the boom), 0..1.
+    pub boom_lever_gain: f64,
+}
+
+/// Margins of the reachability report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReachConfig {
+    /// Minimum 1 − |arccos argument of eq 11|: how far from fully stretched or folded the arm
+    /// must stay (0..0.5).
+    pub stretch_margin: f64,
+    /// The arm's component along the line, as a fraction of l2, below which the
+    /// arm-perpendicular branch point is reported (0..0.5).
+    pub branch_margin: f64,
+    /// How far ahead along the feed the branch point is looked for, m.
+    pub branch_lookahead_m: f64,
+}
+
+/// Alignment phase tolerances.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlignmentConfig {
+    /// |θd − θ| below which the piler counts as aligned, degrees.
+    pub tol_deg: f64,
+    /// Once aligned, |θd − θ| above which it no longer is (hysteresis, ≥ tol_deg), degrees.
+    pub hold_tol_deg: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        let polar = |r: f64, deg: f64| [r * deg.to_radians().cos(), r * deg.to_radians().sin()];
+        let valve = |polarity| ValveConfig {
+            q_nom_l_per_min: 90.0,
+            dp_nom_bar: 35.0,
+            dp_ff_bar: 35.0,
+            deadband_ma: 400.0,
+            full_flow_ma: 1200.0,
+            limit_ma: 1200.0,
+            polarity,
+            ramp_fraction: 0.02,
+        };
+        let pid = |kp: f64, ki_per_s: f64| PidConfig {
+            kp,
+            ki_per_s,
+            kd_s: 0.0,
+            tf_s: 0.05,
+            u_max: 1.0,
+        };
+        Self {
+            linkage: LinkageConfig {
+                l1_m: 5.70,
+                l2_m: 2.90,
+            },
+            joints: JointsConfig {
+                boom: JointConfig {
+                    pin_a_m: [0.40, -1.05],
+                    pin_b_m: [2.70, -0.25],
+                    sigma: None,
+                    phi_min_deg: -25.0,
+                    phi_max_deg: 60.0,
+                    cylinder: CylinderConfig {
+                        retracted_m: 1.93,
+                        stroke_m: 1.58,
+                        end_margin_m: 0.02,
+                        bore_mm: 120.0,
+                        rod_mm: 85.0,
+                        count: 2,
+                    },
+                },
+                arm: JointConfig {
+                    pin_a_m: [-2.45, 0.80],
+                    pin_b_m: polar(0.80, 166.0),
+                    sigma: None,
+                    phi_min_deg: -160.0,
+                    phi_max_deg: -30.0,
+                    cylinder: CylinderConfig {
+                        retracted_m: 1.85,
+                        stroke_m: 1.52,
+                        end_margin_m: 0.02,
+                        bore_mm: 135.0,
+                        rod_mm: 95.0,
+                        count: 1,
+                    },
+                },
+                tilt: JointConfig {
+                    pin_a_m: [-2.00, 0.35],
+                    pin_b_m: polar(0.50, 15.0),
+                    sigma: None,
+                    phi_min_deg: -20.0,
+                    phi_max_deg: 150.0,
+                    cylinder: CylinderConfig {
+                        retracted_m: 1.50,
+                        stroke_m: 1.07,
+                        end_margin_m: 0.02,
+                        bore_mm: 115.0,
+                        rod_mm: 80.0,
+                        count: 1,
+                    },
+                },
+            },
+            valves: ValvesConfig {
+                boom: valve(1),
+                arm: valve(-1),
+                tilt: valve(-1),
+            },
+            pid: PidSetConfig {
+                angular: AngularLoopsConfig {
+                    boom: pid(20.0, 4.0),
+                    arm: pid(10.0, 2.0),
+                    tilt: pid(5.0, 1.0),
+                },
+                actuator: ActuatorLoopsConfig {
+                    arm: pid(20.0, 4.0),
+                    tilt: pid(15.0, 3.0),
+                },
+                depth_schedule: Vec::new(),
+            },
+            feed_forward: FeedForwardConfig { enabled: true },
+            feed: FeedConfig {
+                d_dot_min_m_per_s: -0.1,
+                d_dot_max_m_per_s: 0.1,
+                max_stroke_m: 1.5,
+                theta_d_max_deg: 20.0,
+            },
+            semi_auto: SemiAutoConfig {
+                boom_lever_gain: 0.5,
+            },
+            reach: ReachConfig {
+                stretch_margin: 0.01,
+                branch_margin: 0.05,
+                branch_lookahead_m: 0.1,
+            },
+            alignment: AlignmentConfig {
+                tol_deg: 0.2,
+                hold_tol_deg: 0.5,
+            },
+            max_dt_s: 0.1,
+        }
+    }
+}
+
+/// Checks that `value` is finite and inside [lo, hi] (or (lo, hi] with `lo_open`).
+fn check(key: &str, value: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
+    let above = if lo_open { value > lo } else { value >= lo };
+    if value.is_finite() && above && value <= hi {
+        Ok(())
+    } else {
+        let open = if lo_open { "(" } else { "[" };
+        Err(ConfigError::OutOfRange {
+            key: key.to_owned(),
+            value,
+            allowed: format!("{open}{lo}, {hi}]"),
+        })
+    }
+}
+
+impl JointConfig {
+    /// Builds the joint transform; `key` is the config path of this joint.
+    pub(crate) fn transform(&self, key: &str) -> Result<JointTransform, ConfigError> {
+        let side = match self.sigma {
+            None => None,
+            Some(1) => Some(PinSide::Positive),
+            Some(-1) => Some(PinSide::Negative),
+            Some(other) => {
+                return Err(ConfigError::OutOfRange {
+                    key: format!("{key}.sigma"),
+                    value: f64::from(other),
+                    allowed: "+1 or -1 (or absent for automatic)".to_owned(),
+                });
+            }
+        };
+        CylinderJoint::from_pins_m(
+            self.pin_a_m,
+            self.pin_b_m,
+            side,
+            self.phi_min_deg.to_radians(),
+            self.phi_max_deg.to_radians(),
+        )
+        .map(JointTransform::Direct)
+        .map_err(|e| ConfigError::Inconsistent {
+            key: key.to_owned(),
+            reason: e.to_string(),
+        })
+    }
+
+    fn validate(&self, key: &str) -> Result<(), ConfigError> {
+        for (i, v) in self.pin_a_m.iter().chain(self.pin_b_m.iter()).enumerate() {
+            let name = if i < 2 { "pin_a_m" } else { "pin_b_m" };
+            check(&format!("{key}.{name}"), *v, -20.0, 20.0, false)?;
+        }
+        check(
+            &format!("{key}.phi_min_deg"),
+            self.phi_min_deg,
+            -360.0,
+            360.0,
+            false,
+        )?;
+        check(
+            &format!("{key}.phi_max_deg"),
+            self.phi_max_deg,
+            self.phi_min_deg,
+            self.phi_min_deg + 180.0,
+            true,
+        )?;
+        let c = &self.cylinder;
+        let ck = format!("{key}.cylinder");
+        check(&format!("{ck}.retracted_m"), c.retracted_m, 0.0, 20.0, true)?;
+        check(&format!("{ck}.stroke_m"), c.stroke_m, 0.0, 20.0, true)?;
+        check(
+            &format!("{ck}.end_margin_m"),
+            c.end_margin_m,
+            0.0,
+            0.25 * c.stroke_m,
+            false,
+        )?;
+        check(&format!("{ck}.bore_mm"), c.bore_mm, 0.0, 1000.0, true)?;
+        check(&format!("{ck}.rod_mm"), c.rod_mm, 0.0, c.bore_mm, false)?;
+        if c.rod_mm >= c.bore_mm {
+            return Err(ConfigError::OutOfRange {
+                key: format!("{ck}.rod_mm"),
+                value: c.rod_mm,
+                allowed: format!("[0, {}) (less than the bore)", c.bore_mm),
+            });
+        }
+        check(&format!("{ck}.count"), f64::from(c.count), 1.0, 8.0, false)?;
+        let t = self.transform(key)?;
+        // The working range must fit inside the cylinder's physical stroke.
+        let (lo, hi) = t.range_rad();
+        let (za, zb) = match (t.length_m(lo), t.length_m(hi)) {
+            (Ok(a), Ok(b)) => (a.min(b), a.max(b)),
+            _ => {
+                return Err(ConfigError::Inconsistent {
+                    key: key.to_owned(),
+                    reason: "cylinder length not computable over the working range".to_owned(),
+                });
+            }
+        };
+        let z_max = c.retracted_m + c.stroke_m;
+        if za < c.retracted_m || zb > z_max {
+            return Err(ConfigError::Inconsistent {
+                key: ck,
+                reason: format!(
+                    "working range needs z = {za:.4}..{zb:.4} m but the cylinder spans {:.4}..{z_max:.4} m",
+                    c.retracted_m
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl ValveConfig {
+    fn validate(&self, key: &str) -> Result<(), ConfigError> {
+        check(
+            &format!("{key}.q_nom_l_per_min"),
+            self.q_nom_l_per_min,
+            0.0,
+            2000.0,
+            true,
+        )?;
+        check(
+            &format!("{key}.dp_nom_bar"),
+            self.dp_nom_bar,
+            0.0,
+            500.0,
+            true,
+        )?;
+        check(
+            &format!("{key}.dp_ff_bar"),
+            self.dp_ff_bar,
+            0.0,
+            500.0,
+            true,
+        )?;
+        check(
+            &format!("{key}.full_flow_ma"),
+            self.full_flow_ma,
+            0.0,
+            5000.0,
+            true,
+        )?;
+        check(
+            &format!("{key}.deadband_ma"),
+            self.deadband_ma,
+            0.0,
+            self.full_flow_ma,
+            false,
+        )?;
+        if self.deadband_ma >= self.full_flow_ma {
+            return Err(ConfigError::OutOfRange {
+                key: format!("{key}.deadband_ma"),
+                value: self.deadband_ma,
+                allowed: format!("[0, {}) (below full_flow_ma)", self.full_flow_ma),
+            });
+        }
+        check(
+            &format!("{key}.limit_ma"),
+            self.limit_ma,
+            self.deadband_ma,
+            5000.0,
+            true,
+        )?;
+        if self.polarity != 1 && self.polarity != -1 {
+            return Err(ConfigError::OutOfRange {
+                key: format!("{key}.polarity"),
+                value: f64::from(self.polarity),
+                allowed: "+1 or -1".to_owned(),
+            });
+        }
+        check(
+            &format!("{key}.ramp_fraction"),
+            self.ramp_fraction,
+            0.0,
+            0.2,
+            false,
+        )
+    }
+}
+
+impl PidConfig {
+    fn validate(&self, key: &str) -> Result<(), ConfigError> {
+        check(&format!("{key}.kp"), self.kp, 0.0, 1e4, false)?;
+        check(&format!("{key}.ki_per_s"), self.ki_per_s, 0.0, 1e4, false)?;
+        check(&format!("{key}.kd_s"), self.kd_s, 0.0, 1e4, false)?;
+        check(&format!("{key}.tf_s"), self.tf_s, 0.0, 10.0, true)?;
+        check(&format!("{key}.u_max"), self.u_max, 0.0, 1.0, true)
+    }
+}
+
+impl ControllerConfig {
+    /// Checks every value and the geometry (pin angles in (0, π) over each working range,
+    /// working ranges inside the cylinder strokes). The error names the key path and the
+    /// allowed range.
+    ///
+    /// ```
+    /// use sheetpiler::core::config::ControllerConfig;
+    /// let mut cfg = ControllerConfig::default();
+    /// assert!(cfg.validate().is_ok());
+    /// cfg.joints.boom.phi_max_deg = 170.0;
+    /// let msg = cfg.validate().unwrap_err().to_string();
+    /// assert!(msg.contains("joints.boom"));
+    /// ```
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check("linkage.l1_m", self.linkage.l1_m, 0.0, 50.0, true)?;
+        check("linkage.l2_m", self.linkage.l2_m, 0.0, 50.0, true)?;
+        self.joints.boom.validate("joints.boom")?;
+        self.joints.arm.validate("joints.arm")?;
+        self.joints.tilt.validate("joints.tilt")?;
+        self.valves.boom.validate("valves.boom")?;
+        self.valves.arm.validate("valves.arm")?;
+        self.valves.tilt.validate("valves.tilt")?;
+        self.pid.angular.boom.validate("pid.angular.boom")?;
+        self.pid.angular.arm.validate("pid.angular.arm")?;
+        self.pid.angular.tilt.validate("pid.angular.tilt")?;
+        self.pid.actuator.arm.validate("pid.actuator.arm")?;
+        self.pid.actuator.tilt.validate("pid.actuator.tilt")?;
+        let mut prev_depth = f64::NEG_INFINITY;
+        for (i, p) in self.pid.depth_schedule.iter().enumerate() {
+            let key = format!("pid.depth_schedule[{i}]");
+            check(&format!("{key}.depth_m"), p.depth_m, 0.0, 100.0, false)?;
+            if p.depth_m <= prev_depth {
+                return Err(ConfigError::Inconsistent {
+                    key: format!("{key}.depth_m"),
+                    reason: "depths must be strictly increasing".to_owned(),
+                });
+            }
+            prev_depth = p.depth_m;
+            check(&format!("{key}.scale"), p.scale, 0.0, 10.0, true)?;
+        }
+        let f = &self.feed;
+        check(
+            "feed.d_dot_max_m_per_s",
+            f.d_dot_max_m_per_s,
+            0.0,
+            1.0,
+            true,
+        )?;
+        check(
+            "feed.d_dot_min_m_per_s",
+            f.d_dot_min_m_per_s,
+            -1.0,
+            0.0,
+            false,
+        )?;
+        check("feed.max_stroke_m", f.max_stroke_m, 0.0, 20.0, true)?;
+        check("feed.theta_d_max_deg", f.theta_d_max_deg, 0.0, 45.0, false)?;
+        check(
+            "semi_auto.boom_lever_gain",
+            self.semi_auto.boom_lever_gain,
+            0.0,
+            1.0,
+            false,
+        )?;
+        let r = &self.reach;
+        check("reach.stretch_margin", r.stretch_margin, 0.0, 0.5, false)?;
+        check("reach.branch_margin", r.branch_margin, 0.0, 0.5, false)?;
+        check(
+            "reach.branch_lookahead_m",
+            r.branch_lookahead_m,
+            0.0,
+            5.0,
+            false,
+        )?;
+        let a = &self.alignment;
+        check("alignment.tol_deg", a.tol_deg, 0.0, 10.0, true)?;
+        check(
+            "alignment.hold_tol_deg",
+            a.hold_tol_deg,
+            a.tol_deg,
+            20.0,
+            false,
+        )?;
+        check("max_dt_s", self.max_dt_s, 0.0, 1.0, true)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::float_cmp)] // exact limits and zeros are the point of these checks
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_round_trips_through_toml() {
+        let cfg = ControllerConfig::default();
+        cfg.validate().unwrap();
+        let text = toml::to_string(&cfg).unwrap();
+        let back: ControllerConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, cfg);
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected() {
+        let mut text = toml::to_string(&ControllerConfig::default()).unwrap();
+        text.push_str("\n[extra]\nx = 1\n");
+        assert!(toml::from_str::<ControllerConfig>(&text).is_err());
+    }
+
+    #[test]
+    fn errors_name_the_key_path_and_range() {
+        let mut cfg = ControllerConfig::default();
+        cfg.valves.arm.polarity = 0;
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("valves.arm.polarity") && e.contains("+1 or -1"),
+            "{e}"
+        );
+
+        let mut cfg = ControllerConfig::default();
+        cfg.pid.angular.tilt.tf_s = f64::NAN;
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("pid.angular.tilt.tf_s"), "{e}");
+
+        // The boom range through the pins' dead centre (φ − γ = π at about 116°).
+        let mut cfg = ControllerConfig::default();
+        cfg.joints.boom.phi_max_deg = 120.0;
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("joints.boom") && e.contains("pin angle"), "{e}");
+
+        // A stroke too short for the working range.
+        let mut cfg = ControllerConfig::default();
+        cfg.joints.arm.cylinder.stroke_m = 1.0;
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("joints.arm.cylinder"), "{e}");
+
+        let mut cfg = ControllerConfig::default();
+        cfg.joints.tilt.sigma = Some(2);
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("joints.tilt.sigma"), "{e}");
+    }
+}

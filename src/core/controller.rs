@@ -1,0 +1,828 @@
+//! The controller: one pure `step` per control cycle, from sensor values and the operator's
+//! command to one current setpoint per valve channel plus diagnostics.
+//!
+//! # Modes
+//! - **Standby / Hold**: all currents exactly 0, integrators reset, disengaged.
+//! - **Align** (angular space): P holds still at the point captured on engagement (or where
+//!   the feed stopped) while the tilt loop brings θ to θd; `aligned` reports |θd − θ| within
+//!   tolerance (with hysteresis).
+//! - **Feed** (angular space, the product's main mode): on the first Feed cycle the line is
+//!   latched: θd, s_i = P·D_d, d_i = P·E_d from the held point (eqs 12, 13 initial values).
+//!   Each cycle d integrates ḋ (eq 12, zero-order hold: d += ḋ·dt) within
+//!   d − d_i ∈ [0, max_stroke], only while aligned and never forward into a blocking
+//!   reachability finding; θ1^d from eq 11, θ2^d from the corrected eq 13 (atan2 form),
+//!   e1, e2 (eq 14) and e3 = θd − θ (eq 15) as wrapped differences. θd is latched for the
+//!   stroke: to change it, go back to Align.
+//! - **SemiAuto** (actuator space, the paper's semi-automatic mode): the operator's lever
+//!   drives the boom valve; on engagement θd and s_i are latched from the stroke sensors'
+//!   posture; each cycle φ2^d follows from eq 7 ("−" branch) and φ3^d = θd − φ1 − φ2 (eq 8
+//!   with the measured φ2), mapped to cylinder lengths by eq 9 for the stroke PID loops.
+//!   This mode uses the cylinder lengths only (φ from the corrected eq 10).
+//!
+//! # Engagement
+//! Engagement happens on a transition into Align/Feed/SemiAuto from Standby/Hold, and on a
+//! switch between the angular (Align, Feed) and actuator (SemiAuto) families. It captures the
+//! current posture as the reference, so the position errors start at zero, and restarts the
+//! loops bumplessly (integral 0, derivative primed with the current error). Align ↔ Feed keeps
+//! the loops running.
+//!
+//! # Signs
+//! Loop outputs are spool fractions that increase the loop's variable. θ2 is clockwise, so
+//! the arm valve gets the θ2 loop's output negated; stroke loops go through the sign of ∂z/∂φ.
+//! Each valve's `polarity` then gives the coil current sign.
+//!
+//! `step` does not allocate; every output is finite and within the configured limits, and
+//! invalid inputs give zero currents with a typed [`Reachability`] finding.
+
+use nalgebra::Vector2;
+
+use crate::core::config::{ConfigError, ControllerConfig, GainPoint};
+use crate::core::geometry::{
+    AbsAngles, KinematicsError, LineFrame, LineSolution, Linkage, wrap_angle_rad,
+};
+use crate::core::hydraulics::{Cylinder, Valve};
+use crate::core::joint::JointTransform;
+use crate::core::pid::{Pid, depth_gain_scale};
+use crate::core::reach::{Command, Joint, Reachability, Sensor, UnreachableReason};
+
+/// What the controller is asked to do this cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Mode {
+    /// Off: zero current, loops reset.
+    #[default]
+    Standby,
+    /// Stopped by the supervisor: zero current, loops reset (same outputs as Standby).
+    Hold,
+    /// Angular space: hold P, bring θ to θd.
+    Align,
+    /// Angular space: feed along the line at ḋ.
+    Feed,
+    /// Actuator space: operator drives the boom, arm and tilt follow.
+    SemiAuto,
+}
+
+/// Calibrated sensor values in the conventions of the kinematics notes. Any may be NaN/inf.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurement {
+    /// Boom inclinometer: absolute boom angle φ1, CCW from +x, rad.
+    pub boom_angle_rad: f64,
+    /// Arm inclinometer: absolute arm axis angle φ1 + φ2, CCW from +x, rad.
+    pub arm_angle_rad: f64,
+    /// Piler inclinometer: absolute pile-normal angle θ = φ1 + φ2 + φ3, CCW from +x, rad.
+    pub piler_angle_rad: f64,
+    /// Cylinder lengths pin to pin (boom, arm, tilt), m.
+    pub cylinder_length_m: [f64; 3],
+}
+
+/// One cycle's input.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlInput {
+    /// The mode to run.
+    pub mode: Mode,
+    /// Desired pile-normal direction θd, rad (0 = vertical pile). Latched on Feed start and
+    /// on SemiAuto engagement.
+    pub theta_d_rad: f64,
+    /// Feed rate command ḋ along E_d (Feed mode), m/s; clamped to the configured limits.
+    pub d_dot_m_per_s: f64,
+    /// Operator's boom lever (SemiAuto), −1..1, +1 raises the boom.
+    pub boom_lever: f64,
+    /// Time since the previous cycle, s.
+    pub dt_s: f64,
+    /// The sensor values.
+    pub measurement: Measurement,
+    /// Pile depth estimate for gain scheduling, m (None = no scheduling).
+    pub pile_depth_m: Option<f64>,
+}
+
+/// The setpoints of the running law.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Setpoints {
+    /// Standby/Hold, or no valid setpoint this cycle.
+    #[default]
+    None,
+    /// Angular-space setpoints.
+    Angular {
+        /// θ1^d (= φ1^d), rad.
+        theta1_rad: f64,
+        /// θ2^d (clockwise arm depression), rad.
+        theta2_rad: f64,
+        /// θd the tilt loop tracks, rad.
+        theta_rad: f64,
+    },
+    /// Actuator-space setpoints; the boom entries are the measured values (operator-driven).
+    Actuator {
+        /// Cylinder lengths (boom measured, arm and tilt desired), m.
+        z_m: [f64; 3],
+        /// Relative joint angles (φ1 measured, φ2^d, φ3^d), rad.
+        phi_rad: [f64; 3],
+    },
+}
+
+/// One cycle's output: the valve currents and what diagnostics need. All finite.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlOutput {
+    /// Current setpoint per valve channel (boom, arm, tilt), mA; within ±limit, exactly 0.0
+    /// in Standby/Hold and on invalid inputs.
+    pub valve_ma: [f64; 3],
+    /// The mode that ran.
+    pub mode: Mode,
+    /// Feed coordinate of the target (Feed/Align) or of the measured P (SemiAuto), m.
+    pub d_m: f64,
+    /// Feed rate applied this cycle (Feed) or measured (SemiAuto), m/s.
+    pub d_dot_m_per_s: f64,
+    /// Normal distance s_i of the line (or of the held point in Align), m.
+    pub s_i_m: f64,
+    /// Feed coordinate d_i at the start of the stroke, m.
+    pub d_i_m: f64,
+    /// Setpoints of the running law.
+    pub setpoints: Setpoints,
+    /// Loop errors e1, e2, e3: rad in Align/Feed (eqs 14, 15), m in SemiAuto (e1 = 0, the
+    /// boom is the operator's).
+    pub errors: [f64; 3],
+    /// Lateral deviation of the measured P from the line (along D_d), m.
+    pub lateral_m: f64,
+    /// |θd − θ| within the alignment tolerance (hysteresis).
+    pub aligned: bool,
+    /// Typed reachability / input status.
+    pub reach: Reachability,
+    /// Feed-forward share of each channel's command, spool fraction in joint sense.
+    pub feed_forward: [f64; 3],
+}
+
+/// The line of a running stroke.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Line {
+    frame: LineFrame,
+    s_i_m: f64,
+    d_i_m: f64,
+    d_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AngularState {
+    hold_p_m: Vector2<f64>,
+    line: Option<Line>,
+    aligned: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ActuatorState {
+    frame: LineFrame,
+    s_i_m: f64,
+    d_i_m: f64,
+    d_prev_m: f64,
+    phi2_d_rad: f64,
+    aligned: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum State {
+    Idle,
+    Angular(AngularState),
+    Actuator(ActuatorState),
+}
+
+/// The control core. Build with [`Controller::new`], call [`Controller::step`] every cycle.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    linkage: Linkage,
+    joints: [JointTransform; 3],
+    cylinders: [Cylinder; 3],
+    valves: [Valve; 3],
+    angular: [Pid; 3],
+    actuator: [Pid; 2],
+    schedule: Vec<GainPoint>,
+    ff_enabled: bool,
+    d_dot_min_m_per_s: f64,
+    d_dot_max_m_per_s: f64,
+    max_stroke_m: f64,
+    theta_d_max_rad: f64,
+    boom_lever_gain: f64,
+    stretch_margin: f64,
+    branch_margin_m: f64,
+    branch_lookahead_m: f64,
+    align_tol_rad: f64,
+    align_hold_tol_rad: f64,
+    max_dt_s: f64,
+    state: State,
+}
+
+/// NaN/inf → 0.0, so no non-finite value leaves the core.
+fn finite(x: f64) -> f64 {
+    if x.is_finite() { x } else { 0.0 }
+}
+
+impl Controller {
+    /// Validates the configuration and builds the controller (disengaged).
+    ///
+    /// ```
+    /// use sheetpiler::core::{config::ControllerConfig, controller::Controller};
+    /// assert!(Controller::new(ControllerConfig::default()).is_ok());
+    /// let mut bad = ControllerConfig::default();
+    /// bad.linkage.l1_m = -1.0;
+    /// assert!(Controller::new(bad).is_err());
+    /// ```
+    pub fn new(cfg: ControllerConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let linkage = Linkage::new(cfg.linkage.l1_m, cfg.linkage.l2_m).map_err(|e| {
+            ConfigError::Inconsistent {
+                key: "linkage".to_owned(),
+                reason: e.to_string(),
+            }
+        })?;
+        let j = &cfg.joints;
+        let joints = [
+            j.boom.transform("joints.boom")?,
+            j.arm.transform("joints.arm")?,
+            j.tilt.transform("joints.tilt")?,
+        ];
+        let cylinders = [
+            Cylinder::from_config(&j.boom.cylinder),
+            Cylinder::from_config(&j.arm.cylinder),
+            Cylinder::from_config(&j.tilt.cylinder),
+        ];
+        let v = &cfg.valves;
+        let valves = [
+            Valve::from_config(&v.boom),
+            Valve::from_config(&v.arm),
+            Valve::from_config(&v.tilt),
+        ];
+        let p = &cfg.pid;
+        Ok(Self {
+            linkage,
+            joints,
+            cylinders,
+            valves,
+            angular: [
+                Pid::new(&p.angular.boom),
+                Pid::new(&p.angular.arm),
+                Pid::new(&p.angular.tilt),
+            ],
+            actuator: [Pid::new(&p.actuator.arm), Pid::new(&p.actuator.tilt)],
+            schedule: p.depth_schedule.clone(),
+            ff_enabled: cfg.feed_forward.enabled,
+            d_dot_min_m_per_s: cfg.feed.d_dot_min_m_per_s,
+            d_dot_max_m_per_s: cfg.feed.d_dot_max_m_per_s,
+            max_stroke_m: cfg.feed.max_stroke_m,
+            theta_d_max_rad: cfg.feed.theta_d_max_deg.to_radians(),
+            boom_lever_gain: cfg.semi_auto.boom_lever_gain,
+            stretch_margin: cfg.reach.stretch_margin,
+            branch_margin_m: cfg.reach.branch_margin * cfg.linkage.l2_m,
+            branch_lookahead_m: cfg.reach.branch_lookahead_m,
+            align_tol_rad: cfg.alignment.tol_deg.to_radians(),
+            align_hold_tol_rad: cfg.alignment.hold_tol_deg.to_radians(),
+            max_dt_s: cfg.max_dt_s,
+            state: State::Idle,
+        })
+    }
+
+    /// The linkage (link lengths) the controller was built with.
+    ///
+    /// ```
+    /// # use sheetpiler::core::{config::ControllerConfig, controller::Controller};
+    /// let c = Controller::new(ControllerConfig::default()).unwrap();
+    /// assert_eq!(c.linkage().l1_m(), 5.70);
+    /// ```
+    #[must_use]
+    pub fn linkage(&self) -> &Linkage {
+        &self.linkage
+    }
+
+    /// The joint transform of a joint.
+    ///
+    /// ```
+    /// # use sheetpiler::core::{config::ControllerConfig, controller::Controller, reach::Joint};
+    /// let c = Controller::new(ControllerConfig::default()).unwrap();
+    /// assert!(c.joint(Joint::Boom).length_m(0.0).is_ok());
+    /// ```
+    #[must_use]
+    pub fn joint(&self, joint: Joint) -> &JointTransform {
+        match joint {
+            Joint::Boom => &self.joints[0],
+            Joint::Arm => &self.joints[1],
+            Joint::Tilt => &self.joints[2],
+        }
+    }
+
+    /// True while engaged (an active mode has run since the last Standby/Hold).
+    ///
+    /// ```
+    /// # use sheetpiler::core::{config::ControllerConfig, controller::Controller};
+    /// let c = Controller::new(ControllerConfig::default()).unwrap();
+    /// assert!(!c.is_engaged());
+    /// ```
+    #[must_use]
+    pub fn is_engaged(&self) -> bool {
+        !matches!(self.state, State::Idle)
+    }
+
+    /// One control cycle. Pure: the result depends only on the configuration, the state left
+    /// by earlier calls and `input`.
+    ///
+    /// ```
+    /// use sheetpiler::core::config::ControllerConfig;
+    /// use sheetpiler::core::controller::{ControlInput, Controller, Measurement, Mode};
+    /// let mut c = Controller::new(ControllerConfig::default()).unwrap();
+    /// let (phi1, phi2) = (40f64.to_radians(), -110f64.to_radians());
+    /// let input = ControlInput {
+    ///     mode: Mode::Align,
+    ///     theta_d_rad: 0.0,
+    ///     dt_s: 0.01,
+    ///     measurement: Measurement {
+    ///         boom_angle_rad: phi1,
+    ///         arm_angle_rad: phi1 + phi2,
+    ///         piler_angle_rad: 0.0,
+    ///         cylinder_length_m: [f64::NAN; 3],
+    ///     },
+    ///     ..ControlInput::default()
+    /// };
+    /// let out = c.step(&input);
+    /// assert!(out.aligned && out.reach.is_ok());
+    /// assert!(out.valve_ma.iter().all(|i| i.abs() < 1e-6)); // captured posture: no error
+    /// ```
+    pub fn step(&mut self, input: &ControlInput) -> ControlOutput {
+        let mut out = ControlOutput {
+            mode: input.mode,
+            ..ControlOutput::default()
+        };
+        match input.mode {
+            Mode::Standby | Mode::Hold => self.disengage(),
+            Mode::Align | Mode::Feed | Mode::SemiAuto => {
+                let dt = input.dt_s;
+                if !(dt.is_finite() && dt > 0.0 && dt <= self.max_dt_s) {
+                    out.reach = Reachability::InvalidCommand { which: Command::Dt };
+                } else if !(input.theta_d_rad.is_finite()
+                    && input.theta_d_rad.abs() <= self.theta_d_max_rad)
+                {
+                    out.reach = Reachability::InvalidCommand {
+                        which: Command::ThetaD,
+                    };
+                } else if input.mode == Mode::SemiAuto {
+                    self.step_actuator(input, &mut out);
+                } else {
+                    self.step_angular(input, &mut out);
+                }
+            }
+        }
+        self.sanitize(&mut out);
+        out
+    }
+
+    /// Back to Standby: loops reset, references dropped.
+    fn disengage(&mut self) {
+        self.state = State::Idle;
+        self.angular.iter_mut().for_each(Pid::reset);
+        self.actuator.iter_mut().for_each(Pid::reset);
+    }
+
+    /// Makes every output finite and every current within its limit.
+    fn sanitize(&self, out: &mut ControlOutput) {
+        for (ma, valve) in out.valve_ma.iter_mut().zip(self.valves.iter()) {
+            *ma = finite(*ma).clamp(-valve.limit_ma(), valve.limit_ma());
+        }
+        for x in [
+            &mut out.d_m,
+            &mut out.d_dot_m_per_s,
+            &mut out.s_i_m,
+            &mut out.d_i_m,
+            &mut out.lateral_m,
+        ] {
+            *x = finite(*x);
+        }
+        out.errors = out.errors.map(finite);
+        out.feed_forward = out.feed_forward.map(finite);
+        out.setpoints = match out.setpoints {
+            Setpoints::None => Setpoints::None,
+            Setpoints::Angular {
+                theta1_rad,
+                theta2_rad,
+                theta_rad,
+            } => Setpoints::Angular {
+                theta1_rad: finite(theta1_rad),
+                theta2_rad: finite(theta2_rad),
+                theta_rad: finite(theta_rad),
+            },
+            Setpoints::Actuator { z_m, phi_rad } => Setpoints::Actuator {
+                z_m: z_m.map(finite),
+                phi_rad: phi_rad.map(finite),
+            },
+        };
+        out.reach = sanitize_reach(out.reach);
+    }
+
+    /// Relative setpoint angles (φ1^d, φ2^d, φ3^d) of an angular-space target.
+    fn relative_setpoints(a: AbsAngles, theta_d_rad: f64) -> [f64; 3] {
+        let (phi1, phi2) = a.to_relative();
+        [phi1, phi2, wrap_angle_rad(theta_d_rad - phi1 - phi2)]
+    }
+
+    /// Reachability of a joint-angle target: working ranges, then end stops.
+    fn check_joints(&self, phi_rad: [f64; 3]) -> Reachability {
+        let mut worst = Reachability::Ok;
+        for ((joint, phi), (transform, cylinder)) in Joint::ALL
+            .iter()
+            .zip(phi_rad)
+            .zip(self.joints.iter().zip(self.cylinders.iter()))
+        {
+            let (lo, hi) = transform.range_rad();
+            let finding = if !(lo..=hi).contains(&phi) {
+                Reachability::OutsideWorkingRange {
+                    joint: *joint,
+                    phi_rad: phi,
+                }
+            } else {
+                match transform.length_m(phi) {
+                    Ok(z) => match cylinder.end_stop_near_m(z) {
+                        Some(stop_m) => Reachability::NearEndStop {
+                            joint: *joint,
+                            length_m: z,
+                            stop_m,
+                        },
+                        None => Reachability::Ok,
+                    },
+                    Err(_) => Reachability::Unreachable {
+                        reason: UnreachableReason::Singular,
+                    },
+                }
+            };
+            worst = worst.worst(finding);
+        }
+        worst
+    }
+
+    /// Solves the line target at (s, d) and grades it.
+    fn target(
+        &self,
+        frame: &LineFrame,
+        s_m: f64,
+        d_m: f64,
+    ) -> Result<(LineSolution, Reachability), KinematicsError> {
+        let sol = self.linkage.line_target(frame, s_m, d_m)?;
+        let mut reach = if sol.stretch > 1.0 - self.stretch_margin {
+            Reachability::Unreachable {
+                reason: UnreachableReason::StretchMargin {
+                    stretch: sol.stretch,
+                },
+            }
+        } else {
+            Reachability::Ok
+        };
+        reach = reach
+            .worst(self.check_joints(Self::relative_setpoints(sol.angles, frame.theta_d_rad())));
+        if sol.arm_along_line_m.abs() < self.branch_margin_m {
+            reach = reach.worst(Reachability::BranchPointAhead {
+                arm_along_line_m: sol.arm_along_line_m,
+            });
+        }
+        Ok((sol, reach))
+    }
+
+    /// Feed-forward spool fractions (joint sense) for a target velocity along the line.
+    fn feed_forward(
+        &self,
+        sol: &LineSolution,
+        theta_d_rad: f64,
+        v_m_per_s: Vector2<f64>,
+    ) -> [f64; 3] {
+        let Ok((w1, w2)) = self.linkage.abs_rates_rad_per_s(sol.angles, v_m_per_s) else {
+            return [0.0; 3];
+        };
+        // θ1 = φ1, θ2 = −(φ1 + φ2), θ = φ1 + φ2 + φ3 held constant.
+        let phi_dot = [w1, -w2 - w1, w2];
+        let phi = Self::relative_setpoints(sol.angles, theta_d_rad);
+        let mut ff = [0.0; 3];
+        for (k, slot) in ff.iter_mut().enumerate() {
+            if let (Some(t), Some(c), Some(v), Some(&w), Some(&p)) = (
+                self.joints.get(k),
+                self.cylinders.get(k),
+                self.valves.get(k),
+                phi_dot.get(k),
+                phi.get(k),
+            ) {
+                let z_dot = t.dz_dphi_m_per_rad(p) * w;
+                let q = c.meter_in_flow_m3_per_s(z_dot);
+                *slot = finite(w.signum() * v.fraction_for_flow(q));
+            }
+        }
+        ff
+    }
+
+    fn update_aligned(&self, aligned: bool, e3_rad: f64) -> bool {
+        let tol = if aligned {
+            self.align_hold_tol_rad
+        } else {
+            self.align_tol_rad
+        };
+        e3_rad.abs() <= tol
+    }
+
+    fn step_angular(&mut self, input: &ControlInput, out: &mut ControlOutput) {
+        let m = &input.measurement;
+        for (value, which) in [
+            (m.boom_angle_rad, Sensor::BoomAngle),
+            (m.arm_angle_rad, Sensor::ArmAngle),
+            (m.piler_angle_rad, Sensor::PilerAngle),
+        ] {
+            if !value.is_finite() {
+                out.reach = Reachability::InvalidMeasurement { which };
+                return;
+            }
+        }
+        let measured = AbsAngles {
+            theta1_rad: wrap_angle_rad(m.boom_angle_rad),
+            theta2_rad: wrap_angle_rad(-m.arm_angle_rad),
+        };
+        let theta = wrap_angle_rad(m.piler_angle_rad);
+        let p_meas = self.linkage.boom_end_abs_m(measured);
+
+        let mut st = match self.state {
+            State::Angular(st) => st,
+            State::Idle | State::Actuator(_) => {
+                self.angular.iter_mut().for_each(Pid::reset);
+                self.actuator.iter_mut().for_each(Pid::reset);
+                AngularState {
+                    hold_p_m: p_meas,
+                    line: None,
+                    aligned: false,
+                }
+            }
+        };
+
+        // The reference: the held point (Align) or the latched line (Feed).
+        if input.mode == Mode::Align
+            && let Some(line) = st.line.take()
+        {
+            st.hold_p_m = line.frame.point_m(line.s_i_m, line.d_m);
+        }
+        let mut line = match (input.mode, st.line) {
+            (Mode::Feed, Some(line)) => line,
+            _ => {
+                let frame = LineFrame::new(input.theta_d_rad);
+                let d = frame.d_m(st.hold_p_m);
+                Line {
+                    frame,
+                    s_i_m: frame.s_m(st.hold_p_m),
+                    d_i_m: d,
+                    d_m: d,
+                }
+            }
+        };
+        let theta_d = line.frame.theta_d_rad();
+        let e3 = wrap_angle_rad(theta_d - theta);
+        st.aligned = self.update_aligned(st.aligned, e3);
+
+        let mut reach = Reachability::Ok;
+        let mut d_dot_applied = 0.0;
+        if input.mode == Mode::Feed {
+            let cmd = if input.d_dot_m_per_s.is_finite() {
+                input
+                    .d_dot_m_per_s
+                    .clamp(self.d_dot_min_m_per_s, self.d_dot_max_m_per_s)
+            } else {
+                reach = Reachability::InvalidCommand {
+                    which: Command::FeedRate,
+                };
+                0.0
+            };
+            let cmd = if st.aligned { cmd } else { 0.0 };
+            let d_new =
+                (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
+            let step_m = d_new - line.d_m;
+            if step_m.abs() > 0.0 {
+                let forward = step_m > 0.0;
+                let accept = match self.target(&line.frame, line.s_i_m, d_new) {
+                    Ok((_, r)) => !(forward && r.blocks_feed()),
+                    Err(_) => false,
+                };
+                if accept {
+                    d_dot_applied = step_m / input.dt_s;
+                    line.d_m = d_new;
+                }
+            }
+            st.line = Some(line);
+        }
+
+        let (sol, target_reach) = match self.target(&line.frame, line.s_i_m, line.d_m) {
+            Ok(t) => t,
+            Err(e) => {
+                // The captured point is not solvable (rounding at the annulus edge): no
+                // setpoint, no current.
+                self.state = State::Angular(st);
+                out.reach = reach.worst(Reachability::Unreachable {
+                    reason: UnreachableReason::from_kinematics(e),
+                });
+                return;
+            }
+        };
+        reach = reach.worst(target_reach);
+        if reach.is_ok() && input.mode == Mode::Feed {
+            // Look ahead along the feed for the arm-perpendicular branch point.
+            let dir = if input.d_dot_m_per_s < 0.0 { -1.0 } else { 1.0 };
+            let d_look = (line.d_m + dir * self.branch_lookahead_m)
+                .clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
+            if let Ok(ahead) = self.linkage.line_target(&line.frame, line.s_i_m, d_look)
+                && ahead.arm_along_line_m.signum() != sol.arm_along_line_m.signum()
+            {
+                reach = Reachability::BranchPointAhead {
+                    arm_along_line_m: sol.arm_along_line_m,
+                };
+            }
+        }
+
+        let e1 = wrap_angle_rad(sol.angles.theta1_rad - measured.theta1_rad);
+        let e2 = wrap_angle_rad(sol.angles.theta2_rad - measured.theta2_rad);
+        let ff = if self.ff_enabled && d_dot_applied != 0.0 {
+            self.feed_forward(&sol, theta_d, line.frame.e_d() * d_dot_applied)
+        } else {
+            [0.0; 3]
+        };
+        let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
+        let dt = input.dt_s;
+        let [pid1, pid2, pid3] = &mut self.angular;
+        let [ff1, ff2, ff3] = ff;
+        // Joint-sense commands: θ1 = φ1; θ2 runs against φ2; θ follows φ3.
+        let u = [
+            pid1.update(e1, dt, scale, ff1),
+            -pid2.update(e2, dt, scale, -ff2),
+            pid3.update(e3, dt, scale, ff3),
+        ];
+        let [v1, v2, v3] = &self.valves;
+        out.valve_ma = [
+            v1.current_ma(u[0]),
+            v2.current_ma(u[1]),
+            v3.current_ma(u[2]),
+        ];
+        out.d_m = line.d_m;
+        out.d_i_m = line.d_i_m;
+        out.s_i_m = line.s_i_m;
+        out.d_dot_m_per_s = d_dot_applied;
+        out.setpoints = Setpoints::Angular {
+            theta1_rad: sol.angles.theta1_rad,
+            theta2_rad: sol.angles.theta2_rad,
+            theta_rad: theta_d,
+        };
+        out.errors = [e1, e2, e3];
+        out.lateral_m = line.frame.s_m(p_meas) - line.s_i_m;
+        out.aligned = st.aligned;
+        out.reach = reach;
+        out.feed_forward = ff;
+        self.state = State::Angular(st);
+    }
+
+    fn step_actuator(&mut self, input: &ControlInput, out: &mut ControlOutput) {
+        let z = input.measurement.cylinder_length_m;
+        let mut phi = [0.0; 3];
+        for ((joint, slot), (transform, &z_j)) in Joint::ALL
+            .iter()
+            .zip(phi.iter_mut())
+            .zip(self.joints.iter().zip(z.iter()))
+        {
+            match transform.angle_rad(z_j) {
+                Ok(p) => *slot = p,
+                Err(_) => {
+                    out.reach = Reachability::InvalidMeasurement {
+                        which: Sensor::CylinderLength(*joint),
+                    };
+                    return;
+                }
+            }
+        }
+        let [phi1, phi2, phi3] = phi;
+        let p_meas = self.linkage.boom_end_m(phi1, phi2);
+        let mut st = match self.state {
+            State::Actuator(st) => st,
+            State::Idle | State::Angular(_) => {
+                self.angular.iter_mut().for_each(Pid::reset);
+                self.actuator.iter_mut().for_each(Pid::reset);
+                let frame = LineFrame::new(input.theta_d_rad);
+                let d = frame.d_m(p_meas);
+                ActuatorState {
+                    frame,
+                    s_i_m: frame.s_m(p_meas),
+                    d_i_m: d,
+                    d_prev_m: d,
+                    phi2_d_rad: phi2,
+                    aligned: false,
+                }
+            }
+        };
+        let theta_d = st.frame.theta_d_rad();
+        let mut reach = Reachability::Ok;
+        let lever = if input.boom_lever.is_finite() {
+            input.boom_lever.clamp(-1.0, 1.0)
+        } else {
+            reach = Reachability::InvalidCommand {
+                which: Command::BoomLever,
+            };
+            0.0
+        };
+
+        // Eq 7 follower on the measured boom angle; hold the last setpoint if it fails.
+        match self.linkage.follower_phi2_rad(phi1, &st.frame, st.s_i_m) {
+            Ok(f) => {
+                st.phi2_d_rad = f.phi2_rad;
+                if f.arm_along_line_m < self.branch_margin_m {
+                    reach = reach.worst(Reachability::BranchPointAhead {
+                        arm_along_line_m: f.arm_along_line_m,
+                    });
+                }
+            }
+            Err(e) => {
+                reach = reach.worst(Reachability::Unreachable {
+                    reason: UnreachableReason::from_kinematics(e),
+                });
+            }
+        }
+        // Eq 8 with the measured φ2, so θ reaches θd even while the arm lags.
+        let phi3_d = wrap_angle_rad(theta_d - phi1 - phi2);
+        let phi_d = [phi1, st.phi2_d_rad, phi3_d];
+        reach = reach.worst(self.check_joints(phi_d));
+
+        let [_, j2, j3] = &self.joints;
+        let [_, c2, c3] = &self.cylinders;
+        let [z1, z2, z3] = z;
+        // Setpoints clamped into the usable stroke; the finding above reports it.
+        let z2_d = c2.clamp_m(j2.length_m(st.phi2_d_rad).unwrap_or(z2));
+        let z3_d = c3.clamp_m(j3.length_m(phi3_d).unwrap_or(z3));
+        let e2 = z2_d - z2;
+        let e3 = z3_d - z3;
+        let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
+        let dt = input.dt_s;
+        let [pid2, pid3] = &mut self.actuator;
+        let u = [
+            lever * self.boom_lever_gain,
+            j2.extend_sign() * pid2.update(e2, dt, scale, 0.0),
+            j3.extend_sign() * pid3.update(e3, dt, scale, 0.0),
+        ];
+        let [v1, v2, v3] = &self.valves;
+        out.valve_ma = [
+            v1.current_ma(u[0]),
+            v2.current_ma(u[1]),
+            v3.current_ma(u[2]),
+        ];
+
+        let theta = wrap_angle_rad(phi1 + phi2 + phi3);
+        st.aligned = self.update_aligned(st.aligned, wrap_angle_rad(theta_d - theta));
+        let d = st.frame.d_m(p_meas);
+        out.d_m = d;
+        out.d_dot_m_per_s = (d - st.d_prev_m) / dt;
+        out.s_i_m = st.s_i_m;
+        out.d_i_m = st.d_i_m;
+        out.setpoints = Setpoints::Actuator {
+            z_m: [z1, z2_d, z3_d],
+            phi_rad: phi_d,
+        };
+        out.errors = [0.0, e2, e3];
+        out.lateral_m = st.frame.s_m(p_meas) - st.s_i_m;
+        out.aligned = st.aligned;
+        out.reach = reach;
+        st.d_prev_m = d;
+        self.state = State::Actuator(st);
+    }
+}
+
+/// Replaces any non-finite diagnostic inside a finding by 0.0.
+fn sanitize_reach(r: Reachability) -> Reachability {
+    match r {
+        Reachability::Unreachable { reason } => Reachability::Unreachable {
+            reason: match reason {
+                UnreachableReason::OutsideAnnulus {
+                    distance_m,
+                    min_m,
+                    max_m,
+                } => UnreachableReason::OutsideAnnulus {
+                    distance_m: finite(distance_m),
+                    min_m: finite(min_m),
+                    max_m: finite(max_m),
+                },
+                UnreachableReason::StretchMargin { stretch } => UnreachableReason::StretchMargin {
+                    stretch: finite(stretch),
+                },
+                UnreachableReason::ArmMissesLine { offset_m, l2_m } => {
+                    UnreachableReason::ArmMissesLine {
+                        offset_m: finite(offset_m),
+                        l2_m: finite(l2_m),
+                    }
+                }
+                UnreachableReason::Singular => UnreachableReason::Singular,
+            },
+        },
+        Reachability::OutsideWorkingRange { joint, phi_rad } => Reachability::OutsideWorkingRange {
+            joint,
+            phi_rad: finite(phi_rad),
+        },
+        Reachability::NearEndStop {
+            joint,
+            length_m,
+            stop_m,
+        } => Reachability::NearEndStop {
+            joint,
+            length_m: finite(length_m),
+            stop_m: finite(stop_m),
+        },
+        Reachability::BranchPointAhead { arm_along_line_m } => Reachability::BranchPointAhead {
+            arm_along_line_m: finite(arm_along_line_m),
+        },
+        other => other,
+    }
+}
