@@ -72,7 +72,7 @@ impl Pid {
     /// let mut pid = Pid::new(&PidConfig { kp: 0.0, ki_per_s: 1.0, kd_s: 0.0, tf_s: 0.05, u_max: 1.0 });
     /// pid.update(0.1, 0.01, 1.0, 0.0);
     /// pid.update(0.1, 0.01, 1.0, 0.0);
-    /// assert!((pid.integral() - 0.001).abs() < 1e-15);
+    /// assert!((pid.integral() - 0.002).abs() < 1e-15); // two trapezoid steps of 0.1·0.01
     /// ```
     #[must_use]
     pub fn integral(&self) -> f64 {
