@@ -19,6 +19,13 @@
 //!   with the measured φ2), mapped to cylinder lengths by eq 9 for the stroke PID loops.
 //!   This mode uses the cylinder lengths only (φ from the corrected eq 10).
 //!
+//! # Feed-forward (beyond the paper; `feed_forward.enabled`, off = the PID-only baseline)
+//! Feed: ḋ·E_d through the inverse Jacobian at the setpoint posture to joint rates, through
+//! ∂z/∂φ (eq 9) to cylinder speeds, through the cylinder areas and the valve flow law
+//! (eqs 3, 4 inverted at the nominal drop) to spool fractions added to the PID outputs.
+//! SemiAuto: the boom rate the operator's spool command gives, carried to the followers by
+//! dφ2^d/dφ1 (eq 7 differentiated) and eq 8; off near the branch point.
+//!
 //! # Engagement
 //! Engagement happens on a transition into Align/Feed/SemiAuto from Standby/Hold, and on a
 //! switch between the angular (Align, Feed) and actuator (SemiAuto) families. It captures the
@@ -507,6 +514,41 @@ impl Controller {
         ff
     }
 
+    /// Feed-forward of the actuator-space followers: the boom rate the operator's spool
+    /// command gives (valve flow law at the nominal drop, cylinder area, ∂z/∂φ1), carried to
+    /// the arm by dφ2^d/dφ1 (eq 7 differentiated) and to the tilt by eq 8 (θ constant), then
+    /// to cylinder speeds and spool fractions. Returns the arm and tilt shares in cylinder
+    /// (extend-positive) sense.
+    fn follower_feed_forward(
+        &self,
+        u_boom: f64,
+        phi1_rad: f64,
+        dphi2_dphi1: f64,
+        phi_d_rad: [f64; 2],
+    ) -> [f64; 2] {
+        let [j1, j2, j3] = &self.joints;
+        let [c1, c2, c3] = &self.cylinders;
+        let [v1, v2, v3] = &self.valves;
+        let extend = u_boom * j1.extend_sign() > 0.0;
+        let z1_dot = c1.speed_for_flow_m_per_s(v1.flow_for_fraction_m3_per_s(u_boom), extend);
+        let dz1 = j1.dz_dphi_m_per_rad(phi1_rad);
+        if dz1.abs() < f64::EPSILON {
+            return [0.0; 2];
+        }
+        let phi1_dot = z1_dot / dz1;
+        let phi2_dot = dphi2_dphi1 * phi1_dot;
+        let phi3_dot = -phi1_dot - phi2_dot;
+        let [phi2_d, phi3_d] = phi_d_rad;
+        let share = |t: &JointTransform, c: &Cylinder, v: &Valve, phi: f64, w: f64| {
+            let z_dot = t.dz_dphi_m_per_rad(phi) * w;
+            finite(z_dot.signum() * v.fraction_for_flow(c.meter_in_flow_m3_per_s(z_dot)))
+        };
+        [
+            share(j2, c2, v2, phi2_d, phi2_dot),
+            share(j3, c3, v3, phi3_d, phi3_dot),
+        ]
+    }
+
     fn update_aligned(&self, aligned: bool, e3_rad: f64) -> bool {
         let tol = if aligned {
             self.align_hold_tol_rad
@@ -590,9 +632,19 @@ impl Controller {
             let step_m = d_new - line.d_m;
             if step_m.abs() > 0.0 {
                 let forward = step_m > 0.0;
+                // A rejected step reports why, so the caller sees what stopped the feed.
                 let accept = match self.target(&line.frame, line.s_i_m, d_new) {
-                    Ok((_, r)) => !(forward && r.blocks_feed()),
-                    Err(_) => false,
+                    Ok((_, r)) if forward && r.blocks_feed() => {
+                        reach = reach.worst(r);
+                        false
+                    }
+                    Ok(_) => true,
+                    Err(e) => {
+                        reach = reach.worst(Reachability::Unreachable {
+                            reason: UnreachableReason::from_kinematics(e),
+                        });
+                        false
+                    }
                 };
                 if accept {
                     d_dot_applied = step_m / input.dt_s;
@@ -718,9 +770,13 @@ impl Controller {
         };
 
         // Eq 7 follower on the measured boom angle; hold the last setpoint if it fails.
+        let mut slope = None;
         match self.linkage.follower_phi2_rad(phi1, &st.frame, st.s_i_m) {
             Ok(f) => {
                 st.phi2_d_rad = f.phi2_rad;
+                slope = f
+                    .dphi2_dphi1
+                    .filter(|_| f.arm_along_line_m >= self.branch_margin_m);
                 if f.arm_along_line_m < self.branch_margin_m {
                     reach = reach.worst(Reachability::BranchPointAhead {
                         arm_along_line_m: f.arm_along_line_m,
@@ -748,11 +804,18 @@ impl Controller {
         let e3 = z3_d - z3;
         let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
         let dt = input.dt_s;
+        let u_boom = lever * self.boom_lever_gain;
+        let ff = match slope {
+            Some(slope) if self.ff_enabled => {
+                self.follower_feed_forward(u_boom, phi1, slope, [st.phi2_d_rad, phi3_d])
+            }
+            _ => [0.0; 2],
+        };
         let [pid2, pid3] = &mut self.actuator;
         let u = [
-            lever * self.boom_lever_gain,
-            j2.extend_sign() * pid2.update(e2, dt, scale, 0.0),
-            j3.extend_sign() * pid3.update(e3, dt, scale, 0.0),
+            u_boom,
+            j2.extend_sign() * pid2.update(e2, dt, scale, ff[0]),
+            j3.extend_sign() * pid3.update(e3, dt, scale, ff[1]),
         ];
         let [v1, v2, v3] = &self.valves;
         out.valve_ma = [
@@ -773,6 +836,7 @@ impl Controller {
             phi_rad: phi_d,
         };
         out.errors = [0.0, e2, e3];
+        out.feed_forward = [0.0, j2.extend_sign() * ff[0], j3.extend_sign() * ff[1]];
         out.lateral_m = st.frame.s_m(p_meas) - st.s_i_m;
         out.aligned = st.aligned;
         out.reach = reach;

@@ -236,6 +236,9 @@ pub struct FollowerSolution {
     pub phi2_rad: f64,
     /// √(a² + b² − c²) = the arm's component along E_d, m (zero at the branch point).
     pub arm_along_line_m: f64,
+    /// dφ2^d/dφ1 along the line (implicit derivative of the constraint):
+    /// −l1·sin(θd − φ1)/√(a² + b² − c²) − 1; `None` at the branch point, where it is unbounded.
+    pub dphi2_dphi1: Option<f64>,
 }
 
 /// The two-link boom/arm chain with link lengths l1 (boom) and l2 (arm), pin to pin.
@@ -422,9 +425,11 @@ impl Linkage {
         let root = disc.max(0.0).sqrt();
         // atan2(b, a) with a = l2 cos θd, b = l2 sin θd is θd itself.
         let phi2 = wrap_angle_rad(theta_d - root.atan2(c) - phi1_rad);
+        let slope = -self.l1_m * (theta_d - phi1_rad).sin() / root - 1.0;
         Ok(FollowerSolution {
             phi2_rad: phi2,
             arm_along_line_m: root,
+            dphi2_dphi1: slope.is_finite().then_some(slope),
         })
     }
 
@@ -547,6 +552,23 @@ mod tests {
         }
         let flip = signs.windows(2).position(|w| w[0] != w[1]).unwrap();
         assert!((f64::from(u32::try_from(flip).unwrap()) * 0.01 - 0.58).abs() < 0.015);
+    }
+
+    #[test]
+    fn follower_slope_matches_finite_difference() {
+        let line = LineFrame::new(0.1);
+        let (phi1, h) = (0.5, 1e-6);
+        let f = k().follower_phi2_rad(phi1, &line, 5.6).unwrap();
+        let up = k()
+            .follower_phi2_rad(phi1 + h, &line, 5.6)
+            .unwrap()
+            .phi2_rad;
+        let down = k()
+            .follower_phi2_rad(phi1 - h, &line, 5.6)
+            .unwrap()
+            .phi2_rad;
+        let fd = (up - down) / (2.0 * h);
+        assert!((f.dphi2_dphi1.unwrap() - fd).abs() < 1e-6);
     }
 
     #[test]

@@ -125,6 +125,27 @@ impl Cylinder {
     }
 }
 
+impl Cylinder {
+    /// Piston speed (m/s, signed, + extends) produced by a metered-in flow q (m³/s) fed to the
+    /// cap side (`extend = true`) or the rod side: the inverse of
+    /// [`Cylinder::meter_in_flow_m3_per_s`].
+    ///
+    /// ```
+    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// let c = Cylinder::from_config(&ControllerConfig::default().joints.arm.cylinder);
+    /// let v = c.speed_for_flow_m_per_s(1e-3, false);
+    /// assert!((c.meter_in_flow_m3_per_s(v) - 1e-3).abs() < 1e-15);
+    /// ```
+    #[must_use]
+    pub fn speed_for_flow_m_per_s(&self, q_m3_per_s: f64, extend: bool) -> f64 {
+        if extend {
+            q_m3_per_s / self.cap_area_m2
+        } else {
+            -q_m3_per_s / self.annulus_area_m2
+        }
+    }
+}
+
 /// A proportional valve channel: flow law inverse and coil current map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Valve {
@@ -182,6 +203,19 @@ impl Valve {
     #[must_use]
     pub fn fraction_for_flow(&self, q_m3_per_s: f64) -> f64 {
         q_m3_per_s / self.q_ff_m3_per_s
+    }
+
+    /// Flow (m³/s, magnitude) metered at spool fraction u at the feed-forward's assumed
+    /// pressure drop (eqs 3, 4 at that drop); the inverse of [`Valve::fraction_for_flow`].
+    ///
+    /// ```
+    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Valve};
+    /// let v = Valve::from_config(&ControllerConfig::default().valves.boom);
+    /// assert!((v.flow_for_fraction_m3_per_s(-0.5) - 0.75e-3).abs() < 1e-15);
+    /// ```
+    #[must_use]
+    pub fn flow_for_fraction_m3_per_s(&self, u: f64) -> f64 {
+        u.abs().min(1.0) * self.q_ff_m3_per_s
     }
 
     /// Coil current in mA for a spool fraction u (positive increases the joint angle): the

@@ -1,0 +1,537 @@
+//! Black-box tests of the controller: closed loop against a kinematic test plant (valve
+//! current → flow → cylinder speed → joint rate), alignment, reachability, the actuator-space
+//! law, and NaN/limit safety of every output under arbitrary inputs.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic,
+    clippy::float_cmp,
+    clippy::needless_range_loop
+)]
+
+use nalgebra::Vector2;
+use proptest::prelude::*;
+use sheetpiler::core::config::{ControllerConfig, GainPoint};
+use sheetpiler::core::controller::{ControlInput, ControlOutput, Controller, Measurement, Mode};
+use sheetpiler::core::geometry::{LineFrame, Linkage};
+use sheetpiler::core::joint::JointTransform;
+use sheetpiler::core::reach::{Command, Joint, Reachability, Sensor};
+
+const DT: f64 = 0.01;
+
+/// A kinematic plant: each valve meters flow proportional to its spool (zero inside the
+/// coil's dead band), the cylinder moves at flow/area, the joint at ż/(∂z/∂φ). Built from
+/// the configuration's raw numbers, not from the controller's internals.
+struct Plant {
+    phi: [f64; 3],
+    joints: [JointTransform; 3],
+    cap_m2: [f64; 3],
+    ann_m2: [f64; 3],
+    q_nom_m3_per_s: [f64; 3],
+    deadband_ma: [f64; 3],
+    full_ma: [f64; 3],
+    polarity: [f64; 3],
+}
+
+impl Plant {
+    fn new(cfg: &ControllerConfig, phi: [f64; 3]) -> Self {
+        let c = Controller::new(cfg.clone()).unwrap();
+        let jc = [&cfg.joints.boom, &cfg.joints.arm, &cfg.joints.tilt];
+        let vc = [&cfg.valves.boom, &cfg.valves.arm, &cfg.valves.tilt];
+        let area = |d_mm: f64| std::f64::consts::PI / 4.0 * (d_mm * 1e-3).powi(2);
+        Self {
+            phi,
+            joints: [
+                *c.joint(Joint::Boom),
+                *c.joint(Joint::Arm),
+                *c.joint(Joint::Tilt),
+            ],
+            cap_m2: jc.map(|j| f64::from(j.cylinder.count) * area(j.cylinder.bore_mm)),
+            ann_m2: jc.map(|j| {
+                f64::from(j.cylinder.count) * (area(j.cylinder.bore_mm) - area(j.cylinder.rod_mm))
+            }),
+            q_nom_m3_per_s: vc.map(|v| v.q_nom_l_per_min / 60_000.0),
+            deadband_ma: vc.map(|v| v.deadband_ma),
+            full_ma: vc.map(|v| v.full_flow_ma),
+            polarity: vc.map(|v| f64::from(v.polarity)),
+        }
+    }
+
+    fn step(&mut self, valve_ma: [f64; 3], dt: f64) {
+        for k in 0..3 {
+            let i = valve_ma[k];
+            let spool = if i.abs() > self.deadband_ma[k] {
+                i.signum()
+                    * ((i.abs() - self.deadband_ma[k]) / (self.full_ma[k] - self.deadband_ma[k]))
+                        .min(1.0)
+            } else {
+                0.0
+            };
+            // Positive current extends the cylinder when polarity matches −σ (default).
+            let extend = spool * self.polarity[k] * self.joints[k].extend_sign();
+            let q = extend.abs() * self.q_nom_m3_per_s[k];
+            let z_dot = if extend >= 0.0 {
+                q / self.cap_m2[k]
+            } else {
+                -q / self.ann_m2[k]
+            };
+            let dz = self.joints[k].dz_dphi_m_per_rad(self.phi[k]);
+            self.phi[k] += z_dot / dz * dt;
+        }
+    }
+
+    fn measurement(&self) -> Measurement {
+        let [p1, p2, p3] = self.phi;
+        Measurement {
+            boom_angle_rad: p1,
+            arm_angle_rad: p1 + p2,
+            piler_angle_rad: p1 + p2 + p3,
+            cylinder_length_m: [0, 1, 2].map(|k| self.joints[k].length_m(self.phi[k]).unwrap()),
+        }
+    }
+
+    fn p_m(&self) -> Vector2<f64> {
+        Linkage::new(5.70, 2.90)
+            .unwrap()
+            .boom_end_m(self.phi[0], self.phi[1])
+    }
+}
+
+/// Relative angles that put P at `p` with the piler at θd.
+fn posture(p: [f64; 2], theta_d: f64) -> [f64; 3] {
+    let k = Linkage::new(5.70, 2.90).unwrap();
+    let a = k.inverse_m(Vector2::new(p[0], p[1])).unwrap();
+    let (p1, p2) = a.to_relative();
+    [p1, p2, theta_d - p1 - p2]
+}
+
+fn input(mode: Mode, theta_d: f64, d_dot: f64, m: Measurement) -> ControlInput {
+    ControlInput {
+        mode,
+        theta_d_rad: theta_d,
+        d_dot_m_per_s: d_dot,
+        boom_lever: 0.0,
+        dt_s: DT,
+        measurement: m,
+        pile_depth_m: None,
+    }
+}
+
+struct Run {
+    outs: Vec<ControlOutput>,
+    /// |P − P_d| of the plant against the target each cycle, m.
+    track_m: Vec<f64>,
+    plant: Plant,
+    ctrl: Controller,
+}
+
+/// Runs `align_steps` of Align then `feed_steps` of Feed from `start` at θd.
+fn run_feed(
+    cfg: &ControllerConfig,
+    start: [f64; 2],
+    theta_d: f64,
+    tilt_offset_rad: f64,
+    d_dot: f64,
+    feed_steps: usize,
+) -> Run {
+    let mut c = Controller::new(cfg.clone()).unwrap();
+    let mut phi = posture(start, theta_d);
+    phi[2] += tilt_offset_rad;
+    let mut plant = Plant::new(cfg, phi);
+    let line = LineFrame::new(theta_d);
+    let mut outs = Vec::new();
+    let mut track_m = Vec::new();
+    for _ in 0..feed_steps {
+        let out = c.step(&input(Mode::Feed, theta_d, d_dot, plant.measurement()));
+        plant.step(out.valve_ma, DT);
+        let target = line.point_m(out.s_i_m, out.d_m);
+        track_m.push((plant.p_m() - target).norm());
+        outs.push(out);
+    }
+    Run {
+        outs,
+        track_m,
+        plant,
+        ctrl: c,
+    }
+}
+
+#[test]
+fn feed_tracks_stroke_a_and_feed_forward_helps() {
+    let cfg = ControllerConfig::default();
+    let on = run_feed(&cfg, [5.5, 2.5], 0.0, 0.0, 0.05, 2500);
+    let mut off_cfg = cfg.clone();
+    off_cfg.feed_forward.enabled = false;
+    let off = run_feed(&off_cfg, [5.5, 2.5], 0.0, 0.0, 0.05, 2500);
+
+    let last = on.outs.last().unwrap();
+    // 25 s at 5 cm/s, clipped by the 1.5 m stroke.
+    assert!(
+        (last.d_m - last.d_i_m - 1.25).abs() < 1e-9,
+        "{}",
+        last.d_m - last.d_i_m
+    );
+    assert!(
+        on.outs.iter().all(|o| o.reach.is_ok()),
+        "{:?}",
+        on.outs.last().unwrap().reach
+    );
+    let max_lateral = on
+        .outs
+        .iter()
+        .map(|o| o.lateral_m.abs())
+        .fold(0.0, f64::max);
+    assert!(max_lateral < 0.005, "lateral {max_lateral}");
+    assert!(
+        on.outs
+            .iter()
+            .all(|o| o.errors[2].abs() < 0.2f64.to_radians())
+    );
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let (r_on, r_off) = (rms(&on.track_m), rms(&off.track_m));
+    assert!(r_on < 0.5 * r_off, "with ff {r_on} m, without {r_off} m");
+    assert!(off.outs.iter().all(|o| o.feed_forward == [0.0; 3]));
+    // The machine really moved down the line.
+    let p = on.plant.p_m();
+    assert!(
+        (p.x - 5.5).abs() < 0.005 && (p.y - (2.5 - 1.25)).abs() < 0.02,
+        "{p:?}"
+    );
+}
+
+#[test]
+fn feed_passes_the_branch_point_on_stroke_b() {
+    let cfg = ControllerConfig::default();
+    let run = run_feed(&cfg, [6.5, 5.0], 0.0, 0.0, 0.05, 2000);
+    let saw_branch = run
+        .outs
+        .iter()
+        .any(|o| matches!(o.reach, Reachability::BranchPointAhead { .. }));
+    assert!(saw_branch);
+    let last = run.outs.last().unwrap();
+    assert!(last.d_m - last.d_i_m > 0.9, "{}", last.d_m - last.d_i_m);
+    let max_lateral = run
+        .outs
+        .iter()
+        .map(|o| o.lateral_m.abs())
+        .fold(0.0, f64::max);
+    assert!(max_lateral < 0.01, "lateral {max_lateral}");
+}
+
+#[test]
+fn feed_waits_for_alignment_while_p_holds_still() {
+    let cfg = ControllerConfig::default();
+    let start = [5.8, 2.0];
+    let theta_d = 6f64.to_radians();
+    let run = run_feed(&cfg, start, theta_d, 3f64.to_radians(), 0.05, 1500);
+    let first_aligned = run.outs.iter().position(|o| o.aligned).unwrap();
+    assert!(first_aligned > 10, "aligned too early: {first_aligned}");
+    for o in &run.outs[..first_aligned] {
+        assert_eq!(o.d_m, o.d_i_m);
+        assert_eq!(o.d_dot_m_per_s, 0.0);
+    }
+    let last = run.outs.last().unwrap();
+    assert!(last.d_m > last.d_i_m + 0.1);
+    assert!(last.errors[2].abs() < 0.5f64.to_radians());
+}
+
+#[test]
+fn align_holds_p_and_brings_theta_to_theta_d() {
+    let cfg = ControllerConfig::default();
+    let theta_d = -10f64.to_radians();
+    let mut phi = posture([5.2, 2.8], theta_d);
+    phi[2] -= 4f64.to_radians();
+    let mut plant = Plant::new(&cfg, phi);
+    let p0 = plant.p_m();
+    let mut c = Controller::new(cfg).unwrap();
+    let mut worst_drift: f64 = 0.0;
+    let mut out = ControlOutput::default();
+    for _ in 0..1500 {
+        out = c.step(&input(Mode::Align, theta_d, 0.0, plant.measurement()));
+        plant.step(out.valve_ma, DT);
+        worst_drift = worst_drift.max((plant.p_m() - p0).norm());
+    }
+    assert!(out.aligned);
+    assert!(out.errors[2].abs() < 0.2f64.to_radians());
+    assert!(worst_drift < 0.002, "P drifted {worst_drift} m");
+}
+
+#[test]
+fn engagement_captures_the_posture_bumplessly() {
+    let cfg = ControllerConfig::default();
+    let phi = posture([5.5, 2.5], 0.0);
+    let plant = Plant::new(&cfg, phi);
+    let mut c = Controller::new(cfg).unwrap();
+    let out = c.step(&input(Mode::Feed, 0.0, 0.0, plant.measurement()));
+    let line = LineFrame::new(0.0);
+    assert!((out.s_i_m - line.s_m(plant.p_m())).abs() < 1e-12);
+    assert!((out.d_i_m - line.d_m(plant.p_m())).abs() < 1e-12);
+    assert!(
+        out.valve_ma.iter().all(|i| i.abs() < 1e-3),
+        "{:?}",
+        out.valve_ma
+    );
+    assert!(c.is_engaged());
+    let out = c.step(&input(Mode::Hold, 0.0, 0.0, plant.measurement()));
+    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert!(!c.is_engaged());
+}
+
+#[test]
+fn feed_stops_at_the_edge_of_reach() {
+    let mut cfg = ControllerConfig::default();
+    cfg.feed.max_stroke_m = 20.0;
+    cfg.feed.d_dot_max_m_per_s = 0.2;
+    let run = run_feed(&cfg, [5.5, 2.5], 0.0, 0.0, 0.2, 6000);
+    let last = run.outs.last().unwrap();
+    assert!(last.reach.blocks_feed(), "{:?}", last.reach);
+    assert!(last.d_m - last.d_i_m < 11.0, "{}", last.d_m - last.d_i_m);
+    assert_eq!(last.d_dot_m_per_s, 0.0);
+    // The last accepted target is still a valid solution inside every limit.
+    let k = Linkage::new(5.70, 2.90).unwrap();
+    let line = LineFrame::new(0.0);
+    assert!(k.line_target(&line, last.s_i_m, last.d_m).is_ok());
+    // Reversing out of the blocked region is allowed; forward stays blocked.
+    let (mut c, mut plant) = (run.ctrl, run.plant);
+    let fwd = c.step(&input(Mode::Feed, 0.0, 0.2, plant.measurement()));
+    assert!(fwd.reach.blocks_feed());
+    assert_eq!(fwd.d_m, last.d_m);
+    plant.step(fwd.valve_ma, DT);
+    let back = c.step(&input(Mode::Feed, 0.0, -0.05, plant.measurement()));
+    assert!((back.d_dot_m_per_s + 0.05).abs() < 1e-9);
+    assert!(back.d_m < last.d_m);
+}
+
+/// Runs SemiAuto with a constant boom lever from stroke A; returns the worst lateral
+/// deviation (m), the distance P moved along the line (m), the last output and the plant.
+fn run_semi_auto(
+    cfg: &ControllerConfig,
+    lever: f64,
+    steps: usize,
+) -> (f64, f64, ControlOutput, Plant) {
+    let theta_d = 0.0;
+    let mut plant = Plant::new(cfg, posture([5.5, 2.5], theta_d));
+    let mut c = Controller::new(cfg.clone()).unwrap();
+    let line = LineFrame::new(theta_d);
+    let s0 = line.s_m(plant.p_m());
+    let d0 = line.d_m(plant.p_m());
+    let mut worst: f64 = 0.0;
+    let mut out = ControlOutput::default();
+    for _ in 0..steps {
+        let mut inp = input(Mode::SemiAuto, theta_d, 0.0, plant.measurement());
+        inp.boom_lever = lever;
+        out = c.step(&inp);
+        plant.step(out.valve_ma, DT);
+        worst = worst.max((line.s_m(plant.p_m()) - s0).abs());
+    }
+    let moved = line.d_m(plant.p_m()) - d0;
+    (worst, moved, out, plant)
+}
+
+#[test]
+fn semi_auto_followers_keep_p_on_the_line() {
+    let cfg = ControllerConfig::default();
+    let (worst, moved, out, plant) = run_semi_auto(&cfg, -0.4, 1500);
+    assert!(out.valve_ma[0] < 0.0);
+    assert!(moved > 0.2, "P moved {moved}");
+    // EN 12063 allows 75 mm of position error; the followers hold a fraction of that.
+    assert!(worst < 0.01, "lateral {worst}");
+    assert!(
+        out.errors[1].abs() < 0.005 && out.errors[2].abs() < 0.005,
+        "{:?}",
+        out.errors
+    );
+    let theta = plant.phi.iter().sum::<f64>();
+    assert!(theta.abs() < 0.5f64.to_radians());
+    // The paper's PID-only followers lag visibly more.
+    let mut off = cfg.clone();
+    off.feed_forward.enabled = false;
+    let (worst_off, _, out_off, _) = run_semi_auto(&off, -0.4, 1500);
+    assert!(
+        worst < 0.5 * worst_off,
+        "with ff {worst}, without {worst_off}"
+    );
+    assert_eq!(out_off.feed_forward, [0.0; 3]);
+}
+
+#[test]
+fn invalid_inputs_give_zero_current_and_a_typed_finding() {
+    let cfg = ControllerConfig::default();
+    let plant = Plant::new(&cfg, posture([5.5, 2.5], 0.0));
+    let mut c = Controller::new(cfg).unwrap();
+    let good = plant.measurement();
+
+    let mut inp = input(Mode::Feed, 0.0, 0.05, good);
+    inp.dt_s = 0.0;
+    let out = c.step(&inp);
+    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(
+        out.reach,
+        Reachability::InvalidCommand { which: Command::Dt }
+    );
+
+    let out = c.step(&input(Mode::Feed, 1.0, 0.05, good));
+    assert_eq!(
+        out.reach,
+        Reachability::InvalidCommand {
+            which: Command::ThetaD
+        }
+    );
+    assert_eq!(out.valve_ma, [0.0; 3]);
+
+    let mut m = good;
+    m.piler_angle_rad = f64::NAN;
+    let out = c.step(&input(Mode::Feed, 0.0, 0.05, m));
+    assert_eq!(
+        out.reach,
+        Reachability::InvalidMeasurement {
+            which: Sensor::PilerAngle
+        }
+    );
+    assert_eq!(out.valve_ma, [0.0; 3]);
+
+    let mut m = good;
+    m.cylinder_length_m[1] = 9.0;
+    let out = c.step(&input(Mode::SemiAuto, 0.0, 0.0, m));
+    assert_eq!(
+        out.reach,
+        Reachability::InvalidMeasurement {
+            which: Sensor::CylinderLength(Joint::Arm)
+        }
+    );
+
+    let out = c.step(&input(Mode::Feed, 0.0, f64::NAN, good));
+    assert_eq!(
+        out.reach,
+        Reachability::InvalidCommand {
+            which: Command::FeedRate
+        }
+    );
+    assert_eq!(out.d_dot_m_per_s, 0.0);
+}
+
+#[test]
+fn depth_schedule_raises_the_gains() {
+    let mut cfg = ControllerConfig::default();
+    cfg.pid.depth_schedule = vec![
+        GainPoint {
+            depth_m: 0.0,
+            scale: 1.0,
+        },
+        GainPoint {
+            depth_m: 4.0,
+            scale: 2.0,
+        },
+    ];
+    let mut phi = posture([5.5, 2.5], 0.0);
+    phi[2] += 1f64.to_radians();
+    let plant = Plant::new(&cfg, phi);
+    let tilt_ma = |depth: f64| {
+        let mut c = Controller::new(cfg.clone()).unwrap();
+        let mut inp = input(Mode::Align, 0.0, 0.0, plant.measurement());
+        inp.pile_depth_m = Some(depth);
+        c.step(&inp).valve_ma[2]
+    };
+    let (shallow, deep) = (tilt_ma(0.0), tilt_ma(4.0));
+    assert!(
+        deep.abs() > shallow.abs() && shallow.abs() > 0.0,
+        "{shallow} {deep}"
+    );
+}
+
+fn any_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(0.0),
+        Just(f64::MAX),
+        Just(-f64::MIN_POSITIVE),
+        -10.0f64..10.0,
+        -1e9f64..1e9,
+    ]
+}
+
+fn any_mode() -> impl Strategy<Value = Mode> {
+    prop_oneof![
+        Just(Mode::Standby),
+        Just(Mode::Hold),
+        Just(Mode::Align),
+        Just(Mode::Feed),
+        Just(Mode::SemiAuto),
+    ]
+}
+
+prop_compose! {
+    fn any_input()(mode in any_mode(), theta_d in any_f64(), d_dot in any_f64(), lever in any_f64(),
+        dt in prop_oneof![Just(0.01), any_f64()], a in any_f64(), b in any_f64(), t in any_f64(),
+        z in prop::array::uniform3(prop_oneof![1.5f64..3.5, any_f64()]),
+        depth in prop::option::of(any_f64())) -> ControlInput {
+        ControlInput {
+            mode, theta_d_rad: theta_d, d_dot_m_per_s: d_dot, boom_lever: lever, dt_s: dt,
+            measurement: Measurement { boom_angle_rad: a, arm_angle_rad: b, piler_angle_rad: t,
+                cylinder_length_m: z },
+            pile_depth_m: depth,
+        }
+    }
+}
+
+fn assert_sane(out: &ControlOutput, limit_ma: f64) {
+    for i in out.valve_ma {
+        assert!(i.is_finite() && i.abs() <= limit_ma, "{i}");
+    }
+    for x in [
+        out.d_m,
+        out.d_dot_m_per_s,
+        out.s_i_m,
+        out.d_i_m,
+        out.lateral_m,
+    ]
+    .into_iter()
+    .chain(out.errors)
+    .chain(out.feed_forward)
+    {
+        assert!(x.is_finite());
+    }
+    let dbg = format!("{:?}", out);
+    assert!(!dbg.contains("NaN") && !dbg.contains("inf"), "{dbg}");
+    if matches!(out.mode, Mode::Standby | Mode::Hold) {
+        assert_eq!(out.valve_ma, [0.0; 3]);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    #[test]
+    fn outputs_are_always_finite_and_limited(inputs in prop::collection::vec(any_input(), 1..40)) {
+        let cfg = ControllerConfig::default();
+        let mut c = Controller::new(cfg).unwrap();
+        for inp in &inputs {
+            let out = c.step(inp);
+            assert_sane(&out, 1200.0);
+        }
+    }
+
+    #[test]
+    fn outputs_stay_sane_around_a_valid_posture(
+        seq in prop::collection::vec((any_mode(), -0.3f64..0.3, -0.5f64..0.5, -1.5f64..1.5,
+            -0.5f64..0.5, any_f64()), 1..60),
+    ) {
+        // Mostly valid inputs with occasional garbage, so the laws themselves run.
+        let cfg = ControllerConfig::default();
+        let mut c = Controller::new(cfg.clone()).unwrap();
+        let mut plant = Plant::new(&cfg, posture([5.5, 2.5], 0.0));
+        for (mode, theta_d, d_dot, lever, jitter, garbage) in seq {
+            let mut m = plant.measurement();
+            m.piler_angle_rad += jitter;
+            if garbage.is_nan() { m.boom_angle_rad = garbage; }
+            let mut inp = input(mode, theta_d, d_dot, m);
+            inp.boom_lever = lever;
+            let out = c.step(&inp);
+            assert_sane(&out, 1200.0);
+            plant.step(out.valve_ma, DT);
+        }
+    }
+}
