@@ -117,5 +117,7 @@ fn main() -> ExitCode {
 
 fn cycles_for(seconds: f64, period_s: f64) -> u64 {
     let n = (seconds / period_s).round();
-    if n.is_finite() && n > 0.0 { n as u64 } else { 0 }
+    // Bounded to a day of cycles before the cast, so nothing is truncated.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    if n.is_finite() && n > 0.0 { n.min(8.64e6) as u64 } else { 0 }
 }

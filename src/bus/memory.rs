@@ -24,10 +24,13 @@ use tokio::sync::mpsc;
 use super::{Bus, BusError};
 use crate::can::Frame;
 
+/// The receive queues of the attached endpoints, each with its endpoint number.
+type Taps = Vec<(usize, mpsc::UnboundedSender<Frame>)>;
+
 /// The shared medium; create endpoints from it.
 #[derive(Clone, Default)]
 pub struct MemoryBus {
-    taps: Arc<Mutex<Vec<(usize, mpsc::UnboundedSender<Frame>)>>>,
+    taps: Arc<Mutex<Taps>>,
 }
 
 impl MemoryBus {

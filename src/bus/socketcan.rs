@@ -5,8 +5,8 @@
 //! buffer so a briefly descheduled reader loses nothing. Frames the kernel drops anyway show
 //! up as gaps in the senders' rolling counters, which the daemon counts.
 
-use embedded_can::{ExtendedId, Frame as _};
-use socketcan::{CanFilter, CanFrame, EmbeddedFrame, SocketOptions};
+use embedded_can::ExtendedId;
+use socketcan::{CanFilter, CanFrame, EmbeddedFrame, Frame as _, SocketOptions};
 
 use super::{Bus, BusError};
 use crate::can::Frame;

@@ -12,7 +12,7 @@
 //! cycle and every current is finite.
 
 use crate::can::{
-    self, Addresses, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking,
+    self, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking,
     DecodeError, Dm1, Frame, Inclination, JoystickState, Link, Message, ReachStatus, RxCounter,
     Stroke, TxCounter, ValveCommand, ValveStatus,
 };
@@ -29,8 +29,12 @@ use super::config::{DaemonConfig, SensorCal};
 pub enum FrameEvent {
     /// A sensor, joystick or valve-driver value was stored.
     Stored,
-    /// The plant's lock-step clock frame: in trigger mode, run a cycle now.
-    SimSync,
+    /// The plant's lock-step clock frame: in trigger mode, run a cycle now, at this
+    /// simulated time (µs).
+    SimSync {
+        /// Simulated time of the cycle whose sensor frames preceded this frame, µs.
+        sim_time_us: u64,
+    },
     /// A frame of the contract the daemon does not consume (its own diagnostics echoed, ...).
     Ignored,
     /// The frame was rejected (bad length, source address, range, counter, checksum).
@@ -101,7 +105,7 @@ pub struct DaemonNode {
     valve_counter: TxCounter,
     status_counter: TxCounter,
     cycles: u64,
-    last_cycle_us: Option<u64>,
+    overruns_total: u64,
     last_control: ControlOutput,
     last_supervisor_enabled: bool,
     dm1_occurrences: u8,
@@ -143,7 +147,7 @@ impl DaemonNode {
             valve_counter: TxCounter::default(),
             status_counter: TxCounter::default(),
             cycles: 0,
-            last_cycle_us: None,
+            overruns_total: 0,
             last_control: ControlOutput::default(),
             last_supervisor_enabled: false,
             dm1_occurrences: 0,
@@ -175,11 +179,11 @@ impl DaemonNode {
             id(can::codec::stroke_spec(Cylinder::Boom), a.boom_stroke),
             id(can::codec::stroke_spec(Cylinder::Arm), a.arm_stroke),
             id(can::codec::stroke_spec(Cylinder::Tilt), a.tilt_stroke),
-            id(&can::spec::JOYSTICK, a.joystick),
-            id(&can::spec::VALVE_STATUS, a.valve_driver),
+            id(&can::spec::joystick::MESSAGE, a.joystick),
+            id(&can::spec::valve_status::MESSAGE, a.valve_driver),
         ];
         if self.config.cycle.trigger == super::config::CycleTrigger::SimSync {
-            ids.push(id(&can::spec::SIM_SYNC, a.sim_clock));
+            ids.push(id(&can::spec::sim_sync::MESSAGE, a.sim_clock));
         }
         ids
     }
@@ -252,7 +256,9 @@ impl DaemonNode {
                     FrameEvent::Rejected
                 }
             },
-            Message::SimSync(_) => FrameEvent::SimSync,
+            Message::SimSync(sync) => FrameEvent::SimSync {
+                sim_time_us: u64::from(sync.sim_time_ms) * 1000,
+            },
             _ => FrameEvent::Ignored,
         };
         if event == FrameEvent::Stored {
@@ -262,7 +268,7 @@ impl DaemonNode {
     }
 
     /// Records that the bus failed (the interface went down); the next cycle holds.
-    pub fn on_bus_error(&mut self, error: &crate::bus::BusError, _now_us: u64) {
+    pub fn on_bus_error(&mut self, error: &crate::bus::BusError) {
         if self.bus_up {
             self.rx.bus_down_events += 1;
             tracing::warn!(%error, "CAN bus lost");
@@ -270,16 +276,14 @@ impl DaemonNode {
         self.bus_up = false;
     }
 
-    /// Runs one control cycle at `now_us`: supervise, compute, encode.
-    pub fn cycle(&mut self, now_us: u64, overrun: bool) -> CycleReport {
-        let period_s = f64::from(self.config.cycle.period_ms) / 1000.0;
-        let dt_s = match self.last_cycle_us {
-            // In lock-step (or after a hiccup) the cycle's dt is its nominal period: the law
-            // integrates ḋ per cycle, and an outlier dt is the supervisor's business.
-            Some(_) | None => period_s,
-        };
-        self.last_cycle_us = Some(now_us);
-        let _ = overrun;
+    /// Runs one control cycle at `now_us`: supervise, compute, encode. `overruns_total` is
+    /// the runtime's count of late cycles so far (the supervisor faults on their rate).
+    ///
+    /// The law integrates with the nominal period as dt: the feed advances by ḋ·period per
+    /// cycle whatever the scheduling jitter, and late cycles are the supervisor's business.
+    pub fn cycle(&mut self, now_us: u64, overruns_total: u64) -> CycleReport {
+        let dt_s = f64::from(self.config.cycle.period_ms) / 1000.0;
+        self.overruns_total = overruns_total;
 
         let measurement = self.measurement();
         let sup_input = self.supervisor_input(now_us, &measurement);
@@ -313,10 +317,10 @@ impl DaemonNode {
         frames.push(self.valve_frame(commanded_ma, enabled));
         self.log_events(&sup);
         frames.extend(self.status_frames(&sup, &control, enabled));
-        if self.cycles % SETPOINTS_EVERY == 0 {
+        if self.cycles.is_multiple_of(SETPOINTS_EVERY) {
             frames.extend(self.setpoints_frame(&control));
         }
-        if self.cycles % DM1_EVERY == 0 {
+        if self.cycles.is_multiple_of(DM1_EVERY) {
             frames.extend(self.dm1_frame(&sup));
         }
         self.cycles += 1;
@@ -587,7 +591,7 @@ impl DaemonNode {
             },
             orientation_error_rad: c.errors[2].abs(),
         };
-        let input = SupervisorInput {
+        SupervisorInput {
             now_us,
             joystick,
             mode_request: None,
@@ -610,9 +614,8 @@ impl DaemonNode {
                 error_frames_total: 0,
                 decode_errors_total: self.rx.decode_errors + self.rx.counter_errors,
             },
-            cycle_overruns_total: 0,
-        };
-        input
+            cycle_overruns_total: self.overruns_total,
+        }
     }
 }
 

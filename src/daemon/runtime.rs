@@ -76,6 +76,8 @@ pub async fn run<B: Bus>(
     interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
     let mut stats = LoopStats::default();
     let mut shutdown = pin!(shutdown);
+    let period_us = u64::try_from(period.as_micros()).unwrap_or(u64::MAX);
+    let mut sim_now_us: Option<u64> = None;
     let mut ready_sent = false;
     let mut last_status = String::new();
     let reason = loop {
@@ -87,14 +89,25 @@ pub async fn run<B: Bus>(
                 Some((now, now.saturating_duration_since(scheduled)))
             }
             received = bus.recv() => match received {
-                Ok(frame) => match node.on_frame(&frame, micros_since(start, Instant::now())) {
-                    FrameEvent::SimSync if trigger == CycleTrigger::SimSync => Some((Instant::now(), Duration::ZERO)),
-                    _ => None,
-                },
+                Ok(frame) => {
+                    // In lock-step the clock is the plant's: a frame belongs to the cycle the
+                    // next SimSync closes, one period after the last one.
+                    let stamp_us = match trigger {
+                        CycleTrigger::Timer => micros_since(start, Instant::now()),
+                        CycleTrigger::SimSync => sim_now_us.map_or(0, |t| t + period_us),
+                    };
+                    match node.on_frame(&frame, stamp_us) {
+                        FrameEvent::SimSync { sim_time_us } if trigger == CycleTrigger::SimSync => {
+                            sim_now_us = Some(sim_time_us);
+                            Some((Instant::now(), Duration::ZERO))
+                        }
+                        _ => None,
+                    }
+                }
                 Err(BusError::Closed) => break StopReason::BusClosed,
                 Err(error) => {
                     stats.bus_errors += 1;
-                    node.on_bus_error(&error, micros_since(start, Instant::now()));
+                    node.on_bus_error(&error);
                     // The link is down: keep cycling (the supervisor holds) and retry later.
                     tokio::time::sleep(period).await;
                     None
@@ -120,12 +133,16 @@ pub async fn run<B: Bus>(
             continue;
         }
 
-        let report = node.cycle(micros_since(start, now), overrun);
+        let now_us = match trigger {
+            CycleTrigger::Timer => micros_since(start, now),
+            CycleTrigger::SimSync => sim_now_us.unwrap_or(0),
+        };
+        let report = node.cycle(now_us, stats.overruns);
         stats.cycles += 1;
         for frame in &report.frames {
             if let Err(error) = bus.send(frame).await {
                 stats.bus_errors += 1;
-                node.on_bus_error(&error, micros_since(start, Instant::now()));
+                node.on_bus_error(&error);
                 break;
             }
         }

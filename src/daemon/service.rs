@@ -83,10 +83,10 @@ impl Notifier {
     }
 
     fn send(&self, states: &[sd_notify::NotifyState<'_>]) {
-        if self.enabled {
-            if let Err(error) = sd_notify::notify(states) {
-                tracing::warn!(%error, "systemd notification failed");
-            }
+        if self.enabled
+            && let Err(error) = sd_notify::notify(states)
+        {
+            tracing::warn!(%error, "systemd notification failed");
         }
     }
 }

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Runs every test of the project: formatting, lints, `cargo test` (unit, property, black-box,
+# doc tests, the cantools cross-check and the systemd unit checks) and the vcan suite (the
+# real binaries on a SocketCAN interface, in a VM where the kernel has no CAN).
+#
+# On a fresh machine, as root, it installs what it needs (Debian packages, and cantools /
+# virtme-ng pinned in a private venv under target/); as another user it says what to install.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+say() { printf '\n== %s\n' "$*"; }
+as_root() { [ "$(id -u)" -eq 0 ]; }
+export DEBIAN_FRONTEND=noninteractive
+
+apt_updated=0
+need_apt() { # need_apt COMMAND PACKAGE
+    command -v "$1" >/dev/null 2>&1 && return 0
+    if as_root; then
+        say "installing $2 (for $1)"
+        if [ "$apt_updated" -eq 0 ]; then apt-get update -q; apt_updated=1; fi
+        apt-get install -y -q --no-install-recommends "$2"
+    else
+        echo "missing $1: run 'sudo apt-get install $2' (or run this script as root)" >&2
+        exit 2
+    fi
+}
+
+need_apt systemd-analyze systemd
+need_apt python3 python3
+
+# cantools for the DBC cross-check, in the same private venv the vcan suite uses.
+VENV="${VCAN_VENV:-target/vcan-venv}"
+CANTOOLS_VERSION="${VCAN_CANTOOLS_VERSION:-45.1.0}"
+if ! "$VENV/bin/python3" -c "import cantools" 2>/dev/null; then
+    if ! python3 -c 'import venv, ensurepip' 2>/dev/null; then
+        if as_root; then
+            [ "$apt_updated" -eq 0 ] && { apt-get update -q; apt_updated=1; }
+            apt-get install -y -q --no-install-recommends python3-venv
+        else
+            echo "missing python3-venv: run 'sudo apt-get install python3-venv'" >&2
+            exit 2
+        fi
+    fi
+    say "installing cantools $CANTOOLS_VERSION into $VENV"
+    python3 -m venv "$VENV"
+    "$VENV/bin/pip" install -q "cantools==$CANTOOLS_VERSION"
+fi
+export PATH="$PWD/$VENV/bin:$PATH"
+
+say "cargo fmt --check"
+cargo fmt --all -- --check
+
+say "cargo clippy --all-targets -- -D warnings"
+cargo clippy --locked --all-targets -- -D warnings
+
+say "cargo test"
+cargo test --locked
+
+say "vcan suite"
+vcan-tests/run

@@ -1,0 +1,406 @@
+//! The simulation mode: the daemon against the in-process plant on the in-memory bus.
+//!
+//! `sheetpilerd simulate` needs no root, no CAN and no network. It runs the same daemon loop
+//! ([`super::runtime::run`]) and the same plant loop ([`crate::plant::runtime::run`]) that run
+//! on SocketCAN, joined by a [`MemoryBus`], with a scripted operator (engage, align, feed a
+//! 2 m stroke at 3 m/min, release). In lock-step (the default) the plant sends the sensor
+//! frames of a cycle and its SimSync frame, the daemon runs one cycle per SimSync and the plant
+//! advances when the valve command has arrived: results are identical from run to run and do
+//! not depend on the machine's speed. A third endpoint records every frame (`frames.log`, in
+//! `candump -L` format) and the daemon's mode, and the tracking is judged on the plant's true
+//! state, not on the sensors.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use super::config::{CycleTrigger, DaemonConfig};
+use super::node::DaemonNode;
+use super::runtime::{self, RunOptions};
+use super::service::Notifier;
+use super::DaemonError;
+use crate::bus::memory::MemoryBus;
+use crate::can::{self, DaemonMode, Frame, Message};
+use crate::plant::runtime::{Clock, PlantRunOptions};
+use crate::plant::{OperatorScript, PlantNode, PlantParams, TraceRecord};
+
+/// Options of `sheetpilerd simulate`.
+#[derive(Debug, Clone)]
+pub struct SimulateOptions {
+    /// Daemon configuration file (the embedded default when `None`).
+    pub config: Option<PathBuf>,
+    /// Plant configuration file (the embedded default when `None`).
+    pub plant_config: Option<PathBuf>,
+    /// Output folder for `trace.csv`, `frames.log` and `tracking.svg`.
+    pub out_dir: PathBuf,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Free-running real-time clocks instead of lock-step (the daemon on its timer).
+    pub realtime: bool,
+    /// Test hook: stall the daemon's cycle after this many seconds.
+    pub stall_after_s: Option<f64>,
+    /// Velocity feed-forward on (off = the paper's PID-only law).
+    pub feed_forward: bool,
+    /// Print progress and the summary to stdout.
+    pub progress: bool,
+}
+
+/// Tracking figures of one simulated stroke, judged on the plant's true state.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TrackingSummary {
+    /// Time spent aligning (engagement to feed), s.
+    pub align_s: f64,
+    /// Time spent feeding, s.
+    pub feed_s: f64,
+    /// Distance the grip point moved along the line while feeding, m.
+    pub fed_m: f64,
+    /// Largest lateral deviation of the grip point from the line while feeding, m.
+    pub lateral_max_m: f64,
+    /// RMS lateral deviation while feeding, m.
+    pub lateral_rms_m: f64,
+    /// Largest |θ − θd| while feeding, rad.
+    pub orientation_max_rad: f64,
+    /// RMS of θ − θd while feeding, rad.
+    pub orientation_rms_rad: f64,
+    /// Pile depth at the end, m.
+    pub final_depth_m: f64,
+    /// Largest |valve current| commanded while the daemon was not driving (must be 0), mA.
+    pub current_outside_drive_ma: f64,
+}
+
+/// Bounds of the nominal stroke (issue: 20 mm max / 5 mm RMS, 0.15° max / 0.05° RMS).
+pub const LATERAL_MAX_M: f64 = 0.020;
+/// RMS lateral bound.
+pub const LATERAL_RMS_M: f64 = 0.005;
+/// Orientation bound, rad.
+pub const ORIENTATION_MAX_RAD: f64 = 0.15 * std::f64::consts::PI / 180.0;
+/// RMS orientation bound, rad.
+pub const ORIENTATION_RMS_RAD: f64 = 0.05 * std::f64::consts::PI / 180.0;
+
+impl TrackingSummary {
+    /// The bounds this summary misses, as readable lines (empty = pass).
+    #[must_use]
+    pub fn violations(&self, min_fed_m: f64) -> Vec<String> {
+        let mut v = Vec::new();
+        if self.fed_m < min_fed_m {
+            v.push(format!("fed {:.3} m < {min_fed_m:.3} m", self.fed_m));
+        }
+        if self.lateral_max_m > LATERAL_MAX_M {
+            v.push(format!("lateral max {:.1} mm > {:.1} mm", self.lateral_max_m * 1e3, LATERAL_MAX_M * 1e3));
+        }
+        if self.lateral_rms_m > LATERAL_RMS_M {
+            v.push(format!("lateral RMS {:.2} mm > {:.1} mm", self.lateral_rms_m * 1e3, LATERAL_RMS_M * 1e3));
+        }
+        if self.orientation_max_rad > ORIENTATION_MAX_RAD {
+            v.push(format!("orientation max {:.3}° > 0.15°", self.orientation_max_rad.to_degrees()));
+        }
+        if self.orientation_rms_rad > ORIENTATION_RMS_RAD {
+            v.push(format!("orientation RMS {:.3}° > 0.05°", self.orientation_rms_rad.to_degrees()));
+        }
+        if self.current_outside_drive_ma > 0.0 {
+            v.push(format!("{:.0} mA commanded outside align/feed", self.current_outside_drive_ma));
+        }
+        v
+    }
+}
+
+/// Everything a simulated run produced.
+#[derive(Debug, Clone, Default)]
+pub struct SimulationResult {
+    /// The plant's true state, one row per cycle.
+    pub trace: Vec<TraceRecord>,
+    /// Every frame on the bus with its simulated time (µs).
+    pub frames: Vec<(u64, Frame)>,
+    /// The daemon's mode per status frame, with its simulated time (µs).
+    pub modes: Vec<(u64, DaemonMode)>,
+    /// The tracking figures.
+    pub summary: TrackingSummary,
+}
+
+impl SimulationResult {
+    /// The payloads of every valve command frame, in order (for byte-identity checks).
+    #[must_use]
+    pub fn valve_commands(&self) -> Vec<Frame> {
+        let id = can::spec::valve_cmd::MESSAGE.id;
+        self.frames.iter().filter(|(_, f)| f.id == id).map(|(_, f)| *f).collect()
+    }
+}
+
+/// Runs a lock-step simulation in-process and returns its result (used by `simulate` and by
+/// the closed-loop tests). `duration_s` of simulated time.
+///
+/// # Errors
+/// Configuration errors, or a plant/bus failure.
+pub fn run_lockstep(
+    mut config: DaemonConfig,
+    params: PlantParams,
+    script: OperatorScript,
+    duration_s: f64,
+) -> Result<SimulationResult, DaemonError> {
+    config.cycle.trigger = CycleTrigger::SimSync;
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    runtime.block_on(run_in_process(config, params, script, duration_s, Clock::LockStep {
+        command_timeout: Duration::from_secs(2),
+    }, RunOptions { max_cycles: None, stall_after_cycles: None }))
+}
+
+async fn run_in_process(
+    config: DaemonConfig,
+    params: PlantParams,
+    script: OperatorScript,
+    duration_s: f64,
+    clock: Clock,
+    daemon_options: RunOptions,
+) -> Result<SimulationResult, DaemonError> {
+    let addresses = config.addresses;
+    let period_us = u64::from(config.cycle.period_ms) * 1000;
+    let bus = MemoryBus::new();
+    let mut daemon_ep = bus.endpoint();
+    let mut plant_ep = bus.endpoint();
+    let mut tap = bus.endpoint();
+    let mut node = DaemonNode::new(config)?;
+    let mut plant = PlantNode::new(params, script, addresses)
+        .map_err(|e| DaemonError::Check(format!("plant: {e}")))?;
+    let mut notifier = Notifier::from_env();
+    let (plant_done_tx, plant_done_rx) = tokio::sync::oneshot::channel::<()>();
+
+    let plant_options = PlantRunOptions {
+        clock,
+        duration_s: Some(duration_s),
+    };
+    let mut trace_rows: Vec<TraceRecord> = Vec::new();
+    let plant_task = async {
+        let result = crate::plant::runtime::run(&mut plant_ep, &mut plant, &plant_options, Some(&mut trace_rows), std::future::pending()).await;
+        let _ = plant_done_tx.send(());
+        result
+    };
+    let daemon_task = runtime::run(&mut daemon_ep, &mut node, &mut notifier, daemon_options, async {
+        let _ = plant_done_rx.await;
+    });
+    let (plant_result, daemon_result) = tokio::join!(plant_task, daemon_task);
+    plant_result.map_err(|e| DaemonError::Check(format!("plant: {e}")))?;
+    daemon_result?;
+
+    // The tap saw every frame in bus order; stamp them with the simulated time of the cycle
+    // they belong to (SimSync closes a cycle).
+    let mut frames = Vec::new();
+    let mut modes = Vec::new();
+    let mut now_us = 0u64;
+    while let Some(frame) = tap.try_recv() {
+        match can::decode(&frame, &addresses) {
+            Ok(Message::SimSync(sync)) => now_us = u64::from(sync.sim_time_ms) * 1000,
+            Ok(Message::DaemonStatus(status)) => modes.push((now_us, status.mode)),
+            _ => {}
+        }
+        frames.push((now_us, frame));
+    }
+    let _ = period_us;
+    let summary = summarize(&trace_rows, &modes, &frames, &addresses, node.config().operator.line_angle_deg.to_radians());
+    Ok(SimulationResult {
+        trace: trace_rows,
+        frames,
+        modes,
+        summary,
+    })
+}
+
+/// Computes the tracking figures from the true trace and the daemon's modes.
+fn summarize(
+    trace: &[TraceRecord],
+    modes: &[(u64, DaemonMode)],
+    frames: &[(u64, Frame)],
+    addresses: &can::Addresses,
+    theta_d_rad: f64,
+) -> TrackingSummary {
+    let mode_at = |t_us: u64| -> DaemonMode {
+        match modes.binary_search_by_key(&t_us, |(t, _)| *t) {
+            Ok(i) => modes.get(i).map_or(DaemonMode::Standby, |m| m.1),
+            Err(0) => DaemonMode::Standby,
+            Err(i) => modes.get(i - 1).map_or(DaemonMode::Standby, |m| m.1),
+        }
+    };
+    let t_us = |r: &TraceRecord| -> u64 {
+        let us = (r.time_s * 1e6).round();
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        if us.is_finite() && us > 0.0 { us as u64 } else { 0 }
+    };
+    let (e_d, d_d) = ((theta_d_rad.sin(), -theta_d_rad.cos()), (theta_d_rad.cos(), theta_d_rad.sin()));
+    let mut summary = TrackingSummary::default();
+    let mut g0: Option<[f64; 2]> = None;
+    let (mut n, mut lat_sq, mut ori_sq) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let mut first_engaged: Option<f64> = None;
+    let mut feed_start: Option<f64> = None;
+    let mut last_feed = 0.0;
+    for r in trace {
+        let mode = mode_at(t_us(r));
+        if first_engaged.is_none() && matches!(mode, DaemonMode::Align | DaemonMode::Feed) {
+            first_engaged = Some(r.time_s);
+        }
+        if mode == DaemonMode::Feed {
+            let g = r.grip_m;
+            let g_0 = *g0.get_or_insert(g);
+            feed_start.get_or_insert(r.time_s);
+            last_feed = r.time_s;
+            let dx = [g[0] - g_0[0], g[1] - g_0[1]];
+            let lateral = dx[0] * d_d.0 + dx[1] * d_d.1;
+            let along = dx[0] * e_d.0 + dx[1] * e_d.1;
+            let ori = crate::core::geometry::wrap_angle_rad(r.theta_rad - theta_d_rad);
+            summary.lateral_max_m = summary.lateral_max_m.max(lateral.abs());
+            summary.orientation_max_rad = summary.orientation_max_rad.max(ori.abs());
+            summary.fed_m = summary.fed_m.max(along);
+            lat_sq += lateral * lateral;
+            ori_sq += ori * ori;
+            n += 1.0;
+        }
+        summary.final_depth_m = r.depth_m;
+    }
+    if n > 0.0 {
+        summary.lateral_rms_m = (lat_sq / n).sqrt();
+        summary.orientation_rms_rad = (ori_sq / n).sqrt();
+    }
+    if let (Some(e), Some(f)) = (first_engaged, feed_start) {
+        summary.align_s = f - e;
+        summary.feed_s = last_feed - f;
+    }
+    // Valve commands outside Align/Feed must be zero.
+    for (t, frame) in frames {
+        if let Ok(Message::ValveCommand(cmd)) = can::decode(frame, addresses) {
+            if !matches!(mode_at(*t), DaemonMode::Align | DaemonMode::Feed | DaemonMode::SemiAuto) {
+                let worst = cmd.current_ma.iter().fold(0.0_f64, |a, c| a.max(c.abs()));
+                summary.current_outside_drive_ma = summary.current_outside_drive_ma.max(worst);
+            }
+        }
+    }
+    summary
+}
+
+/// `sheetpilerd simulate`: runs the scripted stroke, writes the outputs, prints a summary.
+///
+/// # Errors
+/// Configuration errors (exit 78), output errors (73), a failed tracking check (1).
+pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
+    let mut config = super::load_config(options.config.as_deref())?;
+    config.controller.feed_forward.enabled = options.feed_forward;
+    let mut params = match &options.plant_config {
+        Some(path) => PlantParams::load(path).map_err(|e| DaemonError::Config(super::config::ConfigError::Invalid {
+            key: format!("plant config {}", path.display()),
+            message: e.to_string(),
+        }))?,
+        None => PlantParams::default(),
+    };
+    params.seed = options.seed;
+    let script = OperatorScript::default();
+    let duration_s = script.end_s() + 2.0;
+    if options.progress {
+        println!(
+            "sheetpiler simulation: {} plant, operator script of {duration_s:.0} s (engage, align, feed 2 m at 3 m/min, release), feed-forward {}",
+            if options.realtime { "real-time" } else { "lock-step" },
+            if options.feed_forward { "on" } else { "off (PID-only baseline)" }
+        );
+    }
+    let result = if options.realtime {
+        config.cycle.trigger = CycleTrigger::Timer;
+        let period_s = f64::from(config.cycle.period_ms) / 1000.0;
+        let stall = options.stall_after_s.map(|s| {
+            let n = (s / period_s).round().clamp(0.0, 8.64e6);
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let cycles = n as u64;
+            cycles
+        });
+        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+        runtime.block_on(run_in_process(config, params, script, duration_s, Clock::RealTime, RunOptions {
+            max_cycles: None,
+            stall_after_cycles: stall,
+        }))?
+    } else {
+        run_lockstep(config, params, script, duration_s)?
+    };
+    write_outputs(&options.out_dir, &result)?;
+    let s = &result.summary;
+    if options.progress {
+        println!("  aligned in {:.2} s, fed {:.3} m in {:.1} s, final pile depth {:.2} m", s.align_s, s.fed_m, s.feed_s, s.final_depth_m);
+        println!(
+            "  grip point off the line: max {:.2} mm, RMS {:.2} mm (bounds 20 / 5 mm)",
+            s.lateral_max_m * 1e3,
+            s.lateral_rms_m * 1e3
+        );
+        println!(
+            "  pile orientation error:  max {:.3}°, RMS {:.3}° (bounds 0.15° / 0.05°)",
+            s.orientation_max_rad.to_degrees(),
+            s.orientation_rms_rad.to_degrees()
+        );
+        println!("  wrote {}/trace.csv, frames.log, tracking.svg", options.out_dir.display());
+    }
+    let violations = s.violations(1.9);
+    if !options.realtime && !violations.is_empty() {
+        return Err(DaemonError::Check(violations.join("; ")));
+    }
+    Ok(result)
+}
+
+fn output_err(path: &Path, e: impl std::fmt::Display) -> DaemonError {
+    DaemonError::Output {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes `trace.csv`, `frames.log` (candump -L format) and `tracking.svg` into `dir`.
+///
+/// # Errors
+/// [`DaemonError::Output`] naming the file.
+pub fn write_outputs(dir: &Path, result: &SimulationResult) -> Result<(), DaemonError> {
+    std::fs::create_dir_all(dir).map_err(|e| output_err(dir, e))?;
+    let trace_path = dir.join("trace.csv");
+    let file = std::fs::File::create(&trace_path).map_err(|e| output_err(&trace_path, e))?;
+    let mut writer = crate::plant::TraceWriter::new(std::io::BufWriter::new(file)).map_err(|e| output_err(&trace_path, e))?;
+    for row in &result.trace {
+        writer.write(row).map_err(|e| output_err(&trace_path, e))?;
+    }
+    writer.into_inner().and_then(|mut w| w.flush()).map_err(|e| output_err(&trace_path, e))?;
+
+    let frames_path = dir.join("frames.log");
+    let mut log = String::new();
+    for (t_us, frame) in &result.frames {
+        let mut hex = String::new();
+        for b in frame.payload() {
+            let _ = write!(hex, "{b:02X}");
+        }
+        let _ = writeln!(log, "({}.{:06}) mem0 {:08X}#{hex}", t_us / 1_000_000, t_us % 1_000_000, frame.id);
+    }
+    std::fs::write(&frames_path, log).map_err(|e| output_err(&frames_path, e))?;
+
+    let svg_path = dir.join("tracking.svg");
+    plot(&svg_path, result).map_err(|e| output_err(&svg_path, e))
+}
+
+fn plot(path: &Path, result: &SimulationResult) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let root = SVGBackend::new(path, (1000, 750)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((3, 1));
+    let t: Vec<f64> = result.trace.iter().map(|r| r.time_s).collect();
+    let t_max = t.last().copied().unwrap_or(1.0).max(1.0);
+    let first = result.trace.first().map_or([0.0, 0.0], |r| r.grip_m);
+    let series: [(&str, &str, Vec<f64>); 3] = [
+        ("grip point x − x0 (lateral, mm)", "mm", result.trace.iter().map(|r| (r.grip_m[0] - first[0]) * 1e3).collect()),
+        ("pile orientation θ (deg)", "deg", result.trace.iter().map(|r| r.theta_rad.to_degrees()).collect()),
+        ("pile depth (m)", "m", result.trace.iter().map(|r| r.depth_m).collect()),
+    ];
+    for (panel, (title, unit, values)) in panels.iter().zip(series.iter()) {
+        let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+        let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo { (lo, hi) } else { (-1.0, 1.0) };
+        let pad = (hi - lo) * 0.1;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(*title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))?;
+        chart.configure_mesh().x_desc("time (s)").y_desc(*unit).draw()?;
+        chart.draw_series(LineSeries::new(t.iter().copied().zip(values.iter().copied()), &BLUE))?;
+    }
+    root.present()?;
+    Ok(())
+}
