@@ -13,8 +13,10 @@
 use nalgebra::Vector2;
 use proptest::prelude::*;
 use sheetpiler::core::config::{ControllerConfig, GainPoint};
-use sheetpiler::core::controller::{ControlInput, ControlOutput, Controller, Measurement, Mode};
-use sheetpiler::core::geometry::{LineFrame, Linkage};
+use sheetpiler::core::controller::{
+    ControlInput, ControlOutput, Controller, Measurement, Mode, Setpoints,
+};
+use sheetpiler::core::geometry::{AbsAngles, LineFrame, Linkage};
 use sheetpiler::core::joint::JointTransform;
 use sheetpiler::core::reach::{Command, Joint, Reachability, Sensor};
 
@@ -532,6 +534,46 @@ proptest! {
             let out = c.step(&inp);
             assert_sane(&out, 1200.0);
             plant.step(out.valve_ma, DT);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    #[test]
+    fn feed_setpoints_put_p_on_the_line_and_move_smoothly(
+        x in 4.0f64..7.5, y in -1.5f64..5.0, theta_d_deg in -15.0f64..15.0,
+        d_dot in 0.01f64..0.1,
+    ) {
+        // Random reachable starts in the piling workspace, including high ones where the arm
+        // points up the line (stroke B type). The machine is held at the start posture; only
+        // the law's setpoints are checked.
+        let cfg = ControllerConfig::default();
+        let theta_d = theta_d_deg.to_radians();
+        let k = Linkage::new(5.70, 2.90).unwrap();
+        let Ok(a) = k.inverse_m(Vector2::new(x, y)) else { return Ok(()) };
+        let (p1, p2) = a.to_relative();
+        let plant = Plant::new(&cfg, [p1, p2, theta_d - p1 - p2]);
+        let mut c = Controller::new(cfg).unwrap();
+        let line = LineFrame::new(theta_d);
+        let mut prev: Option<(f64, f64)> = None;
+        for _ in 0..300 {
+            let out = c.step(&input(Mode::Feed, theta_d, d_dot, plant.measurement()));
+            assert_sane(&out, 1200.0);
+            let Setpoints::Angular { theta1_rad, theta2_rad, theta_rad } = out.setpoints else {
+                // Start posture outside a working range or margin: no feed, still sane.
+                prop_assert!(!out.reach.is_ok());
+                return Ok(());
+            };
+            prop_assert!((theta_rad - theta_d).abs() < 1e-12);
+            let p = k.boom_end_abs_m(AbsAngles { theta1_rad, theta2_rad });
+            prop_assert!((p - line.point_m(out.s_i_m, out.d_m)).norm() < 1e-9);
+            if let Some((t1, t2)) = prev {
+                prop_assert!((theta1_rad - t1).abs() < 0.1f64.to_radians());
+                prop_assert!((theta2_rad - t2).abs() < 0.1f64.to_radians());
+            }
+            prev = Some((theta1_rad, theta2_rad));
         }
     }
 }

@@ -50,13 +50,18 @@ pub struct ControllerConfig {
     pub feed_forward: FeedForwardConfig,
     /// Feed-rate and stroke limits of the angular-space law.
     pub feed: FeedConfig,
-    /// The actuator-space (semi-automatic) mode's boom lever mapping.
+    /// The actuator-space (semi-automatic) mode's boom lever mapping (optional section).
+    #[serde(default)]
     pub semi_auto: SemiAutoConfig,
-    /// Margins of the reachability report.
+    /// Margins of the reachability report (optional section).
+    #[serde(default)]
     pub reach: ReachConfig,
-    /// Alignment phase tolerances.
+    /// Alignment phase tolerances (optional section).
+    #[serde(default)]
     pub alignment: AlignmentConfig,
     /// Longest accepted cycle time, s; a larger or non-positive dt is an invalid command.
+    /// Optional, default 0.1 s.
+    #[serde(default = "default_max_dt_s")]
     pub max_dt_s: f64,
 }
 
@@ -139,8 +144,10 @@ pub struct ValveConfig {
     pub q_nom_l_per_min: f64,
     /// Pressure drop per edge at which `q_nom_l_per_min` is rated, bar.
     pub dp_nom_bar: f64,
-    /// Pressure drop per edge assumed by the feed-forward when it inverts the flow law, bar.
-    pub dp_ff_bar: f64,
+    /// Pressure drop per edge assumed by the feed-forward when it inverts the flow law, bar;
+    /// absent = `dp_nom_bar`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dp_ff_bar: Option<f64>,
     /// Coil current at which flow starts (dead band edge), mA.
     pub deadband_ma: f64,
     /// Coil current for full flow, mA.
@@ -152,6 +159,8 @@ pub struct ValveConfig {
     pub polarity: i8,
     /// Below this spool fraction the dead-band jump is replaced by a linear ramp from 0, so a
     /// small command gives a small current instead of chattering across the dead band (0..0.2).
+    /// Optional, default 0.02.
+    #[serde(default = "default_ramp_fraction")]
     pub ramp_fraction: f64,
 }
 
@@ -279,12 +288,12 @@ impl Default for ControllerConfig {
         let valve = |polarity| ValveConfig {
             q_nom_l_per_min: 90.0,
             dp_nom_bar: 35.0,
-            dp_ff_bar: 35.0,
+            dp_ff_bar: None,
             deadband_ma: 400.0,
             full_flow_ma: 1200.0,
             limit_ma: 1200.0,
             polarity,
-            ramp_fraction: 0.02,
+            ramp_fraction: default_ramp_fraction(),
         };
         let pid = |kp: f64, ki_per_s: f64| PidConfig {
             kp,
@@ -369,19 +378,45 @@ impl Default for ControllerConfig {
                 max_stroke_m: 1.5,
                 theta_d_max_deg: 20.0,
             },
-            semi_auto: SemiAutoConfig {
-                boom_lever_gain: 0.5,
-            },
-            reach: ReachConfig {
-                stretch_margin: 0.01,
-                branch_margin: 0.05,
-                branch_lookahead_m: 0.1,
-            },
-            alignment: AlignmentConfig {
-                tol_deg: 0.2,
-                hold_tol_deg: 0.5,
-            },
-            max_dt_s: 0.1,
+            semi_auto: SemiAutoConfig::default(),
+            reach: ReachConfig::default(),
+            alignment: AlignmentConfig::default(),
+            max_dt_s: default_max_dt_s(),
+        }
+    }
+}
+
+fn default_max_dt_s() -> f64 {
+    0.1
+}
+
+fn default_ramp_fraction() -> f64 {
+    0.02
+}
+
+impl Default for SemiAutoConfig {
+    fn default() -> Self {
+        Self {
+            boom_lever_gain: 0.5,
+        }
+    }
+}
+
+impl Default for ReachConfig {
+    fn default() -> Self {
+        Self {
+            stretch_margin: 0.01,
+            branch_margin: 0.05,
+            branch_lookahead_m: 0.1,
+        }
+    }
+}
+
+impl Default for AlignmentConfig {
+    fn default() -> Self {
+        Self {
+            tol_deg: 0.2,
+            hold_tol_deg: 0.5,
         }
     }
 }
@@ -512,13 +547,9 @@ impl ValveConfig {
             500.0,
             true,
         )?;
-        check(
-            &format!("{key}.dp_ff_bar"),
-            self.dp_ff_bar,
-            0.0,
-            500.0,
-            true,
-        )?;
+        if let Some(dp) = self.dp_ff_bar {
+            check(&format!("{key}.dp_ff_bar"), dp, 0.0, 500.0, true)?;
+        }
         check(
             &format!("{key}.full_flow_ma"),
             self.full_flow_ma,
@@ -673,6 +704,19 @@ mod tests {
         let text = toml::to_string(&cfg).unwrap();
         let back: ControllerConfig = toml::from_str(&text).unwrap();
         assert_eq!(back, cfg);
+    }
+
+    #[test]
+    fn tuning_sections_are_optional_geometry_is_not() {
+        let full = toml::to_string(&ControllerConfig::default()).unwrap();
+        let mut v: toml::Table = toml::from_str(&full).unwrap();
+        for key in ["reach", "alignment", "semi_auto", "max_dt_s"] {
+            v.remove(key);
+        }
+        let back: ControllerConfig = toml::from_str(&toml::to_string(&v).unwrap()).unwrap();
+        assert_eq!(back, ControllerConfig::default());
+        v.remove("joints");
+        assert!(toml::from_str::<ControllerConfig>(&toml::to_string(&v).unwrap()).is_err());
     }
 
     #[test]

@@ -667,8 +667,9 @@ impl Controller {
             }
         };
         reach = reach.worst(target_reach);
-        if reach.is_ok() && input.mode == Mode::Feed {
-            // Look ahead along the feed for the arm-perpendicular branch point.
+        if reach.is_ok() {
+            // Look ahead along the feed (or, in Align, along the stroke about to start) for
+            // the arm-perpendicular branch point.
             let dir = if input.d_dot_m_per_s < 0.0 { -1.0 } else { 1.0 };
             let d_look = (line.d_m + dir * self.branch_lookahead_m)
                 .clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);

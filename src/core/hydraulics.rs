@@ -171,7 +171,7 @@ impl Valve {
         // flow is q_nom·√(Δp/Δp_nom).
         let q_nom = v.q_nom_l_per_min * M3_PER_S_PER_L_PER_MIN;
         Self {
-            q_ff_m3_per_s: q_nom * (v.dp_ff_bar / v.dp_nom_bar).sqrt(),
+            q_ff_m3_per_s: q_nom * (v.dp_ff_bar.unwrap_or(v.dp_nom_bar) / v.dp_nom_bar).sqrt(),
             deadband_ma: v.deadband_ma,
             full_flow_ma: v.full_flow_ma,
             limit_ma: v.limit_ma,
@@ -279,7 +279,7 @@ mod tests {
     #[test]
     fn feed_forward_pressure_drop_scales_flow() {
         let mut cfg = ControllerConfig::default().valves.boom;
-        cfg.dp_ff_bar = 4.0 * cfg.dp_nom_bar;
+        cfg.dp_ff_bar = Some(4.0 * cfg.dp_nom_bar);
         let v = Valve::from_config(&cfg);
         // Twice the flow per spool fraction at four times the drop (√ law).
         assert!((v.fraction_for_flow(90e-3 / 60.0) - 0.5).abs() < 1e-12);
