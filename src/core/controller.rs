@@ -12,7 +12,11 @@
 //!   d − d_i ∈ [0, max_stroke], only while aligned and never forward into a blocking
 //!   reachability finding; θ1^d from eq 11, θ2^d from the corrected eq 13 (atan2 form),
 //!   e1, e2 (eq 14) and e3 = θd − θ (eq 15) as wrapped differences. θd is latched for the
-//!   stroke: to change it, go back to Align.
+//!   stroke: to change it, go back to Align. Leaving Feed for Align holds P where the feed
+//!   stopped; the next Feed starts a new stroke from there. A forward step that would enter a
+//!   blocking finding (unreachable, working range, end-stop margin) is refused and the
+//!   finding reported; the branch point is reported (with a look-ahead) but passed, since
+//!   the corrected eq 13 is exact through it.
 //! - **SemiAuto** (actuator space, the paper's semi-automatic mode): the operator's lever
 //!   drives the boom valve; on engagement θd and s_i are latched from the stroke sensors'
 //!   posture; each cycle φ2^d follows from eq 7 ("−" branch) and φ3^d = θd − φ1 − φ2 (eq 8
