@@ -895,3 +895,100 @@ fn sanitize_reach(r: Reachability) -> Reachability {
         other => other,
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::float_cmp)] // exact zeros are the point of these checks
+mod tests {
+    use super::*;
+
+    fn controller() -> Controller {
+        Controller::new(ControllerConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn feed_forward_matches_the_derivative_of_the_law() {
+        // Independent check: joint rates from finite differences of the line target along d.
+        let c = controller();
+        let frame = LineFrame::new(6f64.to_radians());
+        let p0 = Vector2::new(5.8, 2.0);
+        let (s, d) = (frame.s_m(p0), frame.d_m(p0) + 0.3);
+        let d_dot = 0.05;
+        let sol = c.linkage.line_target(&frame, s, d).unwrap();
+        let ff = c.feed_forward(&sol, frame.theta_d_rad(), frame.e_d() * d_dot);
+        let h = 1e-6;
+        let up = c.linkage.line_target(&frame, s, d + h).unwrap().angles;
+        let dn = c.linkage.line_target(&frame, s, d - h).unwrap().angles;
+        let rel = |a: AbsAngles| Controller::relative_setpoints(a, frame.theta_d_rad());
+        let (ru, rd) = (rel(up), rel(dn));
+        let phi = rel(sol.angles);
+        for k in 0..3 {
+            let w = (ru[k] - rd[k]) / (2.0 * h) * d_dot;
+            let z_dot = c.joints[k].dz_dphi_m_per_rad(phi[k]) * w;
+            let q = c.cylinders[k].meter_in_flow_m3_per_s(z_dot);
+            let expected = w.signum() * c.valves[k].fraction_for_flow(q);
+            assert!(
+                (ff[k] - expected).abs() < 1e-6,
+                "joint {k}: {} vs {expected}",
+                ff[k]
+            );
+            assert!(ff[k].abs() > 1e-4, "joint {k} should move");
+        }
+    }
+
+    #[test]
+    fn follower_feed_forward_matches_the_derivative_of_eq7() {
+        let c = controller();
+        let frame = LineFrame::new(0.0);
+        let (phi1, s_i) = (0.5, 5.5);
+        let f = c.linkage.follower_phi2_rad(phi1, &frame, s_i).unwrap();
+        let u_boom = -0.3;
+        let phi3 = wrap_angle_rad(-phi1 - f.phi2_rad);
+        let ff = c.follower_feed_forward(u_boom, phi1, f.dphi2_dphi1.unwrap(), [f.phi2_rad, phi3]);
+        // Boom rate from the flow law by hand: retracting (σ = −1 boom: extend raises it).
+        let q = 0.3 * 90e-3 / 60.0;
+        let ann = 2.0 * std::f64::consts::FRAC_PI_4 * (0.12f64.powi(2) - 0.085f64.powi(2));
+        let phi1_dot = -q / ann / c.joints[0].dz_dphi_m_per_rad(phi1);
+        let h = 1e-6;
+        let phi2_at = |p1: f64| {
+            c.linkage
+                .follower_phi2_rad(p1, &frame, s_i)
+                .unwrap()
+                .phi2_rad
+        };
+        let phi2_dot = (phi2_at(phi1 + h) - phi2_at(phi1 - h)) / (2.0 * h) * phi1_dot;
+        let z2_dot = c.joints[1].dz_dphi_m_per_rad(f.phi2_rad) * phi2_dot;
+        let expected = z2_dot.signum()
+            * c.valves[1].fraction_for_flow(c.cylinders[1].meter_in_flow_m3_per_s(z2_dot));
+        assert!((ff[0] - expected).abs() < 1e-6, "{} vs {expected}", ff[0]);
+    }
+
+    #[test]
+    fn standby_is_exactly_zero_and_disengages() {
+        let mut c = controller();
+        let out = c.step(&ControlInput {
+            mode: Mode::Standby,
+            dt_s: f64::NAN,
+            ..ControlInput::default()
+        });
+        assert_eq!(out.valve_ma, [0.0; 3]);
+        assert!(out.reach.is_ok());
+        assert!(!c.is_engaged());
+    }
+
+    #[test]
+    fn sanitize_removes_non_finite_diagnostics() {
+        let r = sanitize_reach(Reachability::NearEndStop {
+            joint: Joint::Arm,
+            length_m: f64::NAN,
+            stop_m: f64::INFINITY,
+        });
+        assert_eq!(
+            r,
+            Reachability::NearEndStop {
+                joint: Joint::Arm,
+                length_m: 0.0,
+                stop_m: 0.0
+            }
+        );
+    }
+}
