@@ -59,7 +59,7 @@ pub struct DaemonConfig {
     pub addresses: Addresses,
     /// Control cycle timing.
     pub cycle: CycleConfig,
-    /// Operator interface: joystick scaling, line angle.
+    /// The pile line.
     pub operator: OperatorConfig,
     /// Sensor sign and zero calibration.
     pub calibration: CalibrationConfig,
@@ -107,12 +107,11 @@ pub struct CycleConfig {
     pub rt_priority: u8,
 }
 
-/// Operator interface.
+/// The pile line the operator works on. (The joystick's full-scale feed rate is the
+/// supervisor's `feed_rate_max_m_per_s`.)
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OperatorConfig {
-    /// Feed rate at full joystick deflection, m/s.
-    pub feed_full_scale_m_per_s: f64,
     /// Desired pile line angle θd in degrees (0 = vertical, positive tilts the tip forward).
     pub line_angle_deg: f64,
 }
@@ -224,12 +223,6 @@ impl DaemonConfig {
             ));
         }
         let o = &self.operator;
-        if !(o.feed_full_scale_m_per_s.is_finite() && o.feed_full_scale_m_per_s > 0.0 && o.feed_full_scale_m_per_s <= 0.5) {
-            return Err(ConfigError::invalid(
-                "operator.feed_full_scale_m_per_s",
-                format!("{} is outside (0, 0.5] m/s", o.feed_full_scale_m_per_s),
-            ));
-        }
         if !(o.line_angle_deg.is_finite() && o.line_angle_deg.abs() <= 30.0) {
             return Err(ConfigError::invalid(
                 "operator.line_angle_deg",
