@@ -562,8 +562,10 @@ impl DaemonNode {
         let valve_driver = match self.inputs.valve_status {
             Some(s) => ValveDriverInput {
                 last_rx_us: Some(s.at_us),
+                // A driver that dropped a bad command frame (checksum, counter) protects
+                // itself and says so; only its own fault state and coil faults stop us.
                 faulted: matches!(s.value.state, can::DriverState::Fault)
-                    || !matches!(s.value.reason, can::ReasonCode::None | can::ReasonCode::CommandTimeout),
+                    || matches!(s.value.reason, can::ReasonCode::CoilOpen | can::ReasonCode::CoilShort),
                 reason_code: s.value.reason.raw(),
             },
             None => ValveDriverInput::default(),

@@ -1,0 +1,344 @@
+//! The daemon's cycle against a scripted machine (sensor frames of a fixed posture), frame
+//! by frame: the supervisor's safety rules as seen on the valve command frames.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic, clippy::float_cmp)]
+
+use std::time::Duration;
+
+use sheetpiler::bus::Bus;
+use sheetpiler::bus::memory::MemoryBus;
+use sheetpiler::can::{
+    self, Addresses, Button, Cylinder, DaemonMode, DriverState, FigureOfMerit, Frame, Inclination, JoystickState,
+    Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand, ValveStatus,
+};
+use sheetpiler::core::{Controller, Joint};
+use sheetpiler::daemon::config::DaemonConfig;
+use sheetpiler::daemon::node::{CycleReport, DaemonNode};
+use sheetpiler::daemon::runtime::{self, RunOptions};
+use sheetpiler::daemon::service::Notifier;
+
+const PERIOD_US: u64 = 10_000;
+
+/// The sensors of a machine standing still in one posture, as frames.
+struct Machine {
+    addrs: Addresses,
+    phi_deg: [f64; 3],
+    lengths_m: [f64; 3],
+    retracted_m: [f64; 3],
+    counters: [u8; 4],
+    joystick: JoystickState,
+    silent: Option<usize>,
+}
+
+impl Machine {
+    fn new(config: &DaemonConfig) -> Self {
+        let controller = Controller::new(config.controller.clone()).unwrap();
+        // Boom 35°, arm −100°, piler 1° off vertical: alignment has work to do.
+        let phi_deg = [35.0, -100.0, 66.0];
+        let lengths_m = [Joint::Boom, Joint::Arm, Joint::Tilt]
+            .map(|j| controller.joint(j).length_m(phi_deg[j.index()].to_radians()).unwrap());
+        let j = &config.controller.joints;
+        Self {
+            addrs: config.addresses,
+            phi_deg,
+            lengths_m,
+            retracted_m: [j.boom.cylinder.retracted_m, j.arm.cylinder.retracted_m, j.tilt.cylinder.retracted_m],
+            counters: [0; 4],
+            joystick: JoystickState {
+                feed_axis: 0.0,
+                boom_axis: 0.0,
+                feed_neutral: true,
+                boom_neutral: true,
+                enable: Button::Released,
+            },
+            silent: None,
+        }
+    }
+
+    /// The frames of one 10 ms period; index 0..=7 = boom/arm/piler incl, boom/arm/tilt
+    /// stroke, joystick, valve status (`silent` suppresses one of them).
+    fn frames(&mut self) -> Vec<Frame> {
+        let abs = [self.phi_deg[0], self.phi_deg[0] + self.phi_deg[1], self.phi_deg.iter().sum::<f64>()];
+        let mut messages = Vec::new();
+        for (i, link) in Link::ALL.into_iter().enumerate() {
+            messages.push(Message::Inclination(
+                link,
+                Inclination {
+                    pitch_deg: abs[i],
+                    roll_deg: 0.0,
+                    pitch_compensation: 1,
+                    pitch_fom: FigureOfMerit::FullyFunctional,
+                    roll_fom: FigureOfMerit::FullyFunctional,
+                    latency_ms: 1.0,
+                },
+            ));
+        }
+        for (i, cylinder) in [Cylinder::Boom, Cylinder::Arm, Cylinder::Tilt].into_iter().enumerate() {
+            self.counters[i] = (self.counters[i] + 1) % 16;
+            messages.push(Message::Stroke(
+                cylinder,
+                Stroke {
+                    position_mm: (self.lengths_m[i] - self.retracted_m[i]) * 1000.0,
+                    speed_mm_per_s: 0.0,
+                    status: StrokeStatus::Ok,
+                    error_code: 0,
+                    counter: self.counters[i],
+                },
+            ));
+        }
+        messages.push(Message::Joystick(self.joystick));
+        self.counters[3] = (self.counters[3] + 1) % 16;
+        messages.push(Message::ValveStatus(ValveStatus {
+            measured_ma: [0.0; 3],
+            state: DriverState::Active,
+            reason: ReasonCode::None,
+            counter: self.counters[3],
+        }));
+        messages
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| Some(*i) != self.silent)
+            .map(|(_, m)| can::encode(m, &self.addrs).unwrap())
+            .collect()
+    }
+}
+
+struct Rig {
+    node: DaemonNode,
+    machine: Machine,
+    now_us: u64,
+}
+
+impl Rig {
+    fn new() -> Self {
+        let config = DaemonConfig::embedded_default().unwrap();
+        let machine = Machine::new(&config);
+        Self {
+            node: DaemonNode::new(config).unwrap(),
+            machine,
+            now_us: 0,
+        }
+    }
+
+    /// One period: the machine's frames arrive, then the cycle runs.
+    fn step(&mut self) -> CycleReport {
+        self.now_us += PERIOD_US;
+        for frame in self.machine.frames() {
+            self.node.on_frame(&frame, self.now_us);
+        }
+        self.node.cycle(self.now_us, 0)
+    }
+
+    fn steps(&mut self, n: usize) -> CycleReport {
+        let mut last = self.step();
+        for _ in 1..n {
+            last = self.step();
+        }
+        last
+    }
+
+    /// Engages: released and neutral for a while, then enable pressed; returns the first
+    /// cycle that drives the valves.
+    fn engage(&mut self) -> CycleReport {
+        self.steps(20);
+        self.machine.joystick.enable = Button::Pressed;
+        for _ in 0..10 {
+            let r = self.step();
+            if r.supervisor.valves_enabled {
+                return r;
+            }
+        }
+        panic!("no engagement");
+    }
+}
+
+fn valve_command(report: &CycleReport) -> ValveCommand {
+    let cmd_id = can::spec::valve_cmd::MESSAGE.id;
+    let frame = report.frames.iter().find(|f| f.id == cmd_id).expect("every cycle writes a valve command");
+    match can::decode(frame, &Addresses::default()).unwrap() {
+        Message::ValveCommand(cmd) => cmd,
+        other => panic!("{other:?}"),
+    }
+}
+
+fn is_zero(cmd: &ValveCommand) -> bool {
+    cmd.current_ma == [0.0; 3] && cmd.enabled == [false; 3]
+}
+
+#[test]
+fn the_valve_command_is_the_first_frame_of_every_cycle_and_its_counter_runs() {
+    let mut rig = Rig::new();
+    let mut last = None;
+    for _ in 0..40 {
+        let r = rig.step();
+        assert_eq!(r.frames[0].id, can::spec::valve_cmd::MESSAGE.id);
+        let c = valve_command(&r).counter;
+        if let Some(prev) = last {
+            assert_eq!(c, (prev + 1) % 16);
+        }
+        last = Some(c);
+    }
+}
+
+#[test]
+fn standby_sends_zero_and_engagement_drives_the_valves() {
+    let mut rig = Rig::new();
+    let r = rig.steps(20);
+    assert!(is_zero(&valve_command(&r)), "standby must send zero");
+    let r = rig.engage();
+    let cmd = valve_command(&r);
+    assert!(cmd.enabled.iter().all(|e| *e));
+    // The piler is 1° off the line: aligning moves the tilt.
+    let r = rig.steps(5);
+    assert!(valve_command(&r).current_ma[2].abs() > 0.0, "alignment must move the tilt: {:?}", valve_command(&r));
+}
+
+#[test]
+fn releasing_enable_zeroes_the_current_in_the_next_cycle() {
+    let mut rig = Rig::new();
+    rig.engage();
+    rig.steps(5);
+    rig.machine.joystick.enable = Button::Released;
+    let r = rig.step();
+    assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
+    assert!(!r.supervisor.valves_enabled);
+}
+
+#[test]
+fn engagement_needs_the_levers_in_neutral() {
+    let mut rig = Rig::new();
+    rig.steps(20);
+    rig.machine.joystick.feed_axis = 0.5;
+    rig.machine.joystick.feed_neutral = false;
+    rig.machine.joystick.enable = Button::Pressed;
+    for _ in 0..20 {
+        let r = rig.step();
+        assert!(is_zero(&valve_command(&r)), "engaged with the feed lever out of neutral");
+    }
+}
+
+#[test]
+fn each_silent_input_zeroes_the_current_within_its_timeout_plus_one_cycle() {
+    // Index in Machine::frames, and its timeout in periods (3 × 10 ms; the joystick 3 × 20 ms).
+    for (silent, timeout_cycles) in [(0, 3), (1, 3), (2, 3), (3, 3), (4, 3), (5, 3), (6, 6), (7, 3)] {
+        let mut rig = Rig::new();
+        rig.engage();
+        rig.steps(3);
+        rig.machine.silent = Some(silent);
+        let mut zero_after = None;
+        for cycle in 1..=20 {
+            let r = rig.step();
+            if is_zero(&valve_command(&r)) {
+                zero_after = Some(cycle);
+                assert_eq!(r.supervisor.mode, sheetpiler::core::supervisor::Mode::Fault, "input {silent}");
+                assert!(r.supervisor.dm1.is_some(), "input {silent}: DM1 must name the fault");
+                break;
+            }
+        }
+        let zero_after = zero_after.unwrap_or_else(|| panic!("input {silent} silent: current never zeroed"));
+        assert!(zero_after <= timeout_cycles + 1, "input {silent}: zero after {zero_after} cycles, timeout {timeout_cycles}");
+        assert!(zero_after >= timeout_cycles, "input {silent}: faulted after {zero_after} cycles, before its timeout");
+    }
+}
+
+#[test]
+fn frames_with_a_wrong_source_address_or_length_are_counted_and_never_used() {
+    let mut rig = Rig::new();
+    rig.engage();
+    rig.steps(3);
+    let before = rig.node.rx_stats();
+    // A spoofed boom inclinometer (another SA) claiming the boom is at 80°, a short frame on
+    // the real boom inclinometer's id, and a joystick frame with an out-of-range axis.
+    let mut spoof = can::encode(
+        &Message::Inclination(
+            Link::Boom,
+            Inclination {
+                pitch_deg: 80.0,
+                roll_deg: 0.0,
+                pitch_compensation: 1,
+                pitch_fom: FigureOfMerit::FullyFunctional,
+                roll_fom: FigureOfMerit::FullyFunctional,
+                latency_ms: 0.0,
+            },
+        ),
+        &rig.machine.addrs,
+    )
+    .unwrap();
+    spoof.id = (spoof.id & !0xFF) | 0x33;
+    let real = rig.machine.frames()[0];
+    let short = Frame::new(real.id, &real.data[..5]).unwrap();
+    let mut joystick = can::encode(&Message::Joystick(rig.machine.joystick), &rig.machine.addrs).unwrap();
+    joystick.data[1] = 0xFF; // X position 1023 raw: beyond 100 %
+    for f in [spoof, short, joystick] {
+        rig.node.on_frame(&f, rig.now_us + 1);
+    }
+    let after = rig.node.rx_stats();
+    assert_eq!(after.decode_errors - before.decode_errors + (after.foreign - before.foreign), 3);
+    let r = rig.step();
+    // Still aligning on the true posture: the spoofed 80° never reached the law.
+    assert!(r.supervisor.valves_enabled);
+    assert!((r.control.setpoints != sheetpiler::core::Setpoints::None) || r.control.aligned);
+}
+
+#[test]
+fn a_repeated_stroke_counter_is_a_frozen_sensor() {
+    let mut rig = Rig::new();
+    rig.engage();
+    rig.steps(3);
+    let mut faulted = false;
+    for _ in 0..10 {
+        rig.machine.counters[0] = rig.machine.counters[0].wrapping_sub(1) % 16; // frames() adds 1 back
+        let r = rig.step();
+        if is_zero(&valve_command(&r)) {
+            faulted = true;
+            break;
+        }
+    }
+    assert!(faulted, "a stroke sensor with a stuck counter must stop the machine");
+}
+
+#[tokio::test(start_paused = true)]
+async fn shutdown_writes_a_zero_command_with_the_counter_running() {
+    let config = DaemonConfig::embedded_default().unwrap();
+    let mut machine = Machine::new(&config);
+    let mut node = DaemonNode::new(config).unwrap();
+    let bus = MemoryBus::new();
+    let mut daemon_ep = bus.endpoint();
+    let mut machine_ep = bus.endpoint();
+    let mut notifier = Notifier::from_env();
+    let shutdown = tokio::time::sleep(Duration::from_millis(500));
+    let sensors = async {
+        let mut tick = tokio::time::interval(Duration::from_millis(10));
+        let mut received = Vec::new();
+        for i in 0..60 {
+            tick.tick().await;
+            if i == 10 {
+                machine.joystick.enable = Button::Pressed;
+            }
+            for f in machine.frames() {
+                machine_ep.send(&f).await.unwrap();
+            }
+            while let Some(f) = machine_ep.try_recv() {
+                received.push(f);
+            }
+        }
+        received
+    };
+    let (run, received) = tokio::join!(
+        runtime::run(&mut daemon_ep, &mut node, &mut notifier, RunOptions { max_cycles: None, stall_after_cycles: None }, shutdown),
+        sensors
+    );
+    run.unwrap();
+    let commands: Vec<ValveCommand> = received
+        .iter()
+        .filter_map(|f| match can::decode(f, &Addresses::default()) {
+            Ok(Message::ValveCommand(c)) => Some(c),
+            _ => None,
+        })
+        .collect();
+    assert!(commands.len() >= 45, "about one command per 10 ms: {}", commands.len());
+    let last = commands.last().unwrap();
+    let before = commands[commands.len() - 2];
+    assert!(is_zero(last), "the last frame must be the safe state: {last:?}");
+    assert_eq!(last.counter, (before.counter + 1) % 16, "the safe-state frame must advance the counter");
+    let _ = DaemonMode::Standby;
+}
