@@ -138,6 +138,20 @@ fn cylinder_states(
     out
 }
 
+/// Joint end stop: a stiff rotational spring-damper beyond `[lo, hi]` that only pushes back.
+/// Returns the torque and its damping coefficient.
+fn joint_stop(phi: f64, w: f64, lo: f64, hi: f64, k: f64, c: f64) -> (f64, f64) {
+    if phi < lo {
+        let t = (-k * (phi - lo) - c * w).max(0.0);
+        (t, if t > 0.0 { c } else { 0.0 })
+    } else if phi > hi {
+        let t = (-k * (phi - hi) - c * w).min(0.0);
+        (t, if t < 0.0 { c } else { 0.0 })
+    } else {
+        (0.0, 0.0)
+    }
+}
+
 impl Plant {
     /// Builds the plant at its initial posture, at rest, with chamber pressures holding the
     /// static load.
@@ -317,18 +331,33 @@ impl Plant {
         let kin = cylinder_states(&self.pins, &st.cylinders, &st.phi);
         let mut joint_force = [0.0; 3];
         let mut joint_damp = [0.0; 3];
-        for ((((jf, jd), c), (x, arm)), (w, b)) in joint_force
+        let bp = &p.bodies;
+        let angles = [st.phi.x, st.phi.y, st.phi.z];
+        for (((((jf, jd), c), (x, arm)), (w, b)), (phi, (lo, hi))) in joint_force
             .iter_mut()
             .zip(joint_damp.iter_mut())
             .zip(&st.cylinders)
             .zip(kin)
-            .zip(rates.into_iter().zip(p.bodies.joint_damping_n_m_s_per_rad))
+            .zip(rates.into_iter().zip(bp.joint_damping_n_m_s_per_rad))
+            .zip(
+                angles
+                    .into_iter()
+                    .zip(bp.joint_min_deg.into_iter().zip(bp.joint_max_deg)),
+            )
         {
             let v = arm * w;
             let (stop_f, stop_c) = c.end_stop(&p.hydraulics, x, v);
             let f = c.pressure_force_n() - c.friction_n_s_per_m * v + stop_f;
-            *jf = f * arm - b * w;
-            *jd = (c.friction_n_s_per_m + stop_c) * arm * arm + b;
+            let (joint_t, joint_c) = joint_stop(
+                phi,
+                w,
+                lo.to_radians(),
+                hi.to_radians(),
+                bp.joint_stop_stiffness_n_m_per_rad,
+                bp.joint_stop_damping_n_m_s_per_rad,
+            );
+            *jf = f * arm - b * w + joint_t;
+            *jd = (c.friction_n_s_per_m + stop_c) * arm * arm + b + joint_c;
         }
         q += Vector3::from(joint_force);
         damping += Matrix3::from_diagonal(&Vector3::from(joint_damp));

@@ -115,6 +115,14 @@ pub struct BodyParams {
     pub piler: BodyMass,
     /// Viscous pin friction of joints 1, 2, 3.
     pub joint_damping_n_m_s_per_rad: [f64; 3],
+    /// Lower mechanical joint limits of φ1, φ2, φ3.
+    pub joint_min_deg: [f64; 3],
+    /// Upper mechanical joint limits of φ1, φ2, φ3.
+    pub joint_max_deg: [f64; 3],
+    /// Stiffness of the joint end stops.
+    pub joint_stop_stiffness_n_m_per_rad: f64,
+    /// Damping of the joint end stops (acts only while in contact).
+    pub joint_stop_damping_n_m_s_per_rad: f64,
 }
 
 /// The gripped sheet pile: a slender steel rod on the piler's axis.
@@ -380,6 +388,10 @@ impl Default for BodyParams {
                 inertia_kg_m2: 750.0,
             },
             joint_damping_n_m_s_per_rad: [2000.0, 1000.0, 500.0],
+            joint_min_deg: [-25.0, -160.0, -20.0],
+            joint_max_deg: [60.0, -30.0, 150.0],
+            joint_stop_stiffness_n_m_per_rad: 1.0e8,
+            joint_stop_damping_n_m_s_per_rad: 1.0e6,
         }
     }
 }
@@ -648,6 +660,26 @@ impl PlantParams {
         for d in b.joint_damping_n_m_s_per_rad {
             in_range("bodies.joint_damping_n_m_s_per_rad", d, 0.0, 1e9)?;
         }
+        for (lo, hi) in b.joint_min_deg.into_iter().zip(b.joint_max_deg) {
+            in_range("bodies.joint_min_deg", lo, -360.0, 360.0)?;
+            in_range("bodies.joint_max_deg", hi, -360.0, 360.0)?;
+            if lo >= hi {
+                return Err(ParamError::Inconsistent {
+                    key: "bodies.joint_max_deg",
+                    reason: "each upper joint limit must exceed the lower one",
+                });
+            }
+        }
+        positive(
+            "bodies.joint_stop_stiffness_n_m_per_rad",
+            b.joint_stop_stiffness_n_m_per_rad,
+        )?;
+        in_range(
+            "bodies.joint_stop_damping_n_m_s_per_rad",
+            b.joint_stop_damping_n_m_s_per_rad,
+            0.0,
+            1e10,
+        )?;
 
         let p = &self.pile;
         in_range(
