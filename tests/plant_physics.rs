@@ -1,7 +1,12 @@
 //! Physics tests of the plant model (issue 4): hold within leakage drift, valve step speed
 //! against the orifice law, hydraulic natural frequency of the loaded boom, passivity,
 //! relief valves.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use sheetpiler::plant::Plant;
 use sheetpiler::plant::driver::ValveCommand;
@@ -59,8 +64,15 @@ fn closed_valves_hold_the_loaded_boom_within_leakage_drift() {
         plant.step(DT).unwrap();
     }
     let drift = plant.truth().cylinder_m[0] - x0;
-    println!("boom drift over 4 s: {:.4} mm, leakage prediction {:.4} mm", drift * 1e3, predicted * 1e3);
-    assert!(predicted.abs() > 1e-5, "leakage must cause a measurable drift");
+    println!(
+        "boom drift over 4 s: {:.4} mm, leakage prediction {:.4} mm",
+        drift * 1e3,
+        predicted * 1e3
+    );
+    assert!(
+        predicted.abs() > 1e-5,
+        "leakage must cause a measurable drift"
+    );
     assert!(
         (drift - predicted).abs() < 0.2 * predicted.abs() + 2e-5,
         "drift {drift} vs leakage prediction {predicted}"
@@ -69,7 +81,11 @@ fn closed_valves_hold_the_loaded_boom_within_leakage_drift() {
     // Without any leakage the boom does not move at all (beyond numerical noise).
     let mut tight = in_air();
     tight.valves.leakage_m3_per_s_pa = 0.0;
-    for c in [&mut tight.cylinders.boom, &mut tight.cylinders.arm, &mut tight.cylinders.tilt] {
+    for c in [
+        &mut tight.cylinders.boom,
+        &mut tight.cylinders.arm,
+        &mut tight.cylinders.tilt,
+    ] {
         c.internal_leakage_m3_per_s_pa = 0.0;
     }
     let mut plant = Plant::new(tight).unwrap();
@@ -115,7 +131,11 @@ fn valve_step_gives_q_over_a_at_the_pressure_drop() {
     let (aa, ab) = (n * area(c.bore_m), n * (area(c.bore_m) - area(c.rod_m)));
     let q_in = c_full * x_spool * (ps - pb).sqrt();
     let q_out = c_full * x_spool * (pa - pt).sqrt();
-    println!("boom down: v {v:.4} m/s, q_in/a {:.4}, q_out/A {:.4}", q_in / ab, q_out / aa);
+    println!(
+        "boom down: v {v:.4} m/s, q_in/a {:.4}, q_out/A {:.4}",
+        q_in / ab,
+        q_out / aa
+    );
     assert!(v < -0.01);
     assert!((v.abs() / (q_in / ab) - 1.0).abs() < 0.10);
     assert!((v.abs() / (q_out / aa) - 1.0).abs() < 0.10);
@@ -128,7 +148,11 @@ fn valve_step_gives_q_over_a_at_the_pressure_drop() {
     let (aa, ab) = (area(c.bore_m), area(c.bore_m) - area(c.rod_m));
     let q_in = c_full * x_spool * (ps - pa).sqrt();
     let q_out = c_full * x_spool * (pb - pt).sqrt();
-    println!("tilt out: v {v:.4} m/s, q_in/A {:.4}, q_out/a {:.4}", q_in / aa, q_out / ab);
+    println!(
+        "tilt out: v {v:.4} m/s, q_in/A {:.4}, q_out/a {:.4}",
+        q_in / aa,
+        q_out / ab
+    );
     assert!(v > 0.01);
     assert!((v / (q_in / aa) - 1.0).abs() < 0.10);
     assert!((v / (q_out / ab) - 1.0).abs() < 0.10);
@@ -153,9 +177,17 @@ fn loaded_boom_hydraulic_natural_frequency_is_1_to_4_hz() {
     let n = samples.len() as f64;
     let tm: Vec<f64> = (0..samples.len()).map(|i| i as f64 * dt).collect();
     let (mt, my) = (tm.iter().sum::<f64>() / n, samples.iter().sum::<f64>() / n);
-    let slope = tm.iter().zip(&samples).map(|(t, y)| (t - mt) * (y - my)).sum::<f64>()
+    let slope = tm
+        .iter()
+        .zip(&samples)
+        .map(|(t, y)| (t - mt) * (y - my))
+        .sum::<f64>()
         / tm.iter().map(|t| (t - mt).powi(2)).sum::<f64>();
-    let resid: Vec<f64> = tm.iter().zip(&samples).map(|(t, y)| y - my - slope * (t - mt)).collect();
+    let resid: Vec<f64> = tm
+        .iter()
+        .zip(&samples)
+        .map(|(t, y)| y - my - slope * (t - mt))
+        .collect();
     let amp = resid.iter().fold(0.0_f64, |a, r| a.max(r.abs()));
     assert!(amp > 1e4, "the pulse must excite an oscillation ({amp} Pa)");
     let mut crossings = Vec::new();
@@ -193,9 +225,15 @@ fn assert_no_energy_growth(e: &[f64]) {
     let e0 = e[0];
     let max_rise = e.windows(2).map(|w| w[1] - w[0]).fold(f64::MIN, f64::max);
     let peak = e.iter().fold(f64::MIN, |a, b| a.max(*b));
-    println!("energy {e0:.3} J -> {:.3} J, largest rise per step {max_rise:.3e} J", e[e.len() - 1]);
+    println!(
+        "energy {e0:.3} J -> {:.3} J, largest rise per step {max_rise:.3e} J",
+        e[e.len() - 1]
+    );
     assert!(e[e.len() - 1] < e0, "energy must decay");
-    assert!(peak <= e0 + 1e-6 * e0.abs(), "energy grew to {peak} from {e0}");
+    assert!(
+        peak <= e0 + 1e-6 * e0.abs(),
+        "energy grew to {peak} from {e0}"
+    );
     assert!(max_rise < 0.05, "energy rose by {max_rise} J in one step");
 }
 
@@ -229,7 +267,10 @@ fn main_relief_bounds_the_supply_and_chamber_pressure() {
     let t = plant.truth();
     let top = p.bodies.joint_max_deg[0].to_radians();
     assert!(t.phi_rad[0] > top - 0.01, "boom at its end stop");
-    assert!(t.p_cap_pa[0] > p.hydraulics.main_relief_pa - 1.0e6, "pressure reached the relief");
+    assert!(
+        t.p_cap_pa[0] > p.hydraulics.main_relief_pa - 1.0e6,
+        "pressure reached the relief"
+    );
     assert!(peak <= limit, "peak {peak} above {limit}");
 }
 

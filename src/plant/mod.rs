@@ -298,6 +298,8 @@ impl Plant {
             }
         }
         self.time_s += dt_s;
+        // The driver's outputs at the end of the period reflect a timeout that fell due in it.
+        self.driver.update(self.time_s);
         let truth = Self::sensor_truth_of(&self.pins, &self.state);
         self.sensors.advance(dt_s, &truth);
         let samples = self.sensors.sample_due(self.time_s, &self.faults);
