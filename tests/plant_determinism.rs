@@ -17,8 +17,10 @@ use sheetpiler::plant::trace::TraceWriter;
 /// One run: a command sequence with faults injected at run time; returns the CSV trace and a
 /// flat list of every sensor value bit pattern.
 fn run(seed: u64) -> (String, Vec<u64>) {
-    let mut p = PlantParams::default();
-    p.seed = seed;
+    let p = PlantParams {
+        seed,
+        ..PlantParams::default()
+    };
     let mut plant = Plant::new(p).unwrap();
     let mut trace = TraceWriter::new(Vec::new()).unwrap();
     let mut bits = Vec::new();

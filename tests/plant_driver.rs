@@ -7,6 +7,8 @@
     clippy::indexing_slicing,
     clippy::panic
 )]
+// Currents pass through the driver unchanged, so exact float equality is what is tested.
+#![allow(clippy::float_cmp)]
 
 use sheetpiler::plant::Plant;
 use sheetpiler::plant::driver::{DriverState, Reason, ValveCommand};

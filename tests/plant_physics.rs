@@ -25,9 +25,18 @@ fn area(d: f64) -> f64 {
     std::f64::consts::PI / 4.0 * d * d
 }
 
+/// Number of periods in `seconds`.
+fn periods(seconds: f64) -> usize {
+    let n = (seconds / DT).round();
+    assert!((0.0..1e7).contains(&n));
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let n = n as usize;
+    n
+}
+
 /// Runs `seconds` of simulated time, commanding `current` every period.
 fn run(plant: &mut Plant, seconds: f64, current: Option<[f64; 3]>) {
-    let n = (seconds / DT).round() as usize;
+    let n = periods(seconds);
     for _ in 0..n {
         if let Some(c) = current {
             assert!(plant.command_valves(&ValveCommand::valid(c)));
@@ -98,7 +107,7 @@ fn closed_valves_hold_the_loaded_boom_within_leakage_drift() {
 
 /// Mean piston speed and mean pressures of function `j` over `seconds`.
 fn measure(plant: &mut Plant, j: usize, seconds: f64, current: [f64; 3]) -> (f64, f64, f64, f64) {
-    let n = (seconds / DT).round() as usize;
+    let n = periods(seconds);
     let x0 = plant.truth().cylinder_m[j];
     let (mut pa, mut pb, mut ps) = (0.0, 0.0, 0.0);
     for _ in 0..n {

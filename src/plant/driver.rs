@@ -290,6 +290,8 @@ impl ValveDriver {
 }
 
 #[cfg(test)]
+// Currents pass through unchanged, so exact float equality is what is tested.
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 

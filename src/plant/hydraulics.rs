@@ -191,6 +191,8 @@ pub fn chamber_energy_j(v_m3: f64, p_pa: f64, beta_pa: f64) -> f64 {
 }
 
 #[cfg(test)]
+// The pump law is piecewise; its end values are exact by construction.
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 

@@ -541,6 +541,6 @@ mod tests {
                 Err(PlantError::InvalidStep { .. })
             ));
         }
-        assert_eq!(plant.time_s(), 0.0);
+        assert_eq!(plant.time_s().to_bits(), 0.0_f64.to_bits());
     }
 }

@@ -378,7 +378,10 @@ mod tests {
             assert_eq!(s[0].reading, s0[0].reading);
             assert_eq!(s[0].counter, s0[0].counter);
             assert_eq!(s[1].reading, s0[1].reading);
-            assert_eq!(s[1].counter, (s0[1].counter + (k - 1) as u8) % 16);
+            assert_eq!(
+                s[1].counter,
+                (s0[1].counter + u8::try_from(k - 1).unwrap()) % 16
+            );
             assert!(!s[3].checksum_ok);
             assert!(s.iter().all(|x| x.sensor != SensorId::TiltStroke));
         }

@@ -122,6 +122,6 @@ mod tests {
         let vals: Vec<f64> = lines[1].split(',').map(|s| s.parse().unwrap()).collect();
         assert_eq!(names, vals.len());
         assert_eq!(vals, r.values());
-        assert_eq!(vals[22], 0.3);
+        assert_eq!(vals[22].to_bits(), 0.3_f64.to_bits());
     }
 }

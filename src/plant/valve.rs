@@ -133,6 +133,8 @@ impl Valve {
 }
 
 #[cfg(test)]
+// Dead band, saturation and the zero crossing are exact by construction.
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
 
