@@ -254,7 +254,7 @@ impl Plant {
         &self.driver
     }
 
-    /// Applies a fault command now.
+    /// Applies a fault command now; call it before the first `step` to start with a fault.
     pub fn apply_fault(&mut self, cmd: &FaultCommand) {
         self.faults.apply(cmd);
         self.driver.set_stopped(self.faults.driver_stopped);
@@ -275,7 +275,8 @@ impl Plant {
     }
 
     /// Advances simulated time by exactly `dt_s` (one control period) and returns the sensor
-    /// samples and driver status due. On failure the state is left as before the call.
+    /// samples and driver status due. On failure the dynamic state (angles, rates, pressures,
+    /// spools) is restored to what it was before the call and time does not advance.
     pub fn step(&mut self, dt_s: f64) -> Result<StepReport, PlantError> {
         if !dt_s.is_finite() || dt_s <= 0.0 || dt_s > 1.0 {
             return Err(PlantError::InvalidStep { dt_s });
