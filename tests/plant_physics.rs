@@ -8,8 +8,11 @@
     clippy::panic
 )]
 
+use nalgebra::Vector3;
 use sheetpiler::plant::Plant;
 use sheetpiler::plant::driver::ValveCommand;
+use sheetpiler::plant::geometry::{CylinderPins, Posture};
+use sheetpiler::plant::mechanics::MassModel;
 use sheetpiler::plant::params::PlantParams;
 
 const DT: f64 = 0.01;
@@ -208,8 +211,31 @@ fn loaded_boom_hydraulic_natural_frequency_is_1_to_4_hz() {
     assert!(crossings.len() >= 3, "{} crossings", crossings.len());
     let f = (crossings.len() - 1) as f64 / (crossings[crossings.len() - 1] - crossings[0]);
 
-    println!("loaded boom natural frequency from the response: {f:.2} Hz");
+    // Independent single-mode estimate with arm and piler locked: joint stiffness
+    // β·(A²/V_A + a²/V_B)·(dz/dφ1)² over the chain's inertia about the boom foot M₁₁.
+    let t = plant.truth();
+    let c = &p.cylinders.boom;
+    let nc = f64::from(c.count);
+    let (aa, ab) = (nc * area(c.bore_m), nc * (area(c.bore_m) - area(c.rod_m)));
+    let x = t.cylinder_m[0];
+    let va = nc * c.dead_volume_m3 + aa * x;
+    let vb = nc * c.dead_volume_m3 + ab * (c.stroke_m - x);
+    let arm = CylinderPins::from_params(c)
+        .kinematics(t.phi_rad[0])
+        .moment_arm_m;
+    let k_phi = p.hydraulics.bulk_modulus_pa * (aa * aa / va + ab * ab / vb) * arm * arm;
+    let posture = Posture::new(&p.geometry, Vector3::from(t.phi_rad));
+    let j11 = MassModel::new(&p).mass_matrix(&posture)[(0, 0)];
+    let f_est = (k_phi / j11).sqrt() / std::f64::consts::TAU;
+    println!(
+        "loaded boom natural frequency: {f:.2} Hz from the response, {f_est:.2} Hz single-mode estimate"
+    );
     assert!((1.0..=4.0).contains(&f), "natural frequency {f} Hz");
+    // The coupled machine (arm and tilt also compliant) rings a little lower than the estimate.
+    assert!(
+        f <= f_est * 1.05 && f >= f_est * 0.7,
+        "{f} Hz vs estimate {f_est} Hz"
+    );
 }
 
 /// Energy of a run that is passive after a short valve pulse: no leakage from the supply,

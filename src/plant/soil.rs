@@ -268,6 +268,38 @@ mod tests {
         assert!((r1 - sp.lateral_modulus_n_per_m3 * y / 2.0).abs() / r1 < 1e-3);
     }
 
+    /// Through the discretised soil: the same small sideways shift of a vertical pile meets
+    /// four times the reaction at twice the embedded length, and the reaction is k·δ·L²/2.
+    #[test]
+    fn soil_reaction_on_a_shifted_pile_grows_with_embedment_squared() {
+        use crate::plant::geometry::{Posture, pile_points};
+        use crate::plant::params::PlantParams;
+        let p = PlantParams::default();
+        let posture = Posture::new(&p.geometry, Vector3::new(0.92, -1.70, 0.78));
+        let base = pile_points(&p.pile, &posture);
+        let vertical = PilePoints {
+            axis: Vector2::new(0.0, -1.0),
+            ..base
+        };
+        let reaction = |embed: f64| {
+            let mut sp = p.soil.clone();
+            sp.ground_y_m = vertical.tip_m.y + embed;
+            let soil = Soil::new(&sp, &p.pile, &vertical, false);
+            let delta = 1e-5;
+            let shifted = PilePoints {
+                clamp_m: vertical.clamp_m + Vector2::new(delta, 0.0),
+                tip_m: vertical.tip_m + Vector2::new(delta, 0.0),
+                ..vertical
+            };
+            let load = soil.load(&posture, &shifted, &Vector3::zeros());
+            -load.lateral_n / delta
+        };
+        let (k1, k2) = (reaction(1.0), reaction(2.0));
+        assert!((k2 / k1 - 4.0).abs() < 1e-3, "{}", k2 / k1);
+        let expect = SoilParams::default().lateral_modulus_n_per_m3 * 2.0 * 2.0 / 2.0;
+        assert!((k2 / expect - 1.0).abs() < 1e-3, "{k2} vs {expect}");
+    }
+
     #[test]
     fn lateral_pressure_saturates() {
         let sp = SoilParams::default();
