@@ -11,6 +11,7 @@
 //! stop-driver                                 the valve driver stops: silent, outputs off
 //! coil-open <boom|arm|tilt>                   open coil on a valve channel
 //! coil-short <boom|arm|tilt>                  shorted coil on a valve channel
+//! coil-ok <boom|arm|tilt>                     heal the coil of a valve channel
 //! boulder <factor>                            soil stiffness and resistance × factor (1 = nominal)
 //! clear [<sensor>|driver|soil]                remove all faults, or those of one target
 //! ```
@@ -141,8 +142,10 @@ impl FaultSet {
         match fault {
             Fault::Drop(id) => sensor(id, &mut |s| s.dropped = true),
             Fault::Freeze(id, mode) => sensor(id, &mut |s| s.freeze = Some(mode)),
-            Fault::Bias(id, b) => sensor(id, &mut |s| s.bias = b),
-            Fault::Noise(id, n) => sensor(id, &mut |s| s.extra_noise = n.abs()),
+            // Non-finite values (only possible from code, the parser rejects them) are ignored.
+            Fault::Bias(id, b) if b.is_finite() => sensor(id, &mut |s| s.bias = b),
+            Fault::Noise(id, n) if n.is_finite() => sensor(id, &mut |s| s.extra_noise = n.abs()),
+            Fault::Bias(..) | Fault::Noise(..) => {}
             Fault::CorruptChecksum(id) => sensor(id, &mut |s| s.corrupt_checksum = true),
             Fault::StopDriver => self.driver_stopped = true,
             Fault::Coil(ch, f) => {
@@ -150,7 +153,8 @@ impl FaultSet {
                     *c = f;
                 }
             }
-            Fault::Boulder(f) => self.soil_factor = f,
+            Fault::Boulder(f) if f.is_finite() && f > 0.0 => self.soil_factor = f,
+            Fault::Boulder(_) => {}
         }
     }
 }
@@ -163,7 +167,7 @@ pub enum FaultParseError {
     Empty,
     /// Unknown verb.
     #[error(
-        "unknown fault command `{0}` (expected drop, freeze, bias, noise, corrupt-checksum, stop-driver, coil-open, coil-short, boulder or clear)"
+        "unknown fault command `{0}` (expected drop, freeze, bias, noise, corrupt-checksum, stop-driver, coil-open, coil-short, coil-ok, boulder or clear)"
     )]
     UnknownCommand(String),
     /// Unknown sensor name.
@@ -315,6 +319,13 @@ impl FromStr for FaultCommand {
                     FaultCommand::Set(Fault::Coil(ch, CoilFault::Short)),
                 )
             }
+            "coil-ok" => {
+                let ch = parse_channel("coil-ok", words.next())?;
+                (
+                    "coil-ok",
+                    FaultCommand::Set(Fault::Coil(ch, CoilFault::None)),
+                )
+            }
             "boulder" => {
                 let v = parse_number("boulder", words.next())?;
                 if v <= 0.0 {
@@ -368,7 +379,7 @@ impl fmt::Display for FaultCommand {
             FaultCommand::Set(Fault::StopDriver) => write!(f, "stop-driver"),
             FaultCommand::Set(Fault::Coil(ch, CoilFault::Short)) => write!(f, "coil-short {ch}"),
             FaultCommand::Set(Fault::Coil(ch, CoilFault::Open)) => write!(f, "coil-open {ch}"),
-            FaultCommand::Set(Fault::Coil(_, CoilFault::None)) => write!(f, "clear driver"),
+            FaultCommand::Set(Fault::Coil(ch, CoilFault::None)) => write!(f, "coil-ok {ch}"),
             FaultCommand::Set(Fault::Boulder(v)) => write!(f, "boulder {v}"),
             FaultCommand::ClearAll => write!(f, "clear"),
             FaultCommand::ClearSensor(id) => write!(f, "clear {id}"),
@@ -438,6 +449,7 @@ mod tests {
             "stop-driver",
             "coil-open arm",
             "coil-short tilt",
+            "coil-ok boom",
             "boulder 5",
             "clear",
             "clear driver",
