@@ -204,7 +204,11 @@ fn out_of_range_raw_values() {
 fn reseal(mut f: Frame) -> Frame {
     let counter = f.data[7] & 0x0F;
     let sum = j1939::checksum(f.id, &f.data[..7], counter);
-    put(&mut f.data, &spec::valve_cmd::MESSAGE_CHECKSUM, u64::from(sum));
+    put(
+        &mut f.data,
+        &spec::valve_cmd::MESSAGE_CHECKSUM,
+        u64::from(sum),
+    );
     f
 }
 
@@ -402,10 +406,7 @@ fn stale_and_repeated_counters() {
     };
     assert_eq!(step(&mut rx, 4), Ok(CounterStep::First));
     assert_eq!(step(&mut rx, 5), Ok(CounterStep::Next));
-    assert_eq!(
-        step(&mut rx, 5),
-        Err(CounterError::Repeated { counter: 5 })
-    );
+    assert_eq!(step(&mut rx, 5), Err(CounterError::Repeated { counter: 5 }));
     assert_eq!(step(&mut rx, 7), Ok(CounterStep::Gap(2)));
     assert_eq!(
         step(&mut rx, 6),

@@ -11,8 +11,8 @@ use proptest::prelude::*;
 use sheetpiler::can::scale::{to_physical, to_raw};
 use sheetpiler::can::spec::{self, SignalSpec};
 use sheetpiler::can::{
-    Addresses, Button, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking,
-    DriverState, Dm1, Dm1Lamps, FaultKind, FaultTarget, FigureOfMerit, Inclination,
+    Addresses, Button, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1,
+    Dm1Lamps, DriverState, FaultKind, FaultTarget, FigureOfMerit, Inclination,
     JOYSTICK_NEUTRAL_TOLERANCE, JoystickState, LampStatus, Link, Message, ReachStatus, ReasonCode,
     SimFaultCmd, SimSync, Stroke, StrokeStatus, ValveCommand, ValveStatus, decode, encode,
 };
@@ -307,8 +307,14 @@ fn encode_rounds_physical_values_to_nearest_raw() {
         let raw_pos = (back.position_mm / pos).round();
         let raw_speed = (back.speed_mm_per_s / speed).round();
         let step = if expect_next { 1.0 } else { 0.0 };
-        assert!((raw_pos - (1000.0 + step)).abs() < 1e-9, "position {k}: raw {raw_pos}");
-        assert!((raw_speed + (50.0 + step)).abs() < 1e-9, "speed {k}: raw {raw_speed}");
+        assert!(
+            (raw_pos - (1000.0 + step)).abs() < 1e-9,
+            "position {k}: raw {raw_pos}"
+        );
+        assert!(
+            (raw_speed + (50.0 + step)).abs() < 1e-9,
+            "speed {k}: raw {raw_speed}"
+        );
     }
     let pitch = spec::boom_incl::PITCH_ANGLE;
     for (k, expected_raw) in [(0.4, 8_200_000), (0.6, 8_200_001)] {
@@ -349,7 +355,11 @@ fn every_message_of_the_dbc_is_covered() {
     let mut msgs: Vec<Message> = Link::ALL
         .iter()
         .map(|l| Message::Inclination(*l, zero_incl))
-        .chain(Cylinder::ALL.iter().map(|c| Message::Stroke(*c, zero_stroke)))
+        .chain(
+            Cylinder::ALL
+                .iter()
+                .map(|c| Message::Stroke(*c, zero_stroke)),
+        )
         .collect();
     msgs.extend([
         Message::Joystick(JoystickState {

@@ -1,0 +1,50 @@
+//! The message set stays under 40 % worst-case bus load at the DBC's 500 kbit/s.
+//! `cargo test --test can_bus_load -- --nocapture` prints the table.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
+
+use sheetpiler::can::bus_load::{self, Scope};
+use sheetpiler::can::spec;
+
+/// Design limit from the issue: leave 60 % of the bus for retries, tools and growth.
+const MAX_LOAD: f64 = 0.40;
+
+#[test]
+fn bus_load_is_under_forty_percent() {
+    assert_eq!(
+        spec::BITRATE_BIT_PER_S,
+        500_000,
+        "the DBC documents 500 kbit/s"
+    );
+    println!("{}", bus_load::report(spec::BITRATE_BIT_PER_S));
+    let machine = bus_load::worst_case_load(spec::BITRATE_BIT_PER_S, Scope::OnMachine);
+    let bench = bus_load::worst_case_load(spec::BITRATE_BIT_PER_S, Scope::WithBench);
+    assert!(
+        machine < MAX_LOAD,
+        "on-machine load {:.1} %",
+        100.0 * machine
+    );
+    // The bench adds the lock-step clock; it must fit as well, or CI would not be realistic.
+    assert!(bench < MAX_LOAD, "bench load {:.1} %", 100.0 * bench);
+    assert!(bench > machine);
+}
+
+#[test]
+fn bus_load_matches_a_hand_count() {
+    // Periodic on-machine frames per second, all 8 bytes (163 worst-case bits each):
+    // 10 messages at 10 ms, joystick and setpoints at 20 ms, DM1 at 1 s.
+    let frames_per_s = 10.0 * 100.0 + 2.0 * 50.0 + 1.0;
+    let expected = frames_per_s * 163.0 / 500_000.0;
+    let machine = bus_load::worst_case_load(500_000, Scope::OnMachine);
+    assert!(
+        (machine - expected).abs() < 1e-12,
+        "{machine} vs {expected}"
+    );
+    // Bench: plus SimSync at 10 ms; SimFaultCmd is on demand.
+    let bench = bus_load::worst_case_load(500_000, Scope::WithBench);
+    assert!((bench - (frames_per_s + 100.0) * 163.0 / 500_000.0).abs() < 1e-12);
+}
