@@ -169,6 +169,12 @@ fn wrong_length() {
             })
         );
     }
+    // A hand-made frame whose `len` exceeds 8.
+    let f = Frame { len: 9, ..good };
+    assert!(matches!(
+        decode(&f, &addrs()),
+        Err(DecodeError::WrongLength { got: 9, .. })
+    ));
 }
 
 #[test]
@@ -522,13 +528,13 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 4096, ..ProptestConfig::default() })]
 
     /// Arbitrary frames decode to a message or a typed error, never a panic; a frame that
-    /// decodes has the DBC length and a configured sender.
+    /// decodes has the DBC length and a configured sender, and its message re-encodes.
     #[test]
     fn arbitrary_frames_never_panic(
         pick in any::<proptest::sample::Index>(),
         random_id in 0u32..=0x1FFF_FFFF,
         use_known in any::<bool>(),
-        len in 0usize..=8,
+        len in prop_oneof![3 => Just(8usize), 1 => 0usize..=8],
         data in any::<[u8; 8]>(),
     ) {
         let ids = known_ids();
@@ -538,6 +544,9 @@ proptest! {
             prop_assert_eq!(usize::from(f.len), msg.spec().size);
             prop_assert_eq!(j1939::source_address(f.id), msg.source_address(&addrs()));
             prop_assert_eq!(j1939::pgn(f.id), msg.spec().pgn);
+            // Whatever is accepted is a valid value: it re-encodes and decodes to itself.
+            let again = encode(&msg, &addrs()).unwrap();
+            prop_assert_eq!(decode(&again, &addrs()), Ok(msg));
         }
     }
 }

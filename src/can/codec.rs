@@ -850,14 +850,15 @@ fn classify(id: u32, addrs: &Addresses) -> Result<Kind, DecodeError> {
 pub fn decode(frame: &Frame, addrs: &Addresses) -> Result<Message, DecodeError> {
     let kind = classify(frame.id, addrs)?;
     let spec = kind.spec();
-    let payload = frame.payload();
-    if payload.len() != spec.size {
+    // `len` itself, not the payload slice: a hand-made frame with `len` > 8 is malformed.
+    if usize::from(frame.len) != spec.size {
         return Err(DecodeError::WrongLength {
             message: spec.name,
             expected: spec.size,
-            got: payload.len(),
+            got: usize::from(frame.len),
         });
     }
+    let payload = frame.payload();
     let reserved_ok = payload
         .iter()
         .zip(spec.reserved_mask.iter())
