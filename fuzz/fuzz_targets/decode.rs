@@ -27,6 +27,10 @@ fuzz_target!(|input: &[u8]| {
     let addrs = Addresses::default();
     if let Ok(msg) = decode(&frame, &addrs) {
         let again = encode(&msg, &addrs).expect("a decoded message must re-encode");
-        assert_eq!(decode(&again, &addrs), Ok(msg), "re-encoded frame {again:?}");
+        assert_eq!(
+            decode(&again, &addrs),
+            Ok(msg),
+            "re-encoded frame {again:?}"
+        );
     }
 });
