@@ -1,8 +1,8 @@
 //! [`encode`] and [`decode`]: plain values ↔ J1939 frames.
 //!
 //! Bit layout comes from the dbc-codegen structs (`crate::can::messages`, raw accessors only),
-//! scaling and ranges from the generated [`spec`](crate::can::spec) consts, conversion from
-//! [`scale`](crate::can::scale). This file only maps each message's signals to the fields of
+//! scaling and ranges from the generated [`spec`] consts, conversion from
+//! [`scale`](super::scale). This file only maps each message's signals to the fields of
 //! its value type.
 
 use super::addresses::Addresses;

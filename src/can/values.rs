@@ -291,6 +291,14 @@ pub struct Stroke {
 }
 
 /// The operator joystick (BJM1) as the daemon uses it.
+///
+/// On the bus each axis is a magnitude (0..100 %) plus neutral / negative / positive status
+/// bits. Decoding rejects ([`DecodeError::Inconsistent`](crate::can::DecodeError)) both
+/// directions set, the neutral switch set with more than [`JOYSTICK_NEUTRAL_TOLERANCE`]
+/// deflection, and a deflection beyond that tolerance without a direction; inside the
+/// tolerance without a direction the axis reads 0. A status of 2 (error) or 3 (not available)
+/// on an axis is an error, on the enable button it is the [`Button`] value. Buttons 2–4 and
+/// the detent bits are sent as 3 and ignored on receipt.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JoystickState {
     /// Y axis, −1 ..= 1: forward (positive status bit) is +, drives the pile in.
