@@ -1,8 +1,8 @@
 //! [`encode`] and [`decode`]: plain values ↔ J1939 frames.
 //!
 //! Bit layout comes from the dbc-codegen structs (`crate::can::messages`, raw accessors only),
-//! scaling and ranges from the generated [`spec`](crate::can::spec) consts, conversion from
-//! [`scale`](crate::can::scale). This file only maps each message's signals to the fields of
+//! scaling and ranges from the generated [`spec`] consts, conversion from
+//! [`scale`](super::scale). This file only maps each message's signals to the fields of
 //! its value type.
 
 use super::addresses::Addresses;
@@ -850,14 +850,15 @@ fn classify(id: u32, addrs: &Addresses) -> Result<Kind, DecodeError> {
 pub fn decode(frame: &Frame, addrs: &Addresses) -> Result<Message, DecodeError> {
     let kind = classify(frame.id, addrs)?;
     let spec = kind.spec();
-    let payload = frame.payload();
-    if payload.len() != spec.size {
+    // `len` itself, not the payload slice: a hand-made frame with `len` > 8 is malformed.
+    if usize::from(frame.len) != spec.size {
         return Err(DecodeError::WrongLength {
             message: spec.name,
             expected: spec.size,
-            got: payload.len(),
+            got: usize::from(frame.len),
         });
     }
+    let payload = frame.payload();
     let reserved_ok = payload
         .iter()
         .zip(spec.reserved_mask.iter())
