@@ -25,12 +25,19 @@ pub mod faults;
 pub mod geometry;
 pub mod hydraulics;
 pub mod mechanics;
+pub mod node;
 pub mod operator;
 pub mod params;
+pub mod runtime;
 pub mod sensors;
 pub mod soil;
 pub mod trace;
 pub mod valve;
+
+pub use node::PlantNode;
+pub use operator::OperatorScript;
+pub use params::PlantParams;
+pub use trace::{TraceRecord, TraceWriter};
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use thiserror::Error;
@@ -40,10 +47,9 @@ use faults::{FaultCommand, FaultSet};
 use geometry::{CylinderPins, PilePoints, Posture};
 use hydraulics::Cylinder;
 use mechanics::MassModel;
-use params::{ParamError, PlantParams};
+use params::ParamError;
 use sensors::{SensorBank, SensorSample, SensorTruth};
 use soil::Soil;
-use trace::TraceRecord;
 use valve::Valve;
 
 /// Errors of the plant.
@@ -61,6 +67,12 @@ pub enum PlantError {
         /// The period given.
         dt_s: f64,
     },
+    /// The operator script is invalid.
+    #[error(transparent)]
+    Script(#[from] operator::ScriptError),
+    /// The CAN source addresses are unusable.
+    #[error("plant CAN addresses: {0}")]
+    Addresses(#[from] crate::can::AddressError),
     /// The state became non-finite or the mass matrix singular; the step was undone.
     #[error("plant integration failed at t = {time_s} s; the step was undone")]
     Diverged {
@@ -478,6 +490,7 @@ impl Plant {
             depth_m: self.soil.depth_m(&pts),
             valve_current_ma: self.driver.output_ma(),
             spool: [&st.valves[0], &st.valves[1], &st.valves[2]].map(Valve::spool),
+            grip_m: [pts.clamp_m.x, pts.clamp_m.y],
         }
     }
 

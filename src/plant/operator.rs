@@ -98,6 +98,11 @@ impl Default for OperatorScript {
 }
 
 impl OperatorScript {
+    /// Time of the last step (0 for an empty script): the script has nothing to say after it.
+    pub fn end_s(&self) -> f64 {
+        self.steps.last().map_or(0.0, |s| s.at_s)
+    }
+
     /// Checks times (finite, non-decreasing) and axis ranges.
     pub fn validate(&self) -> Result<(), ScriptError> {
         if !(0.0..=100.0).contains(&self.neutral_band_pct) {

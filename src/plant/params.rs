@@ -49,6 +49,36 @@ pub enum ParamError {
     },
 }
 
+/// Error of [`PlantParams::load`]: the file, and which key is wrong and why.
+#[derive(Debug, Error)]
+pub enum PlantConfigError {
+    /// The file cannot be read.
+    #[error("cannot read plant config {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for [`PlantParams`] (unknown key, wrong type); the parser's
+    /// message names the key and line.
+    #[error("plant config {path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value is out of range or inconsistent.
+    #[error("plant config {path}: {source}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// Which key and why.
+        source: ParamError,
+    },
+}
+
 /// All plant parameters (the TOML file `config/plant.toml` maps onto this one to one).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -625,6 +655,27 @@ fn finite2(key: &'static str, v: [f64; 2]) -> Result<(), ParamError> {
 }
 
 impl PlantParams {
+    /// Reads, parses and validates a plant config file (the layout of `config/plant.toml`;
+    /// missing keys take their defaults, unknown keys are errors).
+    pub fn load(path: &std::path::Path) -> Result<PlantParams, PlantConfigError> {
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| PlantConfigError::Read {
+            path: shown.clone(),
+            source,
+        })?;
+        let params: PlantParams = toml::from_str(&text).map_err(|e| PlantConfigError::Parse {
+            path: shown.clone(),
+            message: e.to_string(),
+        })?;
+        params
+            .validate()
+            .map_err(|source| PlantConfigError::Invalid {
+                path: shown,
+                source,
+            })?;
+        Ok(params)
+    }
+
     /// Checks every value for finiteness, sign and mutual consistency; the error names the key.
     pub fn validate(&self) -> Result<(), ParamError> {
         let g = &self.geometry;

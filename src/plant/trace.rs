@@ -32,15 +32,18 @@ pub struct TraceRecord {
     pub valve_current_ma: [f64; 3],
     /// Normalised spool positions.
     pub spool: [f64; 3],
+    /// The pile's grip (clamp) point in the world frame: the point the tracking bounds are
+    /// about.
+    pub grip_m: [f64; 2],
 }
 
 /// Column names, in the order [`TraceWriter`] writes them.
-pub const CSV_HEADER: &str = "time_s,phi1_rad,phi2_rad,phi3_rad,phi1_dot_rad_per_s,phi2_dot_rad_per_s,phi3_dot_rad_per_s,theta_rad,boom_cyl_m,arm_cyl_m,tilt_cyl_m,boom_p_cap_pa,arm_p_cap_pa,tilt_p_cap_pa,boom_p_rod_pa,arm_p_rod_pa,tilt_p_rod_pa,p_supply_pa,p_x_m,p_y_m,tip_x_m,tip_y_m,depth_m,boom_current_ma,arm_current_ma,tilt_current_ma,boom_spool,arm_spool,tilt_spool";
+pub const CSV_HEADER: &str = "time_s,phi1_rad,phi2_rad,phi3_rad,phi1_dot_rad_per_s,phi2_dot_rad_per_s,phi3_dot_rad_per_s,theta_rad,boom_cyl_m,arm_cyl_m,tilt_cyl_m,boom_p_cap_pa,arm_p_cap_pa,tilt_p_cap_pa,boom_p_rod_pa,arm_p_rod_pa,tilt_p_rod_pa,p_supply_pa,p_x_m,p_y_m,tip_x_m,tip_y_m,depth_m,boom_current_ma,arm_current_ma,tilt_current_ma,boom_spool,arm_spool,tilt_spool,grip_x_m,grip_y_m";
 
 impl TraceRecord {
     /// The values in [`CSV_HEADER`] order.
     pub fn values(&self) -> Vec<f64> {
-        let mut v = Vec::with_capacity(29);
+        let mut v = Vec::with_capacity(31);
         v.push(self.time_s);
         v.extend(self.phi_rad);
         v.extend(self.phi_dot_rad_per_s);
@@ -54,6 +57,7 @@ impl TraceRecord {
         v.push(self.depth_m);
         v.extend(self.valve_current_ma);
         v.extend(self.spool);
+        v.extend(self.grip_m);
         v
     }
 }
@@ -112,6 +116,7 @@ mod tests {
             depth_m: 0.3,
             valve_current_ma: [0.0; 3],
             spool: [0.0; 3],
+            grip_m: [5.4, 1.2],
         };
         let mut w = TraceWriter::new(Vec::new()).unwrap();
         w.write(&r).unwrap();

@@ -1,0 +1,486 @@
+//! Black-box tests of the plant on the bus (issue 4): the frames it sends decode with the
+//! codec to what its sensors measure, faults shape those frames, the valve driver obeys only
+//! valid commands and times out on simulated time, SimFaultCmd frames change the faults, and
+//! the lock-step loop is deterministic.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic,
+    // Zeroed currents and cleared biases are exact zeros, not results of arithmetic.
+    clippy::float_cmp
+)]
+
+use std::time::Duration;
+
+use sheetpiler::bus::Bus;
+use sheetpiler::bus::memory::MemoryBus;
+use sheetpiler::can::{
+    self, Addresses, Cylinder, DriverState, FaultKind, FaultTarget, Frame, Link, Message,
+    ReasonCode, SimFaultCmd, TxCounter, ValveCommand, ValveStatus, spec,
+};
+use sheetpiler::plant::node::PlantFrameEvent;
+use sheetpiler::plant::runtime::{self, Clock, PlantRunOptions, PlantStopReason};
+use sheetpiler::plant::sensors::SensorId;
+use sheetpiler::plant::{OperatorScript, PlantNode, PlantParams, TraceRecord};
+
+fn addrs() -> Addresses {
+    Addresses::default()
+}
+
+fn node() -> PlantNode {
+    PlantNode::new(PlantParams::default(), OperatorScript::default(), addrs()).unwrap()
+}
+
+fn decode_all(frames: &[Frame]) -> Vec<Message> {
+    frames
+        .iter()
+        .map(|f| can::decode(f, &addrs()).unwrap())
+        .collect()
+}
+
+/// One cycle without a daemon answer: advance, then the frames of the new time.
+fn step(n: &mut PlantNode) -> Vec<Frame> {
+    n.advance().unwrap();
+    n.emit()
+}
+
+fn valve_cmd(current_ma: [f64; 3], counter: u8) -> Frame {
+    can::encode(
+        &Message::ValveCommand(ValveCommand {
+            current_ma,
+            enabled: [true; 3],
+            counter,
+        }),
+        &addrs(),
+    )
+    .unwrap()
+}
+
+fn sim_fault(kind: FaultKind, target: FaultTarget, value: f64) -> Frame {
+    can::encode(
+        &Message::SimFaultCmd(SimFaultCmd {
+            kind,
+            target,
+            value,
+        }),
+        &addrs(),
+    )
+    .unwrap()
+}
+
+fn status_of(frames: &[Frame]) -> Option<ValveStatus> {
+    decode_all(frames).into_iter().find_map(|m| match m {
+        Message::ValveStatus(s) => Some(s),
+        _ => None,
+    })
+}
+
+/// Runs cycles until a ValveStatus frame comes (the status period is a few cycles).
+fn next_status(n: &mut PlantNode) -> ValveStatus {
+    for _ in 0..10 {
+        if let Some(s) = status_of(&step(n)) {
+            return s;
+        }
+    }
+    panic!("no ValveStatus within 10 cycles");
+}
+
+fn stroke_of(frames: &[Frame], cyl: Cylinder) -> Option<can::Stroke> {
+    decode_all(frames).into_iter().find_map(|m| match m {
+        Message::Stroke(c, s) if c == cyl => Some(s),
+        _ => None,
+    })
+}
+
+#[test]
+fn frames_come_in_the_documented_order_and_decode_to_the_measured_values() {
+    let mut n = node();
+    n.emit();
+    let frames = step(&mut n);
+    let messages = decode_all(&frames);
+    // 3 × SSI2, 3 × stroke, (joystick only every 20 ms: not at 10 ms), status?, SimSync.
+    let names: Vec<&str> = messages.iter().map(|m| m.spec().name).collect();
+    assert_eq!(
+        &names[..6],
+        &[
+            "BoomIncl",
+            "ArmIncl",
+            "PilerIncl",
+            "BoomStroke",
+            "ArmStroke",
+            "TiltStroke"
+        ]
+    );
+    assert!(!names.contains(&"Joystick"));
+    assert_eq!(*names.last().unwrap(), "SimSync");
+    let Message::SimSync(sync) = messages.last().unwrap() else {
+        panic!()
+    };
+    assert_eq!((sync.cycle_index, sync.sim_time_ms), (1, 10));
+
+    // The values are what the sensors see of the true state: within noise (σ 0.015°,
+    // 0.01 mm) and quantisation (0.01°, 0.01 mm) of the truth, far from each other.
+    let truth = n.plant().sensor_truth();
+    for m in &messages {
+        match m {
+            Message::Inclination(link, v) => {
+                let i = Link::ALL.iter().position(|l| l == link).unwrap();
+                assert!(
+                    (v.pitch_deg - truth.pitch_deg[i]).abs() < 0.1,
+                    "{link:?}: {} vs {}",
+                    v.pitch_deg,
+                    truth.pitch_deg[i]
+                );
+                assert_eq!(v.pitch_fom, can::FigureOfMerit::FullyFunctional);
+            }
+            Message::Stroke(cyl, v) => {
+                let i = cyl.index();
+                assert!(
+                    (v.position_mm - truth.stroke_m[i] * 1e3).abs() < 0.1,
+                    "{cyl:?}: {} mm vs {} m",
+                    v.position_mm,
+                    truth.stroke_m[i]
+                );
+                assert_eq!(v.status, can::StrokeStatus::Ok);
+            }
+            _ => {}
+        }
+    }
+
+    // The next cycle (20 ms) carries the joystick: the default script is neutral, released.
+    let frames = step(&mut n);
+    let js = decode_all(&frames)
+        .into_iter()
+        .find_map(|m| match m {
+            Message::Joystick(j) => Some(j),
+            _ => None,
+        })
+        .expect("joystick at 20 ms");
+    assert!(js.feed_neutral && js.enable == can::Button::Released);
+}
+
+#[test]
+fn stroke_counters_advance_by_one_and_freeze_with_counter_stopped() {
+    let mut n = node();
+    let c0 = stroke_of(&step(&mut n), Cylinder::Boom).unwrap().counter;
+    let c1 = stroke_of(&step(&mut n), Cylinder::Boom).unwrap().counter;
+    assert_eq!(c1, (c0 + 1) % 16);
+
+    n.apply_fault(&"freeze boom-stroke counter-stopped".parse().unwrap());
+    n.apply_fault(&"freeze arm-stroke counter-running".parse().unwrap());
+    let first = step(&mut n);
+    let (boom0, arm0) = (
+        stroke_of(&first, Cylinder::Boom).unwrap(),
+        stroke_of(&first, Cylinder::Arm).unwrap(),
+    );
+    for k in 1..6u8 {
+        let frames = step(&mut n);
+        let boom = stroke_of(&frames, Cylinder::Boom).unwrap();
+        let arm = stroke_of(&frames, Cylinder::Arm).unwrap();
+        assert_eq!(boom, boom0, "counter-stopped repeats the whole frame");
+        assert_eq!(arm.counter, (arm0.counter + k) % 16, "counter-running");
+        assert_eq!(arm.position_mm.to_bits(), arm0.position_mm.to_bits());
+    }
+}
+
+#[test]
+fn dropped_sensor_sends_nothing_and_corrupt_sensor_frames_are_rejected() {
+    let mut n = node();
+    n.apply_fault(&"drop arm-incl".parse().unwrap());
+    n.apply_fault(&"corrupt-checksum tilt-stroke".parse().unwrap());
+    let arm_id = can::j1939::id(
+        spec::arm_incl::MESSAGE.priority,
+        spec::arm_incl::MESSAGE.pgn,
+        addrs().arm_incl,
+    );
+    let tilt_id = can::j1939::id(
+        spec::tilt_stroke::MESSAGE.priority,
+        spec::tilt_stroke::MESSAGE.pgn,
+        addrs().tilt_stroke,
+    );
+    for _ in 0..5 {
+        let frames = step(&mut n);
+        assert!(frames.iter().all(|f| f.id != arm_id));
+        let tilt = frames.iter().find(|f| f.id == tilt_id).expect("tilt sent");
+        assert!(matches!(
+            can::decode(tilt, &addrs()),
+            Err(can::DecodeError::WrongLength { .. })
+        ));
+        // The other sensors are untouched.
+        assert!(
+            frames
+                .iter()
+                .filter(|f| f.id != tilt_id)
+                .all(|f| can::decode(f, &addrs()).is_ok())
+        );
+    }
+}
+
+#[test]
+fn valid_command_is_obeyed_and_reported() {
+    let mut n = node();
+    n.emit();
+    assert_eq!(
+        n.on_frame(&valve_cmd([300.0, -200.0, 0.0], 0)),
+        PlantFrameEvent::ValveCommand { accepted: true }
+    );
+    let s = next_status(&mut n);
+    assert_eq!((s.state, s.reason), (DriverState::Active, ReasonCode::None));
+    assert_eq!(
+        s.measured_ma.map(f64::to_bits),
+        [300.0, -200.0, 0.0].map(f64::to_bits)
+    );
+}
+
+#[test]
+fn bad_checksum_is_not_obeyed_and_the_reason_says_so() {
+    let mut n = node();
+    n.emit();
+    let mut bad = valve_cmd([500.0, 0.0, 0.0], 0);
+    bad.data[7] ^= 0x10; // checksum nibble
+    assert_eq!(
+        n.on_frame(&bad),
+        PlantFrameEvent::ValveCommand { accepted: false }
+    );
+    let s = next_status(&mut n);
+    assert_eq!(s.reason, ReasonCode::ChecksumFault);
+    assert_eq!(s.state, DriverState::Standby);
+    assert_eq!(s.measured_ma, [0.0; 3]);
+}
+
+#[test]
+fn repeated_counter_is_not_obeyed_and_the_reason_says_so() {
+    let mut n = node();
+    n.emit();
+    assert_eq!(
+        n.on_frame(&valve_cmd([300.0, 0.0, 0.0], 4)),
+        PlantFrameEvent::ValveCommand { accepted: true }
+    );
+    n.advance().unwrap();
+    n.emit();
+    assert_eq!(
+        n.on_frame(&valve_cmd([900.0, 0.0, 0.0], 4)),
+        PlantFrameEvent::ValveCommand { accepted: false }
+    );
+    let s = next_status(&mut n);
+    assert_eq!(s.reason, ReasonCode::CounterFault);
+    // Still the last valid command (within its 50 ms).
+    assert!(
+        (s.measured_ma[0] - 300.0).abs() < 1e-9,
+        "{:?}",
+        s.measured_ma
+    );
+}
+
+#[test]
+fn no_command_for_50_ms_of_simulated_time_zeroes_the_currents() {
+    let mut n = node();
+    n.emit();
+    assert_eq!(
+        n.on_frame(&valve_cmd([400.0, 400.0, 400.0], 0)),
+        PlantFrameEvent::ValveCommand { accepted: true }
+    );
+    let mut last = None;
+    // Statuses up to 40 ms after the command still report it; from 50 ms on: timeout.
+    for k in 1..=8u32 {
+        let frames = step(&mut n);
+        if let Some(s) = status_of(&frames) {
+            let t_ms = k * 10;
+            if t_ms < 50 {
+                assert_eq!(s.state, DriverState::Active, "at {t_ms} ms");
+                assert!((s.measured_ma[0] - 400.0).abs() < 1e-9);
+            } else {
+                assert_eq!(
+                    (s.state, s.reason),
+                    (DriverState::Timeout, ReasonCode::CommandTimeout),
+                    "at {t_ms} ms"
+                );
+                assert_eq!(s.measured_ma, [0.0; 3]);
+            }
+            last = Some(s);
+        }
+    }
+    assert_eq!(last.unwrap().reason, ReasonCode::CommandTimeout);
+    assert_eq!(n.truth().valve_current_ma, [0.0; 3]);
+}
+
+#[test]
+fn sim_fault_frames_change_the_faults() {
+    let mut n = node();
+    let arm_stroke = |frames: &[Frame]| stroke_of(frames, Cylinder::Arm);
+    assert!(arm_stroke(&step(&mut n)).is_some());
+
+    let ev = n.on_frame(&sim_fault(FaultKind::Drop, FaultTarget::ArmStroke, 0.0));
+    assert!(matches!(ev, PlantFrameEvent::Fault(_)), "{ev:?}");
+    assert!(n.plant().faults().sensor(SensorId::ArmStroke).dropped);
+    assert!(arm_stroke(&step(&mut n)).is_none());
+
+    // Bias in mm on a stroke sensor, stored in m.
+    n.on_frame(&sim_fault(FaultKind::Bias, FaultTarget::BoomStroke, 2.5));
+    let bias = n.plant().faults().sensor(SensorId::BoomStroke).bias;
+    assert!((bias - 0.0025).abs() < 1e-12, "{bias}");
+
+    n.on_frame(&sim_fault(FaultKind::Clear, FaultTarget::ArmStroke, 0.0));
+    assert!(arm_stroke(&step(&mut n)).is_some());
+
+    // A stopped driver is silent and ignores commands.
+    n.on_frame(&sim_fault(
+        FaultKind::StopValveDriver,
+        FaultTarget::ValveDriver,
+        0.0,
+    ));
+    assert_eq!(
+        n.on_frame(&valve_cmd([100.0; 3], 1)),
+        PlantFrameEvent::ValveCommand { accepted: false }
+    );
+    for _ in 0..5 {
+        assert!(status_of(&step(&mut n)).is_none());
+    }
+    n.on_frame(&sim_fault(FaultKind::ClearAll, FaultTarget::All, 0.0));
+    assert!(!n.plant().faults().driver_stopped);
+    assert_eq!(n.plant().faults().sensor(SensorId::BoomStroke).bias, 0.0);
+    next_status(&mut n);
+
+    // Not applicable: a bias on the soil.
+    assert!(matches!(
+        n.on_frame(&sim_fault(FaultKind::Bias, FaultTarget::Soil, 1.0)),
+        PlantFrameEvent::Rejected(_)
+    ));
+}
+
+#[test]
+fn scheduled_fault_takes_effect_at_its_time() {
+    let mut n = node();
+    n.schedule_fault(0.05, "drop boom-stroke".parse().unwrap());
+    for k in 1..=8u32 {
+        let frames = step(&mut n);
+        assert_eq!(
+            stroke_of(&frames, Cylinder::Boom).is_some(),
+            k * 10 < 50,
+            "at {} ms",
+            k * 10
+        );
+    }
+}
+
+/// The command a fake daemon sends in cycle `k`: a fixed, varying sequence.
+fn scripted_current(k: u32) -> [f64; 3] {
+    let x = f64::from(k % 40) * 20.0 - 400.0;
+    [x, -x / 2.0, 100.0]
+}
+
+/// Runs the lock-step plant against a fake daemon that answers each SimSync with the
+/// scripted ValveCmd; returns the trace and every frame seen on the bus.
+async fn lockstep_run(cycles: u32) -> (Vec<TraceRecord>, Vec<Frame>, runtime::PlantRunSummary) {
+    let bus = MemoryBus::new();
+    let mut plant_ep = bus.endpoint();
+    let mut daemon_ep = bus.endpoint();
+    let mut tap = bus.endpoint();
+    let mut n = node();
+    let options = PlantRunOptions {
+        clock: Clock::LockStep {
+            command_timeout: Duration::from_secs(5),
+        },
+        duration_s: Some(f64::from(cycles) * 0.01),
+    };
+    let (done_tx, mut done_rx) = tokio::sync::oneshot::channel::<()>();
+    let mut trace = Vec::new();
+    let plant = async {
+        let r = runtime::run(
+            &mut plant_ep,
+            &mut n,
+            &options,
+            Some(&mut trace),
+            std::future::pending(),
+        )
+        .await;
+        let _ = done_tx.send(());
+        r
+    };
+    let daemon = async {
+        let mut tx = TxCounter::new();
+        loop {
+            tokio::select! {
+                _ = &mut done_rx => break,
+                f = daemon_ep.recv() => {
+                    if let Ok(Message::SimSync(s)) = can::decode(&f.unwrap(), &addrs()) {
+                        let cmd = Message::ValveCommand(ValveCommand {
+                            current_ma: scripted_current(s.cycle_index),
+                            enabled: [true; 3],
+                            counter: tx.next(),
+                        });
+                        daemon_ep.send(&can::encode(&cmd, &addrs()).unwrap()).await.unwrap();
+                    }
+                }
+            }
+        }
+    };
+    let (summary, ()) = tokio::join!(plant, daemon);
+    let summary = summary.unwrap();
+    let mut frames = Vec::new();
+    while let Some(f) = tap.try_recv() {
+        frames.push(f);
+    }
+    (trace, frames, summary)
+}
+
+#[tokio::test]
+async fn lockstep_is_bit_identical_from_run_to_run() {
+    let (t1, f1, s1) = lockstep_run(60).await;
+    let (t2, f2, s2) = lockstep_run(60).await;
+    assert_eq!(s1.stop, PlantStopReason::Duration);
+    assert_eq!(
+        (s1.cycles, s1.commands_accepted, s1.command_timeouts),
+        (60, 60, 0)
+    );
+    assert_eq!(t1.len(), 60);
+    let bits = |t: &[TraceRecord]| -> Vec<u64> {
+        t.iter()
+            .flat_map(|r| r.values())
+            .map(f64::to_bits)
+            .collect()
+    };
+    assert_eq!(bits(&t1), bits(&t2));
+    assert_eq!(f1, f2);
+    assert_eq!(s1, s2);
+    // The commands were obeyed: the trace shows cycle k's current after the step of cycle k.
+    for (k, row) in t1.iter().enumerate() {
+        let want = scripted_current(u32::try_from(k).unwrap());
+        // Whole mA pass the codec exactly (−0 arrives as 0, hence no bit comparison).
+        for (got, want) in row.valve_current_ma.iter().zip(want) {
+            assert!((got - want).abs() < 1e-9, "row {k}: {got} vs {want}");
+        }
+    }
+    // Every frame on the bus decodes (the DBC describes all of them).
+    assert!(f1.iter().all(|f| can::decode(f, &addrs()).is_ok()));
+}
+
+#[tokio::test]
+async fn lockstep_keeps_going_without_a_daemon_and_the_driver_times_out() {
+    let bus = MemoryBus::new();
+    let mut plant_ep = bus.endpoint();
+    let mut n = node();
+    n.emit();
+    n.on_frame(&valve_cmd([500.0; 3], 0));
+    let options = PlantRunOptions {
+        clock: Clock::LockStep {
+            command_timeout: Duration::from_millis(1),
+        },
+        duration_s: Some(0.1),
+    };
+    let mut trace = Vec::new();
+    let s = runtime::run(
+        &mut plant_ep,
+        &mut n,
+        &options,
+        Some(&mut trace),
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    assert_eq!((s.cycles, s.command_timeouts), (10, 10));
+    // Driven for the first 50 ms of simulated time, zero after.
+    assert!((trace[3].valve_current_ma[0] - 500.0).abs() < 1e-9);
+    assert_eq!(trace[9].valve_current_ma, [0.0; 3]);
+}
