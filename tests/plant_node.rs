@@ -484,3 +484,70 @@ async fn lockstep_keeps_going_without_a_daemon_and_the_driver_times_out() {
     assert!((trace[3].valve_current_ma[0] - 500.0).abs() < 1e-9);
     assert_eq!(trace[9].valve_current_ma, [0.0; 3]);
 }
+
+/// The `cansend` lines documented in `plant::faults` and `config/plant.toml` do what they say.
+#[test]
+fn documented_cansend_lines_inject_the_documented_faults() {
+    let frame = |text: &str| {
+        let (id, data) = text.split_once('#').unwrap();
+        let bytes: Vec<u8> = (0..data.len())
+            .step_by(2)
+            .map(|i| u8::from_str_radix(&data[i..i + 2], 16).unwrap())
+            .collect();
+        Frame::new(u32::from_str_radix(id, 16).unwrap(), &bytes).unwrap()
+    };
+    let mut n = node();
+    let mut apply = |text: &str| {
+        let ev = n.on_frame(&frame(text));
+        assert!(matches!(ev, PlantFrameEvent::Fault(_)), "{text}: {ev:?}");
+    };
+    apply("18FF40F9#010400000000FFFF");
+    apply("18FF40F9#020000000000FFFF");
+    apply("18FF40F9#030300000000FFFF");
+    apply("18FF40F9#0402F4010000FFFF");
+    apply("18FF40F9#050164000000FFFF");
+    apply("18FF40F9#060500000000FFFF");
+    apply("18FF40F9#070700000000FFFF");
+    apply("18FF40F9#080888130000FFFF");
+    apply("18FF40F9#010600000000FFFF");
+    let f = n.plant().faults().clone();
+    use sheetpiler::plant::faults::CounterMode;
+    assert!(f.sensor(SensorId::ArmStroke).dropped);
+    assert_eq!(
+        f.sensor(SensorId::BoomIncl).freeze,
+        Some(CounterMode::Running)
+    );
+    assert_eq!(
+        f.sensor(SensorId::BoomStroke).freeze,
+        Some(CounterMode::Stopped)
+    );
+    assert!((f.sensor(SensorId::PilerIncl).bias - 0.5).abs() < 1e-12);
+    assert!((f.sensor(SensorId::ArmIncl).extra_noise - 0.1).abs() < 1e-12);
+    assert!(f.sensor(SensorId::TiltStroke).corrupt_checksum);
+    assert!(f.driver_stopped);
+    assert!((f.soil_factor - 5.0).abs() < 1e-12);
+    // The joystick is silent even at a 20 ms boundary.
+    for _ in 0..2 {
+        let frames = step(&mut n);
+        assert!(
+            decode_all_ok(&frames)
+                .iter()
+                .all(|m| !matches!(m, Message::Joystick(_)))
+        );
+    }
+    n.on_frame(&frame("18FF40F9#090400000000FFFF"));
+    assert!(!n.plant().faults().sensor(SensorId::ArmStroke).dropped);
+    n.on_frame(&frame("18FF40F9#00FF00000000FFFF"));
+    assert_eq!(
+        *n.plant().faults(),
+        sheetpiler::plant::faults::FaultSet::default()
+    );
+}
+
+/// The frames that decode (a corrupt sensor's frame does not).
+fn decode_all_ok(frames: &[Frame]) -> Vec<Message> {
+    frames
+        .iter()
+        .filter_map(|f| can::decode(f, &addrs()).ok())
+        .collect()
+}

@@ -16,6 +16,33 @@
 //! ```
 //!
 //! Sensors: `boom-incl`, `arm-incl`, `piler-incl`, `boom-stroke`, `arm-stroke`, `tilt-stroke`.
+//!
+//! # At run time over CAN: the SimFaultCmd frame
+//!
+//! `sheetpiler-plant` also takes faults from the DBC's SimFaultCmd (PGN 0xFF40, from the
+//! service tool, SA 0xF9; byte 0 FaultKind, byte 1 Target, bytes 2–5 Value as a signed
+//! little-endian count of 0.001, bytes 6–7 reserved 0xFF). Values are degrees for
+//! inclinometers, millimetres for stroke sensors, a factor for the soil; target 0xFF (all)
+//! applies a sensor fault to all six sensors. One `cansend` line per fault kind (vcan0 with
+//! the default addresses):
+//!
+//! ```text
+//! cansend vcan0 18FF40F9#010400000000FFFF   drop arm-stroke          (kind 1, target 4)
+//! cansend vcan0 18FF40F9#010600000000FFFF   drop the joystick        (kind 1, target 6)
+//! cansend vcan0 18FF40F9#020000000000FFFF   freeze boom-incl counter-running (kind 2)
+//! cansend vcan0 18FF40F9#030300000000FFFF   freeze boom-stroke counter-stopped (kind 3)
+//! cansend vcan0 18FF40F9#0402F4010000FFFF   bias piler-incl 0.5 (deg; 500 = 0x01F4)
+//! cansend vcan0 18FF40F9#050164000000FFFF   noise arm-incl 0.1 (deg σ; 100 = 0x64)
+//! cansend vcan0 18FF40F9#060500000000FFFF   corrupt-checksum tilt-stroke (kind 6)
+//! cansend vcan0 18FF40F9#070700000000FFFF   stop-driver              (kind 7, target 7)
+//! cansend vcan0 18FF40F9#080888130000FFFF   boulder 5 (soil × 5; 5000 = 0x1388)
+//! cansend vcan0 18FF40F9#090400000000FFFF   clear arm-stroke         (kind 9)
+//! cansend vcan0 18FF40F9#00FF00000000FFFF   clear (everything)       (kind 0)
+//! ```
+//!
+//! Stroke and inclinometer frames carry no checksum in the DBC: "corrupt-checksum" on a
+//! sensor sends its frame one byte short, which receivers reject as a wrong length. Coil
+//! faults have no FaultKind and are set from the command line only.
 
 use std::fmt;
 use std::str::FromStr;
