@@ -551,3 +551,35 @@ fn decode_all_ok(frames: &[Frame]) -> Vec<Message> {
         .filter_map(|f| can::decode(f, &addrs()).ok())
         .collect()
 }
+
+#[tokio::test]
+async fn realtime_advances_one_period_per_tick_and_obeys_commands_between_ticks() {
+    let bus = MemoryBus::new();
+    let mut plant_ep = bus.endpoint();
+    let daemon_ep = bus.endpoint();
+    let mut n = node();
+    // A command already queued is received between the first ticks.
+    daemon_ep.send_now(&valve_cmd([250.0, 0.0, 0.0], 0));
+    let options = PlantRunOptions {
+        clock: Clock::RealTime,
+        duration_s: Some(0.05),
+    };
+    let mut trace = Vec::new();
+    let s = runtime::run(
+        &mut plant_ep,
+        &mut n,
+        &options,
+        Some(&mut trace),
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(
+        (s.stop, s.cycles, s.commands_accepted),
+        (PlantStopReason::Duration, 5, 1)
+    );
+    assert_eq!(trace.len(), 5);
+    // Obeyed, then zeroed 50 ms (simulated) after it arrived.
+    assert!((trace[0].valve_current_ma[0] - 250.0).abs() < 1e-9);
+    assert_eq!(trace[4].valve_current_ma, [0.0; 3]);
+}

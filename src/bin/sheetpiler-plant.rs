@@ -37,7 +37,10 @@ enum ClockArg {
 
 /// The hydraulic plant model of the sheetpiler on a CAN bus.
 #[derive(Debug, Parser)]
-#[command(version, about, long_about = None)]
+#[command(
+    version,
+    about = "The sheetpiler hydraulic plant model on a CAN bus: sensors, joystick, valve driver and the lock-step clock"
+)]
 struct Args {
     /// CAN interface, e.g. vcan0.
     #[arg(long)]
