@@ -162,8 +162,9 @@ impl PlantNode {
 
     /// The frames due at the current simulated time, in a fixed order: the inclinometer
     /// SSI2 frames (boom, arm, piler), the stroke frames (boom, arm, tilt), the joystick
-    /// BJM1 (every 20 ms), the valve driver status (when due and the driver is not
-    /// stopped) and last SimSync `{cycle_index, sim_time_ms}` of this cycle. Faults are
+    /// BJM1 (every 20 ms, the DBC's cycle time), the valve driver status (every
+    /// `driver.status_period_s` of the parameters, silent while the driver is stopped) and
+    /// last SimSync `{cycle_index, sim_time_ms}` of this cycle. Faults are
     /// already applied (dropped sensors send nothing, see the module docs for "corrupt").
     pub fn emit(&mut self) -> Vec<Frame> {
         let pending = std::mem::replace(
