@@ -1,6 +1,11 @@
 //! Black-box tests of the configuration: every invalid value is refused with a message
 //! naming its key, and the daemon exits with status 78 (EX_CONFIG).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use std::process::Command;
 
@@ -13,7 +18,10 @@ fn with(path: &str, value: toml::Value) -> String {
     let last = keys.pop().unwrap();
     let mut table = &mut doc;
     for k in keys {
-        table = table.get_mut(k).and_then(toml::Value::as_table_mut).unwrap_or_else(|| panic!("no table {k} in {path}"));
+        table = table
+            .get_mut(k)
+            .and_then(toml::Value::as_table_mut)
+            .unwrap_or_else(|| panic!("no table {k} in {path}"));
     }
     table.insert(last.to_owned(), value);
     toml::to_string(&doc).unwrap()
@@ -25,7 +33,10 @@ fn without(path: &str) -> String {
     let last = keys.pop().unwrap();
     let mut table = &mut doc;
     for k in keys {
-        table = table.get_mut(k).and_then(toml::Value::as_table_mut).unwrap();
+        table = table
+            .get_mut(k)
+            .and_then(toml::Value::as_table_mut)
+            .unwrap();
     }
     assert!(table.remove(last).is_some(), "{path} not in the default");
     toml::to_string(&doc).unwrap()
@@ -37,31 +48,79 @@ fn invalid_cases() -> Vec<(String, String, String)> {
     let mut cases: Vec<(String, String, String)> = [
         ("bus.interface", S(String::new()), "bus.interface"),
         ("bus.interface", S("can0/../x".into()), "bus.interface"),
-        ("bus.bitrate_bit_per_s", Integer(250_000), "bus.bitrate_bit_per_s"),
+        (
+            "bus.bitrate_bit_per_s",
+            Integer(250_000),
+            "bus.bitrate_bit_per_s",
+        ),
         ("bus.rx_buffer_bytes", Integer(10), "bus.rx_buffer_bytes"),
         ("cycle.period_ms", Integer(0), "cycle.period_ms"),
-        ("cycle.overrun_threshold_ms", Integer(50), "cycle.overrun_threshold_ms"),
+        (
+            "cycle.overrun_threshold_ms",
+            Integer(50),
+            "cycle.overrun_threshold_ms",
+        ),
         ("cycle.rt_priority", Integer(120), "cycle.rt_priority"),
         ("cycle.trigger", S("sometimes".into()), "trigger"),
-        ("operator.line_angle_deg", Float(45.0), "operator.line_angle_deg"),
-        ("operator.line_angle_deg", Float(f64::NAN), "operator.line_angle_deg"),
-        ("calibration.boom_incl.sign", Float(2.0), "calibration.boom_incl.sign"),
-        ("calibration.arm_stroke.offset", Float(1000.0), "calibration.arm_stroke.offset"),
+        (
+            "operator.line_angle_deg",
+            Float(45.0),
+            "operator.line_angle_deg",
+        ),
+        (
+            "operator.line_angle_deg",
+            Float(f64::NAN),
+            "operator.line_angle_deg",
+        ),
+        (
+            "calibration.boom_incl.sign",
+            Float(2.0),
+            "calibration.boom_incl.sign",
+        ),
+        (
+            "calibration.arm_stroke.offset",
+            Float(1000.0),
+            "calibration.arm_stroke.offset",
+        ),
         ("addresses.arm_incl", Integer(0x90), "addresses"),
         ("controller.linkage.l1_m", Float(-1.0), "l1_m"),
-        ("controller.joints.boom.phi_max_deg", Float(200.0), "phi_max_deg"),
+        (
+            "controller.joints.boom.phi_max_deg",
+            Float(200.0),
+            "phi_max_deg",
+        ),
         ("controller.valves.arm.limit_ma", Float(5000.0), "limit_ma"),
         ("controller.pid.angular.boom.u_max", Float(2.0), "u_max"),
-        ("controller.feed.d_dot_max_m_per_s", Float(f64::INFINITY), "d_dot_max_m_per_s"),
-        ("supervisor.sensor_timeout_periods", Integer(0), "sensor_timeout_periods"),
-        ("supervisor.plausibility_tolerance_rad", Float(-0.1), "plausibility_tolerance_rad"),
+        (
+            "controller.feed.d_dot_max_m_per_s",
+            Float(f64::INFINITY),
+            "d_dot_max_m_per_s",
+        ),
+        (
+            "supervisor.sensor_timeout_periods",
+            Integer(0),
+            "sensor_timeout_periods",
+        ),
+        (
+            "supervisor.plausibility_tolerance_rad",
+            Float(-0.1),
+            "plausibility_tolerance_rad",
+        ),
         ("bus.no_such_key", Integer(1), "no_such_key"),
     ]
     .into_iter()
     .map(|(k, v, word)| (format!("{k} = {v}"), with(k, v), word.to_owned()))
     .collect();
-    cases.push(("missing cycle.period_ms".into(), without("cycle.period_ms"), "period_ms".into()));
-    cases.push(("not TOML".into(), "[bus\ninterface = ".into(), "TOML".into()));
+    cases.push((
+        "missing cycle.period_ms".into(),
+        without("cycle.period_ms"),
+        "period_ms".into(),
+    ));
+    cases.push((
+        "not TOML".into(),
+        "[bus\ninterface = ".into(),
+        "TOML".into(),
+    ));
     cases
 }
 
@@ -69,14 +128,20 @@ fn invalid_cases() -> Vec<(String, String, String)> {
 fn the_shipped_default_is_valid_and_is_the_embedded_default() {
     let from_file = DaemonConfig::load(std::path::Path::new("config/sheetpilerd.toml")).unwrap();
     let embedded = DaemonConfig::embedded_default().unwrap();
-    assert_eq!(toml::to_string(&from_file).unwrap(), toml::to_string(&embedded).unwrap());
+    assert_eq!(
+        toml::to_string(&from_file).unwrap(),
+        toml::to_string(&embedded).unwrap()
+    );
 }
 
 #[test]
 fn every_invalid_value_is_refused_naming_its_key() {
     for (what, doc, word) in invalid_cases() {
         let err = DaemonConfig::from_toml(&doc).expect_err(&what).to_string();
-        assert!(err.contains(&word) || (word == "TOML" && err.contains("config")), "{what}: message `{err}` does not name `{word}`");
+        assert!(
+            err.contains(&word) || (word == "TOML" && err.contains("config")),
+            "{what}: message `{err}` does not name `{word}`"
+        );
     }
 }
 
@@ -95,8 +160,16 @@ fn the_binary_exits_78_on_every_invalid_config_and_says_why() {
                 .output()
                 .unwrap();
             let stderr = String::from_utf8_lossy(&out.stderr);
-            assert_eq!(out.status.code(), Some(78), "{sub} with {what}: status {:?}, stderr {stderr}", out.status);
-            assert!(stderr.contains(&word) || word == "TOML", "{sub} with {what}: stderr `{stderr}` does not name `{word}`");
+            assert_eq!(
+                out.status.code(),
+                Some(78),
+                "{sub} with {what}: status {:?}, stderr {stderr}",
+                out.status
+            );
+            assert!(
+                stderr.contains(&word) || word == "TOML",
+                "{sub} with {what}: stderr `{stderr}` does not name `{word}`"
+            );
         }
     }
     let missing = Command::new(env!("CARGO_BIN_EXE_sheetpilerd"))
@@ -113,5 +186,10 @@ fn check_config_accepts_the_default() {
         .args(["check-config", "--config", "config/sheetpilerd.toml"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

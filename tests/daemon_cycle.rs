@@ -1,14 +1,20 @@
 //! The daemon's cycle against a scripted machine (sensor frames of a fixed posture), frame
 //! by frame: the supervisor's safety rules as seen on the valve command frames.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic, clippy::float_cmp)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic,
+    clippy::float_cmp
+)]
 
 use std::time::Duration;
 
 use sheetpiler::bus::Bus;
 use sheetpiler::bus::memory::MemoryBus;
 use sheetpiler::can::{
-    self, Addresses, Button, Cylinder, DaemonMode, DriverState, FigureOfMerit, Frame, Inclination, JoystickState,
-    Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand, ValveStatus,
+    self, Addresses, Button, Cylinder, DaemonMode, DriverState, FigureOfMerit, Frame, Inclination,
+    JoystickState, Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand, ValveStatus,
 };
 use sheetpiler::core::{Controller, Joint};
 use sheetpiler::daemon::config::DaemonConfig;
@@ -33,15 +39,23 @@ impl Machine {
     fn new(config: &DaemonConfig) -> Self {
         let controller = Controller::new(config.controller.clone()).unwrap();
         // Boom 35°, arm −100°, piler 1° off vertical: alignment has work to do.
-        let phi_deg = [35.0, -100.0, 66.0];
-        let lengths_m = [Joint::Boom, Joint::Arm, Joint::Tilt]
-            .map(|j| controller.joint(j).length_m(phi_deg[j.index()].to_radians()).unwrap());
+        let phi_deg: [f64; 3] = [35.0, -100.0, 66.0];
+        let lengths_m = [Joint::Boom, Joint::Arm, Joint::Tilt].map(|j| {
+            controller
+                .joint(j)
+                .length_m(phi_deg[j.index()].to_radians())
+                .unwrap()
+        });
         let j = &config.controller.joints;
         Self {
             addrs: config.addresses,
             phi_deg,
             lengths_m,
-            retracted_m: [j.boom.cylinder.retracted_m, j.arm.cylinder.retracted_m, j.tilt.cylinder.retracted_m],
+            retracted_m: [
+                j.boom.cylinder.retracted_m,
+                j.arm.cylinder.retracted_m,
+                j.tilt.cylinder.retracted_m,
+            ],
             counters: [0; 4],
             joystick: JoystickState {
                 feed_axis: 0.0,
@@ -57,7 +71,11 @@ impl Machine {
     /// The frames of one 10 ms period; index 0..=7 = boom/arm/piler incl, boom/arm/tilt
     /// stroke, joystick, valve status (`silent` suppresses one of them).
     fn frames(&mut self) -> Vec<Frame> {
-        let abs = [self.phi_deg[0], self.phi_deg[0] + self.phi_deg[1], self.phi_deg.iter().sum::<f64>()];
+        let abs = [
+            self.phi_deg[0],
+            self.phi_deg[0] + self.phi_deg[1],
+            self.phi_deg.iter().sum::<f64>(),
+        ];
         let mut messages = Vec::new();
         for (i, link) in Link::ALL.into_iter().enumerate() {
             messages.push(Message::Inclination(
@@ -72,7 +90,10 @@ impl Machine {
                 },
             ));
         }
-        for (i, cylinder) in [Cylinder::Boom, Cylinder::Arm, Cylinder::Tilt].into_iter().enumerate() {
+        for (i, cylinder) in [Cylinder::Boom, Cylinder::Arm, Cylinder::Tilt]
+            .into_iter()
+            .enumerate()
+        {
             self.counters[i] = (self.counters[i] + 1) % 16;
             messages.push(Message::Stroke(
                 cylinder,
@@ -153,7 +174,11 @@ impl Rig {
 
 fn valve_command(report: &CycleReport) -> ValveCommand {
     let cmd_id = can::spec::valve_cmd::MESSAGE.id;
-    let frame = report.frames.iter().find(|f| f.id == cmd_id).expect("every cycle writes a valve command");
+    let frame = report
+        .frames
+        .iter()
+        .find(|f| f.id == cmd_id)
+        .expect("every cycle writes a valve command");
     match can::decode(frame, &Addresses::default()).unwrap() {
         Message::ValveCommand(cmd) => cmd,
         other => panic!("{other:?}"),
@@ -189,7 +214,11 @@ fn standby_sends_zero_and_engagement_drives_the_valves() {
     assert!(cmd.enabled.iter().all(|e| *e));
     // The piler is 1° off the line: aligning moves the tilt.
     let r = rig.steps(5);
-    assert!(valve_command(&r).current_ma[2].abs() > 0.0, "alignment must move the tilt: {:?}", valve_command(&r));
+    assert!(
+        valve_command(&r).current_ma[2].abs() > 0.0,
+        "alignment must move the tilt: {:?}",
+        valve_command(&r)
+    );
 }
 
 #[test]
@@ -212,14 +241,26 @@ fn engagement_needs_the_levers_in_neutral() {
     rig.machine.joystick.enable = Button::Pressed;
     for _ in 0..20 {
         let r = rig.step();
-        assert!(is_zero(&valve_command(&r)), "engaged with the feed lever out of neutral");
+        assert!(
+            is_zero(&valve_command(&r)),
+            "engaged with the feed lever out of neutral"
+        );
     }
 }
 
 #[test]
 fn each_silent_input_zeroes_the_current_within_its_timeout_plus_one_cycle() {
     // Index in Machine::frames, and its timeout in periods (3 × 10 ms; the joystick 3 × 20 ms).
-    for (silent, timeout_cycles) in [(0, 3), (1, 3), (2, 3), (3, 3), (4, 3), (5, 3), (6, 6), (7, 3)] {
+    for (silent, timeout_cycles) in [
+        (0, 3),
+        (1, 3),
+        (2, 3),
+        (3, 3),
+        (4, 3),
+        (5, 3),
+        (6, 6),
+        (7, 3),
+    ] {
         let mut rig = Rig::new();
         rig.engage();
         rig.steps(3);
@@ -229,14 +270,28 @@ fn each_silent_input_zeroes_the_current_within_its_timeout_plus_one_cycle() {
             let r = rig.step();
             if is_zero(&valve_command(&r)) {
                 zero_after = Some(cycle);
-                assert_eq!(r.supervisor.mode, sheetpiler::core::supervisor::Mode::Fault, "input {silent}");
-                assert!(r.supervisor.dm1.is_some(), "input {silent}: DM1 must name the fault");
+                assert_eq!(
+                    r.supervisor.mode,
+                    sheetpiler::core::supervisor::Mode::Fault,
+                    "input {silent}"
+                );
+                assert!(
+                    r.supervisor.dm1.is_some(),
+                    "input {silent}: DM1 must name the fault"
+                );
                 break;
             }
         }
-        let zero_after = zero_after.unwrap_or_else(|| panic!("input {silent} silent: current never zeroed"));
-        assert!(zero_after <= timeout_cycles + 1, "input {silent}: zero after {zero_after} cycles, timeout {timeout_cycles}");
-        assert!(zero_after >= timeout_cycles, "input {silent}: faulted after {zero_after} cycles, before its timeout");
+        let zero_after =
+            zero_after.unwrap_or_else(|| panic!("input {silent} silent: current never zeroed"));
+        assert!(
+            zero_after <= timeout_cycles + 1,
+            "input {silent}: zero after {zero_after} cycles, timeout {timeout_cycles}"
+        );
+        assert!(
+            zero_after >= timeout_cycles,
+            "input {silent}: faulted after {zero_after} cycles, before its timeout"
+        );
     }
 }
 
@@ -266,13 +321,17 @@ fn frames_with_a_wrong_source_address_or_length_are_counted_and_never_used() {
     spoof.id = (spoof.id & !0xFF) | 0x33;
     let real = rig.machine.frames()[0];
     let short = Frame::new(real.id, &real.data[..5]).unwrap();
-    let mut joystick = can::encode(&Message::Joystick(rig.machine.joystick), &rig.machine.addrs).unwrap();
+    let mut joystick =
+        can::encode(&Message::Joystick(rig.machine.joystick), &rig.machine.addrs).unwrap();
     joystick.data[1] = 0xFF; // X position 1023 raw: beyond 100 %
     for f in [spoof, short, joystick] {
         rig.node.on_frame(&f, rig.now_us + 1);
     }
     let after = rig.node.rx_stats();
-    assert_eq!(after.decode_errors - before.decode_errors + (after.foreign - before.foreign), 3);
+    assert_eq!(
+        after.decode_errors - before.decode_errors + (after.foreign - before.foreign),
+        3
+    );
     let r = rig.step();
     // Still aligning on the true posture: the spoofed 80° never reached the law.
     assert!(r.supervisor.valves_enabled);
@@ -293,7 +352,10 @@ fn a_repeated_stroke_counter_is_a_frozen_sensor() {
             break;
         }
     }
-    assert!(faulted, "a stroke sensor with a stuck counter must stop the machine");
+    assert!(
+        faulted,
+        "a stroke sensor with a stuck counter must stop the machine"
+    );
 }
 
 #[tokio::test(start_paused = true)]
@@ -324,7 +386,16 @@ async fn shutdown_writes_a_zero_command_with_the_counter_running() {
         received
     };
     let (run, received) = tokio::join!(
-        runtime::run(&mut daemon_ep, &mut node, &mut notifier, RunOptions { max_cycles: None, stall_after_cycles: None }, shutdown),
+        runtime::run(
+            &mut daemon_ep,
+            &mut node,
+            &mut notifier,
+            RunOptions {
+                max_cycles: None,
+                stall_after_cycles: None
+            },
+            shutdown
+        ),
         sensors
     );
     run.unwrap();
@@ -335,10 +406,21 @@ async fn shutdown_writes_a_zero_command_with_the_counter_running() {
             _ => None,
         })
         .collect();
-    assert!(commands.len() >= 45, "about one command per 10 ms: {}", commands.len());
+    assert!(
+        commands.len() >= 45,
+        "about one command per 10 ms: {}",
+        commands.len()
+    );
     let last = commands.last().unwrap();
     let before = commands[commands.len() - 2];
-    assert!(is_zero(last), "the last frame must be the safe state: {last:?}");
-    assert_eq!(last.counter, (before.counter + 1) % 16, "the safe-state frame must advance the counter");
+    assert!(
+        is_zero(last),
+        "the last frame must be the safe state: {last:?}"
+    );
+    assert_eq!(
+        last.counter,
+        (before.counter + 1) % 16,
+        "the safe-state frame must advance the counter"
+    );
     let _ = DaemonMode::Standby;
 }

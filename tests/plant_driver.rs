@@ -100,8 +100,8 @@ fn status_is_reported_at_its_rate_and_a_stopped_driver_is_silent() {
             reports += 1;
         }
     }
-    // 100 ms at a 20 ms status period.
-    assert_eq!(reports, 5);
+    // 100 ms at the DBC's 10 ms status period.
+    assert_eq!(reports, 10);
     p.apply_fault(&"stop-driver".parse::<FaultCommand>().unwrap());
     for _ in 0..10 {
         assert!(!p.command_valves(&ValveCommand::valid([900.0; 3])));

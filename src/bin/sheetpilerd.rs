@@ -9,7 +9,10 @@ use clap::{Parser, Subcommand};
 use sheetpiler::daemon::{self, exit, runtime::RunOptions, simulate::SimulateOptions};
 
 #[derive(Parser)]
-#[command(version, about = "Operator-assist controller for excavator-mounted sheet-pile drivers")]
+#[command(
+    version,
+    about = "Operator-assist controller for excavator-mounted sheet-pile drivers"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -71,12 +74,20 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(error) => {
             let _ = error.print();
-            return ExitCode::from(if error.use_stderr() { exit::USAGE } else { exit::OK });
+            return ExitCode::from(if error.use_stderr() {
+                exit::USAGE
+            } else {
+                exit::OK
+            });
         }
     };
     daemon::service::init_logging();
     let result = match cli.command {
-        Command::Run { config, interface, stall_after_s } => daemon::load_config(config.as_deref())
+        Command::Run {
+            config,
+            interface,
+            stall_after_s,
+        } => daemon::load_config(config.as_deref())
             .map_err(daemon::DaemonError::from)
             .and_then(|mut config| {
                 if let Some(interface) = interface {
@@ -90,9 +101,11 @@ fn main() -> ExitCode {
                 };
                 daemon::run_socketcan(config, options)
             }),
-        Command::CheckConfig { config } => daemon::load_config(config.as_deref()).map(|_| {
-            println!("configuration OK");
-        }).map_err(daemon::DaemonError::from),
+        Command::CheckConfig { config } => daemon::load_config(config.as_deref())
+            .map(|_| {
+                println!("configuration OK");
+            })
+            .map_err(daemon::DaemonError::from),
         Command::Simulate(args) => daemon::simulate::run(&SimulateOptions {
             config: args.config,
             plant_config: args.plant_config,
@@ -119,5 +132,9 @@ fn cycles_for(seconds: f64, period_s: f64) -> u64 {
     let n = (seconds / period_s).round();
     // Bounded to a day of cycles before the cast, so nothing is truncated.
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    if n.is_finite() && n > 0.0 { n.min(8.64e6) as u64 } else { 0 }
+    if n.is_finite() && n > 0.0 {
+        n.min(8.64e6) as u64
+    } else {
+        0
+    }
 }

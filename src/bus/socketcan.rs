@@ -28,7 +28,11 @@ impl SocketCanBus {
     /// # Errors
     /// [`BusError::Open`] when the interface does not exist, the kernel has no CAN support,
     /// or an option cannot be set.
-    pub fn open(interface: &str, accept_ids: &[u32], rx_buffer_bytes: usize) -> Result<Self, BusError> {
+    pub fn open(
+        interface: &str,
+        accept_ids: &[u32],
+        rx_buffer_bytes: usize,
+    ) -> Result<Self, BusError> {
         let open_err = |source| BusError::Open {
             interface: interface.to_owned(),
             source,
@@ -37,7 +41,12 @@ impl SocketCanBus {
         if !accept_ids.is_empty() {
             let filters: Vec<CanFilter> = accept_ids
                 .iter()
-                .map(|id| CanFilter::new((id & CAN_EFF_MASK) | CAN_EFF_FLAG, CAN_EFF_MASK | CAN_EFF_FLAG))
+                .map(|id| {
+                    CanFilter::new(
+                        (id & CAN_EFF_MASK) | CAN_EFF_FLAG,
+                        CAN_EFF_MASK | CAN_EFF_FLAG,
+                    )
+                })
                 .collect();
             socket.set_filters(&filters).map_err(open_err)?;
         }
@@ -65,7 +74,9 @@ impl SocketCanBus {
 /// part of the contract and give `None`.
 fn from_kernel(frame: &CanFrame) -> Option<Frame> {
     match frame {
-        CanFrame::Data(data) if data.is_extended() => Frame::new(data.raw_id() & CAN_EFF_MASK, data.data()).ok(),
+        CanFrame::Data(data) if data.is_extended() => {
+            Frame::new(data.raw_id() & CAN_EFF_MASK, data.data()).ok()
+        }
         _ => None,
     }
 }
@@ -92,6 +103,9 @@ impl Bus for SocketCanBus {
                 "identifier is not a 29-bit CAN id",
             ))
         })?;
-        self.socket.write_frame(kernel).await.map_err(|e| self.io_err(e))
+        self.socket
+            .write_frame(kernel)
+            .await
+            .map_err(|e| self.io_err(e))
     }
 }

@@ -185,13 +185,19 @@ impl DaemonConfig {
         if b.interface.is_empty() || b.interface.len() > 15 || b.interface.contains(['/', ' ']) {
             return Err(ConfigError::invalid(
                 "bus.interface",
-                format!("`{}` is not an interface name (1..=15 characters, no '/' or spaces)", b.interface),
+                format!(
+                    "`{}` is not an interface name (1..=15 characters, no '/' or spaces)",
+                    b.interface
+                ),
             ));
         }
         if b.bitrate_bit_per_s != 500_000 {
             return Err(ConfigError::invalid(
                 "bus.bitrate_bit_per_s",
-                format!("{} is not the bus contract's 500000 bit/s", b.bitrate_bit_per_s),
+                format!(
+                    "{} is not the bus contract's 500000 bit/s",
+                    b.bitrate_bit_per_s
+                ),
             ));
         }
         if !(65_536..=64 * 1024 * 1024).contains(&b.rx_buffer_bytes) {
@@ -213,7 +219,10 @@ impl DaemonConfig {
         if c.overrun_threshold_ms == 0 || c.overrun_threshold_ms > c.period_ms {
             return Err(ConfigError::invalid(
                 "cycle.overrun_threshold_ms",
-                format!("{} is outside 1..=cycle.period_ms ({})", c.overrun_threshold_ms, c.period_ms),
+                format!(
+                    "{} is outside 1..=cycle.period_ms ({})",
+                    c.overrun_threshold_ms, c.period_ms
+                ),
             ));
         }
         if c.rt_priority > 99 {
@@ -240,7 +249,10 @@ impl DaemonConfig {
         ] {
             #[allow(clippy::float_cmp)] // exact ±1 is what is required
             if s.sign != 1.0 && s.sign != -1.0 {
-                return Err(ConfigError::invalid(&format!("{key}.sign"), format!("{} is not 1 or -1", s.sign)));
+                return Err(ConfigError::invalid(
+                    &format!("{key}.sign"),
+                    format!("{} is not 1 or -1", s.sign),
+                ));
             }
             if !(s.offset.is_finite() && s.offset.abs() <= 360.0) {
                 return Err(ConfigError::invalid(

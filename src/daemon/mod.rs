@@ -104,25 +104,49 @@ pub fn run_socketcan(config: DaemonConfig, options: RunOptions) -> Result<(), Da
             if rt_priority > 0 {
                 raise_to_realtime(rt_priority);
             }
-            let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
             runtime.block_on(run_socketcan_loop(node, options))
         })?;
     handle.join().unwrap_or_else(|_| {
-        Err(DaemonError::Runtime(std::io::Error::other("control thread panicked")))
+        Err(DaemonError::Runtime(std::io::Error::other(
+            "control thread panicked",
+        )))
     })
 }
 
 async fn run_socketcan_loop(mut node: DaemonNode, options: RunOptions) -> Result<(), DaemonError> {
     let interface = node.config().bus.interface.clone();
-    let mut bus = crate::bus::socketcan::SocketCanBus::open(&interface, &node.accept_ids(), node.config().bus.rx_buffer_bytes)?;
+    let mut bus = crate::bus::socketcan::SocketCanBus::open(
+        &interface,
+        &node.accept_ids(),
+        node.config().bus.rx_buffer_bytes,
+    )?;
     tracing::info!(%interface, trigger = ?node.config().cycle.trigger, "CAN interface open");
     let mut notifier = service::Notifier::from_env();
-    let (reason, stats) = runtime::run(&mut bus, &mut node, &mut notifier, options, shutdown_signal()).await?;
+    let (reason, stats) = runtime::run(
+        &mut bus,
+        &mut node,
+        &mut notifier,
+        options,
+        shutdown_signal(),
+    )
+    .await?;
     let rx = node.rx_stats();
-    tracing::info!(?reason, cycles = stats.cycles, overruns = stats.overruns, missed_ticks = stats.missed_ticks,
-        max_jitter_us = stats.max_jitter_us, bus_errors = stats.bus_errors, frames_accepted = rx.accepted,
-        decode_errors = rx.decode_errors, counter_errors = rx.counter_errors, counter_gaps = rx.counter_gaps,
-        "stopped; valves commanded to zero");
+    tracing::info!(
+        ?reason,
+        cycles = stats.cycles,
+        overruns = stats.overruns,
+        missed_ticks = stats.missed_ticks,
+        max_jitter_us = stats.max_jitter_us,
+        bus_errors = stats.bus_errors,
+        frames_accepted = rx.accepted,
+        decode_errors = rx.decode_errors,
+        counter_errors = rx.counter_errors,
+        counter_gaps = rx.counter_gaps,
+        "stopped; valves commanded to zero"
+    );
     Ok(())
 }
 
@@ -159,6 +183,8 @@ fn raise_to_realtime(priority: u8) {
         });
     match result {
         Ok(()) => tracing::info!(priority, "control thread runs SCHED_FIFO"),
-        Err(error) => tracing::warn!(priority, %error, "cannot raise the control thread to SCHED_FIFO (LimitRTPRIO?); running with normal scheduling"),
+        Err(error) => {
+            tracing::warn!(priority, %error, "cannot raise the control thread to SCHED_FIFO (LimitRTPRIO?); running with normal scheduling")
+        }
     }
 }

@@ -12,15 +12,17 @@
 //! cycle and every current is finite.
 
 use crate::can::{
-    self, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking,
-    DecodeError, Dm1, Frame, Inclination, JoystickState, Link, Message, ReachStatus, RxCounter,
-    Stroke, TxCounter, ValveCommand, ValveStatus,
+    self, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, DecodeError, Dm1,
+    Frame, Inclination, JoystickState, Link, Message, ReachStatus, RxCounter, Stroke, TxCounter,
+    ValveCommand, ValveStatus,
 };
 use crate::core::supervisor::{
-    self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint,
-    SensorInput, StrokeInput, Supervisor, SupervisorInput, SupervisorOutput, ValveDriverInput,
+    self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint, SensorInput,
+    StrokeInput, Supervisor, SupervisorInput, SupervisorOutput, ValveDriverInput,
 };
-use crate::core::{self as control, ControlInput, ControlOutput, Controller, Measurement, Reachability, Setpoints};
+use crate::core::{
+    self as control, ControlInput, ControlOutput, Controller, Measurement, Reachability, Setpoints,
+};
 
 use super::config::{DaemonConfig, SensorCal};
 
@@ -171,7 +173,8 @@ impl DaemonNode {
     #[must_use]
     pub fn accept_ids(&self) -> Vec<u32> {
         let a = &self.config.addresses;
-        let id = |spec: &can::spec::MessageSpec, sa: u8| can::j1939::id(spec.priority, spec.pgn, sa);
+        let id =
+            |spec: &can::spec::MessageSpec, sa: u8| can::j1939::id(spec.priority, spec.pgn, sa);
         let mut ids = vec![
             id(can::codec::incl_spec(Link::Boom), a.boom_incl),
             id(can::codec::incl_spec(Link::Arm), a.arm_incl),
@@ -207,7 +210,10 @@ impl DaemonNode {
         let event = match message {
             Message::Inclination(link, value) => {
                 if let Some(slot) = self.inputs.incl.get_mut(link_index(link)) {
-                    *slot = Some(Sample { value, at_us: now_us });
+                    *slot = Some(Sample {
+                        value,
+                        at_us: now_us,
+                    });
                 }
                 FrameEvent::Stored
             }
@@ -224,7 +230,10 @@ impl DaemonNode {
                     Ok(step) => {
                         self.rx.counter_gaps += u64::from(step.lost_frames());
                         *advanced = true;
-                        *slot = Some(Sample { value, at_us: now_us });
+                        *slot = Some(Sample {
+                            value,
+                            at_us: now_us,
+                        });
                         FrameEvent::Stored
                     }
                     Err(can::CounterError::Repeated { .. }) => {
@@ -232,7 +241,10 @@ impl DaemonNode {
                         // arrival (the sensor is alive) and let the supervisor judge the freeze.
                         self.rx.counter_errors += 1;
                         *advanced = false;
-                        *slot = Some(Sample { value, at_us: now_us });
+                        *slot = Some(Sample {
+                            value,
+                            at_us: now_us,
+                        });
                         FrameEvent::Rejected
                     }
                     Err(_) => {
@@ -242,20 +254,28 @@ impl DaemonNode {
                 }
             }
             Message::Joystick(value) => {
-                self.inputs.joystick = Some(Sample { value, at_us: now_us });
+                self.inputs.joystick = Some(Sample {
+                    value,
+                    at_us: now_us,
+                });
                 FrameEvent::Stored
             }
-            Message::ValveStatus(value) => match self.inputs.valve_status_counter.accept(value.counter) {
-                Ok(step) => {
-                    self.rx.counter_gaps += u64::from(step.lost_frames());
-                    self.inputs.valve_status = Some(Sample { value, at_us: now_us });
-                    FrameEvent::Stored
+            Message::ValveStatus(value) => {
+                match self.inputs.valve_status_counter.accept(value.counter) {
+                    Ok(step) => {
+                        self.rx.counter_gaps += u64::from(step.lost_frames());
+                        self.inputs.valve_status = Some(Sample {
+                            value,
+                            at_us: now_us,
+                        });
+                        FrameEvent::Stored
+                    }
+                    Err(_) => {
+                        self.rx.counter_errors += 1;
+                        FrameEvent::Rejected
+                    }
                 }
-                Err(_) => {
-                    self.rx.counter_errors += 1;
-                    FrameEvent::Rejected
-                }
-            },
+            }
             Message::SimSync(sync) => FrameEvent::SimSync {
                 sim_time_us: u64::from(sync.sim_time_ms) * 1000,
             },
@@ -373,7 +393,12 @@ impl DaemonNode {
         }
     }
 
-    fn status_frames(&mut self, sup: &SupervisorOutput, control: &ControlOutput, enabled: bool) -> Vec<Frame> {
+    fn status_frames(
+        &mut self,
+        sup: &SupervisorOutput,
+        control: &ControlOutput,
+        enabled: bool,
+    ) -> Vec<Frame> {
         let joystick = self.inputs.joystick.map(|s| s.value);
         let status = DaemonStatus {
             mode: daemon_mode(sup.mode),
@@ -401,16 +426,25 @@ impl DaemonNode {
             boom_error_deg: clamp_finite(e1, 32.767),
             arm_error_deg: clamp_finite(e2, 32.767),
         };
-        [Message::DaemonStatus(status), Message::DaemonTracking(tracking)]
-            .iter()
-            .filter_map(|m| self.encode_diag(m))
-            .collect()
+        [
+            Message::DaemonStatus(status),
+            Message::DaemonTracking(tracking),
+        ]
+        .iter()
+        .filter_map(|m| self.encode_diag(m))
+        .collect()
     }
 
     fn setpoints_frame(&self, control: &ControlOutput) -> Option<Frame> {
         let (boom, arm) = match control.setpoints {
-            Setpoints::Angular { theta1_rad, theta2_rad, .. } => (theta1_rad.to_degrees(), theta2_rad.to_degrees()),
-            Setpoints::Actuator { phi_rad, .. } => (phi_rad[0].to_degrees(), phi_rad[1].to_degrees()),
+            Setpoints::Angular {
+                theta1_rad,
+                theta2_rad,
+                ..
+            } => (theta1_rad.to_degrees(), theta2_rad.to_degrees()),
+            Setpoints::Actuator { phi_rad, .. } => {
+                (phi_rad[0].to_degrees(), phi_rad[1].to_degrees())
+            }
             Setpoints::None => (0.0, 0.0),
         };
         let setpoints = DaemonSetpoints {
@@ -462,7 +496,13 @@ impl DaemonNode {
             tracing::info!(from = %change.from, to = %change.to, cause = change.cause.name(), "mode change");
         }
         for fault in sup.faults_raised.iter() {
-            tracing::warn!(fault = fault.name(), spn = fault.spn(), fmi = fault.fmi().code(), "{}", fault.description());
+            tracing::warn!(
+                fault = fault.name(),
+                spn = fault.spn(),
+                fmi = fault.fmi().code(),
+                "{}",
+                fault.description()
+            );
         }
         for fault in sup.faults_cleared.iter() {
             tracing::info!(fault = fault.name(), "fault cleared");
@@ -477,7 +517,9 @@ impl DaemonNode {
                 .get(i)
                 .copied()
                 .flatten()
-                .map_or(f64::NAN, |s| (c.sign * s.value.pitch_deg + c.offset).to_radians())
+                .map_or(f64::NAN, |s| {
+                    (c.sign * s.value.pitch_deg + c.offset).to_radians()
+                })
         };
         let joints = &self.config.controller.joints;
         let stroke = |i: usize, c: SensorCal, retracted_m: f64| {
@@ -486,7 +528,9 @@ impl DaemonNode {
                 .get(i)
                 .copied()
                 .flatten()
-                .map_or(f64::NAN, |s| retracted_m + (c.sign * s.value.position_mm + c.offset) / 1000.0)
+                .map_or(f64::NAN, |s| {
+                    retracted_m + (c.sign * s.value.position_mm + c.offset) / 1000.0
+                })
         };
         Measurement {
             boom_angle_rad: incl(0, cal.boom_incl),
@@ -503,15 +547,34 @@ impl DaemonNode {
     /// |relative joint angle from the inclinometers − from the stroke sensor| per joint; NaN
     /// when either side is unusable (the supervisor treats NaN as a fault).
     fn plausibility(&self, m: &Measurement) -> PerJoint<f64> {
-        let from_stroke = |joint: control::Joint, z: f64| self.controller.joint(joint).angle_rad(z).unwrap_or(f64::NAN);
+        // Until every sensor has reported once there is nothing to compare; a sensor that
+        // never reports is the supervisor's timeout, not an implausible value.
+        if self.inputs.incl.iter().any(Option::is_none) || self.inputs.stroke.iter().any(Option::is_none) {
+            return PerJoint::splat(0.0);
+        }
+        let from_stroke = |joint: control::Joint, z: f64| {
+            self.controller
+                .joint(joint)
+                .angle_rad(z)
+                .unwrap_or(f64::NAN)
+        };
         let phi1_incl = m.boom_angle_rad;
         let phi2_incl = m.arm_angle_rad - m.boom_angle_rad;
         let phi3_incl = m.piler_angle_rad - m.arm_angle_rad;
         let diff = |a: f64, b: f64| control::geometry::wrap_angle_rad(a - b).abs();
         PerJoint {
-            boom: diff(phi1_incl, from_stroke(control::Joint::Boom, m.cylinder_length_m[0])),
-            arm: diff(phi2_incl, from_stroke(control::Joint::Arm, m.cylinder_length_m[1])),
-            piler: diff(phi3_incl, from_stroke(control::Joint::Tilt, m.cylinder_length_m[2])),
+            boom: diff(
+                phi1_incl,
+                from_stroke(control::Joint::Boom, m.cylinder_length_m[0]),
+            ),
+            arm: diff(
+                phi2_incl,
+                from_stroke(control::Joint::Arm, m.cylinder_length_m[1]),
+            ),
+            piler: diff(
+                phi3_incl,
+                from_stroke(control::Joint::Tilt, m.cylinder_length_m[2]),
+            ),
         }
     }
 
@@ -531,10 +594,16 @@ impl DaemonNode {
                 Some(s) => StrokeInput {
                     sensor: SensorInput {
                         last_rx_us: Some(s.at_us),
-                        status_ok: s.value.status == can::StrokeStatus::Ok && s.value.error_code == 0,
+                        status_ok: s.value.status == can::StrokeStatus::Ok
+                            && s.value.error_code == 0,
                         value,
                     },
-                    counter_advanced: self.inputs.stroke_counter_advanced.get(i).copied().unwrap_or(false),
+                    counter_advanced: self
+                        .inputs
+                        .stroke_counter_advanced
+                        .get(i)
+                        .copied()
+                        .unwrap_or(false),
                 },
                 None => StrokeInput::default(),
             }
@@ -565,7 +634,10 @@ impl DaemonNode {
                 // A driver that dropped a bad command frame (checksum, counter) protects
                 // itself and says so; only its own fault state and coil faults stop us.
                 faulted: matches!(s.value.state, can::DriverState::Fault)
-                    || matches!(s.value.reason, can::ReasonCode::CoilOpen | can::ReasonCode::CoilShort),
+                    || matches!(
+                        s.value.reason,
+                        can::ReasonCode::CoilOpen | can::ReasonCode::CoilShort
+                    ),
                 reason_code: s.value.reason.raw(),
             },
             None => ValveDriverInput::default(),
@@ -629,7 +701,11 @@ fn measurement_is_finite(m: &Measurement) -> bool {
 }
 
 fn clamp_finite(value: f64, limit: f64) -> f64 {
-    if value.is_finite() { value.clamp(-limit, limit) } else { 0.0 }
+    if value.is_finite() {
+        value.clamp(-limit, limit)
+    } else {
+        0.0
+    }
 }
 
 fn link_index(link: Link) -> usize {
@@ -662,8 +738,12 @@ fn daemon_mode(mode: supervisor::Mode) -> DaemonMode {
 fn reach_status(reach: &Reachability) -> ReachStatus {
     match reach {
         Reachability::Ok => ReachStatus::Ok,
-        Reachability::InvalidMeasurement { .. } | Reachability::InvalidCommand { .. } => ReachStatus::InvalidMeasurement,
-        Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. } => ReachStatus::Unreachable,
+        Reachability::InvalidMeasurement { .. } | Reachability::InvalidCommand { .. } => {
+            ReachStatus::InvalidMeasurement
+        }
+        Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. } => {
+            ReachStatus::Unreachable
+        }
         Reachability::NearEndStop { .. } => ReachStatus::NearEndStop,
         Reachability::BranchPointAhead { .. } => ReachStatus::BranchPointAhead,
     }

@@ -69,7 +69,8 @@ pub async fn run<B: Bus>(
     shutdown: impl Future<Output = ()>,
 ) -> Result<(StopReason, LoopStats), BusError> {
     let period = Duration::from_millis(u64::from(node.config().cycle.period_ms));
-    let overrun_threshold = Duration::from_millis(u64::from(node.config().cycle.overrun_threshold_ms));
+    let overrun_threshold =
+        Duration::from_millis(u64::from(node.config().cycle.overrun_threshold_ms));
     let trigger = node.config().cycle.trigger;
     let start = Instant::now();
     let mut interval = tokio::time::interval(period);
@@ -125,9 +126,14 @@ pub async fn run<B: Bus>(
         }
         let period_us = period.as_micros().max(1);
         stats.missed_ticks += u64::try_from(lateness.as_micros() / period_us).unwrap_or(u64::MAX);
-        stats.max_jitter_us = stats.max_jitter_us.max(u64::try_from(lateness.as_micros()).unwrap_or(u64::MAX));
+        stats.max_jitter_us = stats
+            .max_jitter_us
+            .max(u64::try_from(lateness.as_micros()).unwrap_or(u64::MAX));
 
-        if options.stall_after_cycles.is_some_and(|n| stats.cycles >= n) {
+        if options
+            .stall_after_cycles
+            .is_some_and(|n| stats.cycles >= n)
+        {
             // Test hook: the cycle stops (no frames, no watchdog) while the process lives on.
             tokio::time::sleep(period).await;
             continue;

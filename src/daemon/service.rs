@@ -75,7 +75,10 @@ impl Notifier {
         let Some(interval) = self.watchdog_interval else {
             return;
         };
-        if self.last_watchdog.is_some_and(|last| now.duration_since(last) < interval) {
+        if self
+            .last_watchdog
+            .is_some_and(|last| now.duration_since(last) < interval)
+        {
             return;
         }
         self.last_watchdog = Some(now);

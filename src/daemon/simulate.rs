@@ -15,11 +15,11 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use super::DaemonError;
 use super::config::{CycleTrigger, DaemonConfig};
 use super::node::DaemonNode;
 use super::runtime::{self, RunOptions};
 use super::service::Notifier;
-use super::DaemonError;
 use crate::bus::memory::MemoryBus;
 use crate::can::{self, DaemonMode, Frame, Message};
 use crate::plant::runtime::{Clock, PlantRunOptions};
@@ -87,19 +87,36 @@ impl TrackingSummary {
             v.push(format!("fed {:.3} m < {min_fed_m:.3} m", self.fed_m));
         }
         if self.lateral_max_m > LATERAL_MAX_M {
-            v.push(format!("lateral max {:.1} mm > {:.1} mm", self.lateral_max_m * 1e3, LATERAL_MAX_M * 1e3));
+            v.push(format!(
+                "lateral max {:.1} mm > {:.1} mm",
+                self.lateral_max_m * 1e3,
+                LATERAL_MAX_M * 1e3
+            ));
         }
         if self.lateral_rms_m > LATERAL_RMS_M {
-            v.push(format!("lateral RMS {:.2} mm > {:.1} mm", self.lateral_rms_m * 1e3, LATERAL_RMS_M * 1e3));
+            v.push(format!(
+                "lateral RMS {:.2} mm > {:.1} mm",
+                self.lateral_rms_m * 1e3,
+                LATERAL_RMS_M * 1e3
+            ));
         }
         if self.orientation_max_rad > ORIENTATION_MAX_RAD {
-            v.push(format!("orientation max {:.3}° > 0.15°", self.orientation_max_rad.to_degrees()));
+            v.push(format!(
+                "orientation max {:.3}° > 0.15°",
+                self.orientation_max_rad.to_degrees()
+            ));
         }
         if self.orientation_rms_rad > ORIENTATION_RMS_RAD {
-            v.push(format!("orientation RMS {:.3}° > 0.05°", self.orientation_rms_rad.to_degrees()));
+            v.push(format!(
+                "orientation RMS {:.3}° > 0.05°",
+                self.orientation_rms_rad.to_degrees()
+            ));
         }
         if self.current_outside_drive_ma > 0.0 {
-            v.push(format!("{:.0} mA commanded outside align/feed", self.current_outside_drive_ma));
+            v.push(format!(
+                "{:.0} mA commanded outside align/feed",
+                self.current_outside_drive_ma
+            ));
         }
         v
     }
@@ -123,7 +140,11 @@ impl SimulationResult {
     #[must_use]
     pub fn valve_commands(&self) -> Vec<Frame> {
         let id = can::spec::valve_cmd::MESSAGE.id;
-        self.frames.iter().filter(|(_, f)| f.id == id).map(|(_, f)| *f).collect()
+        self.frames
+            .iter()
+            .filter(|(_, f)| f.id == id)
+            .map(|(_, f)| *f)
+            .collect()
     }
 }
 
@@ -139,10 +160,22 @@ pub fn run_lockstep(
     duration_s: f64,
 ) -> Result<SimulationResult, DaemonError> {
     config.cycle.trigger = CycleTrigger::SimSync;
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    runtime.block_on(run_in_process(config, params, script, duration_s, Clock::LockStep {
-        command_timeout: Duration::from_secs(2),
-    }, RunOptions { max_cycles: None, stall_after_cycles: None }))
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(run_in_process(
+        config,
+        params,
+        script,
+        duration_s,
+        Clock::LockStep {
+            command_timeout: Duration::from_secs(2),
+        },
+        RunOptions {
+            max_cycles: None,
+            stall_after_cycles: None,
+        },
+    ))
 }
 
 async fn run_in_process(
@@ -171,13 +204,26 @@ async fn run_in_process(
     };
     let mut trace_rows: Vec<TraceRecord> = Vec::new();
     let plant_task = async {
-        let result = crate::plant::runtime::run(&mut plant_ep, &mut plant, &plant_options, Some(&mut trace_rows), std::future::pending()).await;
+        let result = crate::plant::runtime::run(
+            &mut plant_ep,
+            &mut plant,
+            &plant_options,
+            Some(&mut trace_rows),
+            std::future::pending(),
+        )
+        .await;
         let _ = plant_done_tx.send(());
         result
     };
-    let daemon_task = runtime::run(&mut daemon_ep, &mut node, &mut notifier, daemon_options, async {
-        let _ = plant_done_rx.await;
-    });
+    let daemon_task = runtime::run(
+        &mut daemon_ep,
+        &mut node,
+        &mut notifier,
+        daemon_options,
+        async {
+            let _ = plant_done_rx.await;
+        },
+    );
     let (plant_result, daemon_result) = tokio::join!(plant_task, daemon_task);
     plant_result.map_err(|e| DaemonError::Check(format!("plant: {e}")))?;
     daemon_result?;
@@ -196,7 +242,13 @@ async fn run_in_process(
         frames.push((now_us, frame));
     }
     let _ = period_us;
-    let summary = summarize(&trace_rows, &modes, &frames, &addresses, node.config().operator.line_angle_deg.to_radians());
+    let summary = summarize(
+        &trace_rows,
+        &modes,
+        &frames,
+        &addresses,
+        node.config().operator.line_angle_deg.to_radians(),
+    );
     Ok(SimulationResult {
         trace: trace_rows,
         frames,
@@ -223,9 +275,16 @@ fn summarize(
     let t_us = |r: &TraceRecord| -> u64 {
         let us = (r.time_s * 1e6).round();
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        if us.is_finite() && us > 0.0 { us as u64 } else { 0 }
+        if us.is_finite() && us > 0.0 {
+            us as u64
+        } else {
+            0
+        }
     };
-    let (e_d, d_d) = ((theta_d_rad.sin(), -theta_d_rad.cos()), (theta_d_rad.cos(), theta_d_rad.sin()));
+    let (e_d, d_d) = (
+        (theta_d_rad.sin(), -theta_d_rad.cos()),
+        (theta_d_rad.cos(), theta_d_rad.sin()),
+    );
     let mut summary = TrackingSummary::default();
     let mut g0: Option<[f64; 2]> = None;
     let (mut n, mut lat_sq, mut ori_sq) = (0.0_f64, 0.0_f64, 0.0_f64);
@@ -265,11 +324,14 @@ fn summarize(
     }
     // Valve commands outside Align/Feed must be zero.
     for (t, frame) in frames {
-        if let Ok(Message::ValveCommand(cmd)) = can::decode(frame, addresses) {
-            if !matches!(mode_at(*t), DaemonMode::Align | DaemonMode::Feed | DaemonMode::SemiAuto) {
-                let worst = cmd.current_ma.iter().fold(0.0_f64, |a, c| a.max(c.abs()));
-                summary.current_outside_drive_ma = summary.current_outside_drive_ma.max(worst);
-            }
+        if let Ok(Message::ValveCommand(cmd)) = can::decode(frame, addresses)
+            && !matches!(
+                mode_at(*t),
+                DaemonMode::Align | DaemonMode::Feed | DaemonMode::SemiAuto
+            )
+        {
+            let worst = cmd.current_ma.iter().fold(0.0_f64, |a, c| a.max(c.abs()));
+            summary.current_outside_drive_ma = summary.current_outside_drive_ma.max(worst);
         }
     }
     summary
@@ -283,10 +345,12 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
     let mut config = super::load_config(options.config.as_deref())?;
     config.controller.feed_forward.enabled = options.feed_forward;
     let mut params = match &options.plant_config {
-        Some(path) => PlantParams::load(path).map_err(|e| DaemonError::Config(super::config::ConfigError::Invalid {
-            key: format!("plant config {}", path.display()),
-            message: e.to_string(),
-        }))?,
+        Some(path) => PlantParams::load(path).map_err(|e| {
+            DaemonError::Config(super::config::ConfigError::Invalid {
+                key: format!("plant config {}", path.display()),
+                message: e.to_string(),
+            })
+        })?,
         None => PlantParams::default(),
     };
     params.seed = options.seed;
@@ -295,8 +359,16 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
     if options.progress {
         println!(
             "sheetpiler simulation: {} plant, operator script of {duration_s:.0} s (engage, align, feed 2 m at 3 m/min, release), feed-forward {}",
-            if options.realtime { "real-time" } else { "lock-step" },
-            if options.feed_forward { "on" } else { "off (PID-only baseline)" }
+            if options.realtime {
+                "real-time"
+            } else {
+                "lock-step"
+            },
+            if options.feed_forward {
+                "on"
+            } else {
+                "off (PID-only baseline)"
+            }
         );
     }
     let result = if options.realtime {
@@ -308,18 +380,30 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
             let cycles = n as u64;
             cycles
         });
-        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-        runtime.block_on(run_in_process(config, params, script, duration_s, Clock::RealTime, RunOptions {
-            max_cycles: None,
-            stall_after_cycles: stall,
-        }))?
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?;
+        runtime.block_on(run_in_process(
+            config,
+            params,
+            script,
+            duration_s,
+            Clock::RealTime,
+            RunOptions {
+                max_cycles: None,
+                stall_after_cycles: stall,
+            },
+        ))?
     } else {
         run_lockstep(config, params, script, duration_s)?
     };
     write_outputs(&options.out_dir, &result)?;
     let s = &result.summary;
     if options.progress {
-        println!("  aligned in {:.2} s, fed {:.3} m in {:.1} s, final pile depth {:.2} m", s.align_s, s.fed_m, s.feed_s, s.final_depth_m);
+        println!(
+            "  aligned in {:.2} s, fed {:.3} m in {:.1} s, final pile depth {:.2} m",
+            s.align_s, s.fed_m, s.feed_s, s.final_depth_m
+        );
         println!(
             "  grip point off the line: max {:.2} mm, RMS {:.2} mm (bounds 20 / 5 mm)",
             s.lateral_max_m * 1e3,
@@ -330,7 +414,10 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
             s.orientation_max_rad.to_degrees(),
             s.orientation_rms_rad.to_degrees()
         );
-        println!("  wrote {}/trace.csv, frames.log, tracking.svg", options.out_dir.display());
+        println!(
+            "  wrote {}/trace.csv, frames.log, tracking.svg",
+            options.out_dir.display()
+        );
     }
     let violations = s.violations(1.9);
     if !options.realtime && !violations.is_empty() {
@@ -354,11 +441,15 @@ pub fn write_outputs(dir: &Path, result: &SimulationResult) -> Result<(), Daemon
     std::fs::create_dir_all(dir).map_err(|e| output_err(dir, e))?;
     let trace_path = dir.join("trace.csv");
     let file = std::fs::File::create(&trace_path).map_err(|e| output_err(&trace_path, e))?;
-    let mut writer = crate::plant::TraceWriter::new(std::io::BufWriter::new(file)).map_err(|e| output_err(&trace_path, e))?;
+    let mut writer = crate::plant::TraceWriter::new(std::io::BufWriter::new(file))
+        .map_err(|e| output_err(&trace_path, e))?;
     for row in &result.trace {
         writer.write(row).map_err(|e| output_err(&trace_path, e))?;
     }
-    writer.into_inner().and_then(|mut w| w.flush()).map_err(|e| output_err(&trace_path, e))?;
+    writer
+        .into_inner()
+        .and_then(|mut w| w.flush())
+        .map_err(|e| output_err(&trace_path, e))?;
 
     let frames_path = dir.join("frames.log");
     let mut log = String::new();
@@ -367,7 +458,13 @@ pub fn write_outputs(dir: &Path, result: &SimulationResult) -> Result<(), Daemon
         for b in frame.payload() {
             let _ = write!(hex, "{b:02X}");
         }
-        let _ = writeln!(log, "({}.{:06}) mem0 {:08X}#{hex}", t_us / 1_000_000, t_us % 1_000_000, frame.id);
+        let _ = writeln!(
+            log,
+            "({}.{:06}) mem0 {:08X}#{hex}",
+            t_us / 1_000_000,
+            t_us % 1_000_000,
+            frame.id
+        );
     }
     std::fs::write(&frames_path, log).map_err(|e| output_err(&frames_path, e))?;
 
@@ -384,13 +481,41 @@ fn plot(path: &Path, result: &SimulationResult) -> Result<(), Box<dyn std::error
     let t_max = t.last().copied().unwrap_or(1.0).max(1.0);
     let first = result.trace.first().map_or([0.0, 0.0], |r| r.grip_m);
     let series: [(&str, &str, Vec<f64>); 3] = [
-        ("grip point x − x0 (lateral, mm)", "mm", result.trace.iter().map(|r| (r.grip_m[0] - first[0]) * 1e3).collect()),
-        ("pile orientation θ (deg)", "deg", result.trace.iter().map(|r| r.theta_rad.to_degrees()).collect()),
-        ("pile depth (m)", "m", result.trace.iter().map(|r| r.depth_m).collect()),
+        (
+            "grip point x − x0 (lateral, mm)",
+            "mm",
+            result
+                .trace
+                .iter()
+                .map(|r| (r.grip_m[0] - first[0]) * 1e3)
+                .collect(),
+        ),
+        (
+            "pile orientation θ (deg)",
+            "deg",
+            result
+                .trace
+                .iter()
+                .map(|r| r.theta_rad.to_degrees())
+                .collect(),
+        ),
+        (
+            "pile depth (m)",
+            "m",
+            result.trace.iter().map(|r| r.depth_m).collect(),
+        ),
     ];
     for (panel, (title, unit, values)) in panels.iter().zip(series.iter()) {
-        let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
-        let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo { (lo, hi) } else { (-1.0, 1.0) };
+        let (lo, hi) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(*v), hi.max(*v))
+            });
+        let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo {
+            (lo, hi)
+        } else {
+            (-1.0, 1.0)
+        };
         let pad = (hi - lo) * 0.1;
         let mut chart = ChartBuilder::on(panel)
             .caption(*title, ("sans-serif", 18))
@@ -398,8 +523,15 @@ fn plot(path: &Path, result: &SimulationResult) -> Result<(), Box<dyn std::error
             .x_label_area_size(30)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))?;
-        chart.configure_mesh().x_desc("time (s)").y_desc(*unit).draw()?;
-        chart.draw_series(LineSeries::new(t.iter().copied().zip(values.iter().copied()), &BLUE))?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(*unit)
+            .draw()?;
+        chart.draw_series(LineSeries::new(
+            t.iter().copied().zip(values.iter().copied()),
+            &BLUE,
+        ))?;
     }
     root.present()?;
     Ok(())

@@ -563,7 +563,7 @@ impl Default for DriverParams {
     fn default() -> Self {
         Self {
             command_timeout_s: 0.050,
-            status_period_s: 0.020,
+            status_period_s: 0.010,
             max_current_ma: 1500.0,
         }
     }
