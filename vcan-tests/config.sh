@@ -1,0 +1,40 @@
+# Settings of the vcan suite, sourced by run, scenarios.sh and lib.sh.
+#
+# Every value is a default: a variable already set in the environment wins, so a
+# slow machine or a debugging session changes a timeout without editing a script
+# (e.g. `VCAN_FRAME_TIMEOUT_S=120 vcan-tests/run`). run records the values in
+# force in <results>/run.env, and the scenarios inside the VM read them from there.
+#
+# The timeouts are sized for the emulated VM (software emulation, no KVM), where
+# a 10 ms gap was measured to stretch to 200 ms now and then. A timeout is only
+# the limit after which a scenario gives up: a passing run never waits for it.
+
+# The SocketCAN interface the scenarios use.
+: "${VCAN_IFACE:=vcan0}"
+
+# Waiting for a process to open its CAN socket (candump, the plant, the daemon).
+: "${VCAN_READY_TIMEOUT_S:=30}"
+# Waiting for an expected frame to show up in a candump log.
+: "${VCAN_FRAME_TIMEOUT_S:=60}"
+# Waiting for a background process to exit by itself (e.g. a lock-step plant run).
+: "${VCAN_EXIT_TIMEOUT_S:=300}"
+# Hard limit for one scenario, after which it is killed and counted as failed.
+: "${VCAN_SCENARIO_TIMEOUT_S:=600}"
+# Interval of the polling loops above.
+: "${VCAN_POLL_S:=0.05}"
+
+# The VM: hard limit for the whole boot plus all scenarios, memory and cores.
+: "${VCAN_VM_TIMEOUT_S:=1500}"
+: "${VCAN_VM_MEMORY:=1G}"
+: "${VCAN_VM_CPUS:=2}"
+
+# Cargo profile of the binaries under test (debug or release).
+: "${VCAN_PROFILE:=debug}"
+
+# Pinned versions of the Python tools, installed into a private venv by run.
+: "${VCAN_VIRTME_NG_VERSION:=1.42}"
+: "${VCAN_CANTOOLS_VERSION:=45.1.0}"
+
+export VCAN_IFACE VCAN_READY_TIMEOUT_S VCAN_FRAME_TIMEOUT_S VCAN_EXIT_TIMEOUT_S \
+    VCAN_SCENARIO_TIMEOUT_S VCAN_POLL_S VCAN_VM_TIMEOUT_S VCAN_VM_MEMORY VCAN_VM_CPUS \
+    VCAN_PROFILE VCAN_VIRTME_NG_VERSION VCAN_CANTOOLS_VERSION

@@ -1,0 +1,260 @@
+# Helpers for vcan scenarios.
+#
+# scenarios.sh runs each scenario file in its own bash process with
+# `set -euo pipefail`, this file sourced first and these variables set:
+#   SCENARIO_NAME  the file name without .sh, e.g. 00-bus-smoke
+#   SCENARIO_DIR   <results>/<name>/, where every log of the scenario goes
+#   VCAN_IFACE     the interface (up, type vcan) and the other VCAN_* settings
+#   VCAN_BIN_DIR   where the cargo-built binaries are
+# A scenario fails when a command fails, an assert_* helper fails, or it runs
+# out of VCAN_SCENARIO_TIMEOUT_S. Background processes started through these
+# helpers are stopped when the scenario ends, whatever the way it ends.
+#
+# candump logs are named <SCENARIO_DIR>/candump-<NAME>.log: run decodes every
+# file of that name with the project's DBC after the scenarios.
+
+VCAN_TESTS_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd -P)"
+# shellcheck source=vcan-tests/config.sh
+source "$VCAN_TESTS_DIR/config.sh"
+
+: "${SCENARIO_NAME:=adhoc}"
+: "${SCENARIO_DIR:=.}"
+
+# Background processes of this scenario: name -> pid.
+declare -A _VCAN_PIDS=()
+# The candump started last, the default log of wait_for_frame and count_frames.
+_VCAN_LAST_CANDUMP=""
+_VCAN_T0="$(date +%s.%N)"
+
+# now_s: seconds since the scenario started (wall clock, for logs and timings only).
+now_s() {
+    awk -v t0="$_VCAN_T0" -v t="$(date +%s.%N)" 'BEGIN { printf "%.3f", t - t0 }'
+}
+
+# log MSG...: a progress line on stdout, stamped with the scenario time.
+log() {
+    printf '[%s +%ss] %s\n' "$SCENARIO_NAME" "$(now_s)" "$*"
+}
+
+# fail MSG...: report why the scenario fails and return 1 (which ends it under set -e).
+fail() {
+    printf '[%s +%ss] FAIL: %s\n' "$SCENARIO_NAME" "$(now_s)" "$*" >&2
+    return 1
+}
+
+# timed LABEL CMD...: run CMD, then append "LABEL SECONDS" to SCENARIO_DIR/timings.txt.
+timed() {
+    local label="$1" t0 rc=0
+    shift
+    t0="$(date +%s.%N)"
+    "$@" || rc=$?
+    awk -v l="$label" -v t0="$t0" -v t="$(date +%s.%N)" 'BEGIN { printf "%s %.3f\n", l, t - t0 }' \
+        >>"$SCENARIO_DIR/timings.txt"
+    return "$rc"
+}
+
+# _poll_until TIMEOUT_S CMD...: run CMD every VCAN_POLL_S until it succeeds; 1 on timeout.
+_poll_until() {
+    local timeout_s="$1" deadline
+    shift
+    deadline="$(awk -v t="$(date +%s.%N)" -v d="$timeout_s" 'BEGIN { printf "%.3f", t + d }')"
+    until "$@"; do
+        if awk -v t="$(date +%s.%N)" -v d="$deadline" 'BEGIN { exit !(t > d) }'; then
+            return 1
+        fi
+        sleep "$VCAN_POLL_S"
+    done
+}
+
+# --- assertions -------------------------------------------------------------
+
+# assert_eq WHAT EXPECTED ACTUAL: string equality.
+assert_eq() {
+    if [[ "$2" == "$3" ]]; then
+        log "ok: $1 = $3"
+    else
+        fail "$1: expected '$2', got '$3'"
+    fi
+}
+
+# assert_le WHAT ACTUAL LIMIT: numeric ACTUAL <= LIMIT (integers or decimals).
+assert_le() {
+    if awk -v a="$2" -v b="$3" 'BEGIN { exit !(a + 0 <= b + 0) }'; then
+        log "ok: $1 = $2 <= $3"
+    else
+        fail "$1: $2 is above the limit $3"
+    fi
+}
+
+# assert_ge WHAT ACTUAL LIMIT: numeric ACTUAL >= LIMIT.
+assert_ge() {
+    if awk -v a="$2" -v b="$3" 'BEGIN { exit !(a + 0 >= b + 0) }'; then
+        log "ok: $1 = $2 >= $3"
+    else
+        fail "$1: $2 is below the limit $3"
+    fi
+}
+
+# --- background processes ---------------------------------------------------
+
+# start_bg NAME CMD...: run CMD in the background, stdout and stderr to SCENARIO_DIR/NAME.log.
+start_bg() {
+    local name="$1"
+    shift
+    if [[ -n "${_VCAN_PIDS[$name]:-}" ]]; then
+        fail "start_bg: a process named '$name' is already running"
+        return 1
+    fi
+    "$@" </dev/null >"$SCENARIO_DIR/$name.log" 2>&1 &
+    _VCAN_PIDS[$name]=$!
+    log "started $name (pid $!): $*"
+}
+
+# bg_pid NAME: the pid of a process started with start_bg.
+bg_pid() {
+    printf '%s\n' "${_VCAN_PIDS[$1]:?no background process named $1}"
+}
+
+# wait_bg NAME [TIMEOUT_S]: wait for NAME to exit by itself; returns its exit status,
+# or fails (and kills it) when it is still running after TIMEOUT_S (VCAN_EXIT_TIMEOUT_S).
+wait_bg() {
+    local name="$1" timeout_s="${2:-$VCAN_EXIT_TIMEOUT_S}" pid rc=0
+    pid="$(bg_pid "$name")"
+    if ! _poll_until "$timeout_s" _not_running "$pid"; then
+        stop_bg "$name" || true
+        fail "$name did not exit within ${timeout_s}s"
+        return 1
+    fi
+    wait "$pid" || rc=$?
+    unset "_VCAN_PIDS[$name]"
+    log "$name exited with status $rc"
+    return "$rc"
+}
+
+_not_running() {
+    ! kill -0 "$1" 2>/dev/null
+}
+
+# stop_bg NAME [SIGNAL]: stop NAME (SIGTERM, then SIGKILL after VCAN_READY_TIMEOUT_S);
+# returns 0 once it is gone, whatever its exit status.
+stop_bg() {
+    local name="$1" sig="${2:-TERM}" pid
+    pid="$(bg_pid "$name")"
+    kill "-$sig" "$pid" 2>/dev/null || true
+    if ! _poll_until "$VCAN_READY_TIMEOUT_S" _not_running "$pid"; then
+        log "$name ignored SIG$sig, killing it"
+        kill -KILL "$pid" 2>/dev/null || true
+    fi
+    wait "$pid" 2>/dev/null || true
+    unset "_VCAN_PIDS[$name]"
+    log "stopped $name"
+}
+
+# Stops whatever the scenario left running; installed as the EXIT trap below.
+_vcan_cleanup() {
+    local name
+    for name in "${!_VCAN_PIDS[@]}"; do
+        stop_bg "$name" || true
+    done
+}
+trap _vcan_cleanup EXIT
+trap 'exit 143' TERM
+trap 'exit 130' INT
+
+# --- CAN --------------------------------------------------------------------
+
+# can_receiver_count: the number of CAN sockets receiving on VCAN_IFACE (from the
+# kernel's /proc/net/can/rcvlist_* tables; one candump without filters is one entry).
+can_receiver_count() {
+    cat /proc/net/can/rcvlist_* 2>/dev/null | awk -v i="$VCAN_IFACE" '$1 == i { n++ } END { print n + 0 }'
+}
+
+# wait_for_receivers N [TIMEOUT_S]: wait until at least N sockets receive on VCAN_IFACE,
+# e.g. until a started daemon has opened its socket.
+wait_for_receivers() {
+    local n="$1" timeout_s="${2:-$VCAN_READY_TIMEOUT_S}"
+    if ! _poll_until "$timeout_s" _receivers_at_least "$n"; then
+        fail "fewer than $n receivers on $VCAN_IFACE after ${timeout_s}s (now $(can_receiver_count))"
+        return 1
+    fi
+}
+
+_receivers_at_least() {
+    (($(can_receiver_count) >= $1))
+}
+
+# candump_log NAME_OR_PATH: the path of a candump log: a path as it is, a name as
+# SCENARIO_DIR/candump-NAME.log; no argument: the candump started last.
+candump_log() {
+    local arg="${1:-$_VCAN_LAST_CANDUMP}"
+    if [[ -z "$arg" ]]; then
+        fail "candump_log: no candump started and no log named"
+        return 1
+    fi
+    if [[ "$arg" == */* ]]; then
+        printf '%s\n' "$arg"
+    else
+        printf '%s\n' "$SCENARIO_DIR/candump-$arg.log"
+    fi
+}
+
+# start_candump NAME [CANDUMP_OPTIONS...]: log VCAN_IFACE with `candump -L` to
+# SCENARIO_DIR/candump-NAME.log; returns once candump's socket receives, so no frame
+# sent afterwards is missed.
+start_candump() {
+    local name="$1" before
+    shift
+    before="$(can_receiver_count)"
+    "candump" -L "$@" "$VCAN_IFACE" </dev/null >"$SCENARIO_DIR/candump-$name.log" \
+        2>"$SCENARIO_DIR/candump-$name.stderr" &
+    _VCAN_PIDS["candump-$name"]=$!
+    _VCAN_LAST_CANDUMP="$name"
+    if ! _poll_until "$VCAN_READY_TIMEOUT_S" _receivers_at_least $((before + 1)); then
+        fail "candump $name did not open its socket on $VCAN_IFACE within ${VCAN_READY_TIMEOUT_S}s"
+        return 1
+    fi
+    log "candump $name listening on $VCAN_IFACE"
+}
+
+# stop_candump [NAME]: stop a candump (default: the one started last). Frames still
+# queued in its socket are lost: wait_for_frame the last expected frame first.
+stop_candump() {
+    local name="${1:-$_VCAN_LAST_CANDUMP}"
+    stop_bg "candump-$name"
+}
+
+# frames [LOG]: the frames of a candump -L log, one ID#DATA a line, in order.
+frames() {
+    local path
+    path="$(candump_log "${1:-}")"
+    awk '{ print toupper($3) }' "$path"
+}
+
+# count_frames [LOG] [FRAME]: how many frames of LOG match FRAME, which is an
+# identifier as candump prints it (3 hex digits standard, 8 extended: 0CF02990)
+# or a whole frame ID#DATA; without FRAME, all frames.
+count_frames() {
+    local path want="${2:-}"
+    path="$(candump_log "${1:-}")"
+    awk -v want="${want^^}" '
+        { f = toupper($3); id = f; sub(/#.*/, "", id) }
+        want == "" || f == want || id == want { n++ }
+        END { print n + 0 }' "$path"
+}
+
+# wait_for_frame FRAME [TIMEOUT_S] [LOG] [COUNT]: wait until LOG holds at least COUNT
+# (default 1) frames matching FRAME (see count_frames); TIMEOUT_S defaults to
+# VCAN_FRAME_TIMEOUT_S, LOG to the candump started last.
+wait_for_frame() {
+    local want="$1" timeout_s="${2:-$VCAN_FRAME_TIMEOUT_S}" log_name="${3:-}" count="${4:-1}"
+    if ! _poll_until "$timeout_s" _frames_at_least "$log_name" "$want" "$count"; then
+        fail "$want: fewer than $count frames in $(candump_log "$log_name") after ${timeout_s}s" \
+            "(found $(count_frames "$log_name" "$want"))"
+        return 1
+    fi
+    log "seen $count x $want"
+}
+
+_frames_at_least() {
+    (($(count_frames "$1" "$2") >= $3))
+}
