@@ -24,11 +24,31 @@ source "$VCAN_TESTS_DIR/config.sh"
 declare -A _VCAN_PIDS=()
 # The candump started last, the default log of wait_for_frame and count_frames.
 _VCAN_LAST_CANDUMP=""
-_VCAN_T0="$(date +%s.%N)"
+
+# Time keeping uses bash's EPOCHREALTIME in integer microseconds: no process is
+# started for it, which matters in the emulated VM, where every fork+exec costs
+# tens of milliseconds.
+
+# _now_us VAR: VAR = the wall clock in microseconds.
+_now_us() {
+    printf -v "$1" '%s' "${EPOCHREALTIME/[.,]/}"
+}
+
+# _to_us VAR SECONDS: VAR = SECONDS (integer or decimal, e.g. 0.05) in microseconds.
+_to_us() {
+    local int="${2%%.*}" frac=""
+    [[ "$2" == *.* ]] && frac="${2#*.}"
+    frac="${frac}000000"
+    printf -v "$1" '%d' $((10#${int:-0} * 1000000 + 10#${frac:0:6}))
+}
+
+_now_us _VCAN_T0_US
 
 # now_s: seconds since the scenario started (wall clock, for logs and timings only).
 now_s() {
-    awk -v t0="$_VCAN_T0" -v t="$(date +%s.%N)" 'BEGIN { printf "%.3f", t - t0 }'
+    local now
+    _now_us now
+    printf '%d.%03d\n' $(((now - _VCAN_T0_US) / 1000000)) $(((now - _VCAN_T0_US) % 1000000 / 1000))
 }
 
 # log MSG...: a progress line on stdout, stamped with the scenario time.
@@ -44,24 +64,26 @@ fail() {
 
 # timed LABEL CMD...: run CMD, then append "LABEL SECONDS" to SCENARIO_DIR/timings.txt.
 timed() {
-    local label="$1" t0 rc=0
+    local label="$1" t0 t1 rc=0
     shift
-    t0="$(date +%s.%N)"
+    _now_us t0
     "$@" || rc=$?
-    awk -v l="$label" -v t0="$t0" -v t="$(date +%s.%N)" 'BEGIN { printf "%s %.3f\n", l, t - t0 }' \
+    _now_us t1
+    printf '%s %d.%03d\n' "$label" $(((t1 - t0) / 1000000)) $(((t1 - t0) % 1000000 / 1000)) \
         >>"$SCENARIO_DIR/timings.txt"
     return "$rc"
 }
 
 # _poll_until TIMEOUT_S CMD...: run CMD every VCAN_POLL_S until it succeeds; 1 on timeout.
 _poll_until() {
-    local timeout_s="$1" deadline
+    local timeout_us now deadline
+    _to_us timeout_us "$1"
     shift
-    deadline="$(awk -v t="$(date +%s.%N)" -v d="$timeout_s" 'BEGIN { printf "%.3f", t + d }')"
+    _now_us now
+    deadline=$((now + timeout_us))
     until "$@"; do
-        if awk -v t="$(date +%s.%N)" -v d="$deadline" 'BEGIN { exit !(t > d) }'; then
-            return 1
-        fi
+        _now_us now
+        ((now <= deadline)) || return 1
         sleep "$VCAN_POLL_S"
     done
 }
