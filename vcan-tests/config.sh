@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # Settings of the vcan suite, sourced by run, scenarios.sh and lib.sh.
 #
 # Every value is a default: a variable already set in the environment wins, so a

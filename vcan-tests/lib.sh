@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # Helpers for vcan scenarios.
 #
 # scenarios.sh runs each scenario file in its own bash process with
@@ -6,6 +7,9 @@
 #   SCENARIO_DIR   <results>/<name>/, where every log of the scenario goes
 #   VCAN_IFACE     the interface (up, type vcan) and the other VCAN_* settings
 #   VCAN_BIN_DIR   where the cargo-built binaries are
+#   VCAN_REPO      the repository (read-only in the VM)
+#   VCAN_DBC       dbc/sheetpiler.dbc of the repository (it may not exist yet)
+#   VCAN_PYTHON    a python3 with cantools
 # A scenario fails when a command fails, an assert_* helper fails, or it runs
 # out of VCAN_SCENARIO_TIMEOUT_S. Background processes started through these
 # helpers are stopped when the scenario ends, whatever the way it ends.

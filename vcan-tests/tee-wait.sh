@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # tee_wait LOGFILE CMD...: run CMD with stdout and stderr copied to LOGFILE and to our
 # stdout, wait for it and return its exit status.
 #

@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # 00-bus-smoke: the bus and the logging work, with can-utils alone.
 #
 # cangen sends SMOKE_COUNT frames with an incrementing first byte, cansend one
