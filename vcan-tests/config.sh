@@ -29,6 +29,12 @@
 : "${VCAN_VM_MEMORY:=1G}"
 : "${VCAN_VM_CPUS:=2}"
 
+# Kernel modules the guest must not load. udev would load them for the emulated
+# hardware (KVM, AHCI/SCSI, input, watchdog/SMBus, crypto accelerators); no test
+# needs them, and under emulation loading them took 16 of 27 s of the boot (kvm
+# alone 9 s). Passed as modprobe.blacklist= on the kernel command line.
+: "${VCAN_VM_MODULE_BLACKLIST:=kvm_amd,kvm_intel,kvm,irqbypass,ccp,ahci,libahci,libata,sr_mod,cdrom,sg,scsi_mod,scsi_common,psmouse,serio_raw,evdev,pcspkr,button,iTCO_wdt,iTCO_vendor_support,intel_pmc_bxt,lpc_ich,i2c_i801,i2c_smbus,aesni_intel,crypto_simd,cryptd,ghash_clmulni_intel,sha1_ssse3,sha256_ssse3,sha512_ssse3,sha512_generic,crc32_pclmul,crc32c_intel,crct10dif_pclmul,crct10dif_common}"
+
 # Cargo profile of the binaries under test (debug or release).
 : "${VCAN_PROFILE:=debug}"
 
@@ -37,5 +43,5 @@
 : "${VCAN_CANTOOLS_VERSION:=45.1.0}"
 
 export VCAN_IFACE VCAN_READY_TIMEOUT_S VCAN_FRAME_TIMEOUT_S VCAN_EXIT_TIMEOUT_S \
-    VCAN_SCENARIO_TIMEOUT_S VCAN_POLL_S VCAN_VM_TIMEOUT_S VCAN_VM_MEMORY VCAN_VM_CPUS \
+    VCAN_SCENARIO_TIMEOUT_S VCAN_POLL_S VCAN_VM_TIMEOUT_S VCAN_VM_MEMORY VCAN_VM_CPUS VCAN_VM_MODULE_BLACKLIST \
     VCAN_PROFILE VCAN_VIRTME_NG_VERSION VCAN_CANTOOLS_VERSION
