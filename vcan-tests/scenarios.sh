@@ -40,6 +40,7 @@ finish() {
         ip link delete dev "$VCAN_IFACE" 2>/dev/null || true
     fi
     echo "$rc" >"$RESULTS/scenarios.rc"
+    date +%s.%N >"$RESULTS/scenarios.finished"
 }
 trap finish EXIT
 trap 'exit 143' TERM
