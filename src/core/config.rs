@@ -280,6 +280,14 @@ pub struct AlignmentConfig {
     pub tol_deg: f64,
     /// Once aligned, |θd − θ| above which it no longer is (hysteresis, ≥ tol_deg), degrees.
     pub hold_tol_deg: f64,
+    /// θ must stay within `tol_deg` this long before it counts as aligned (an overshooting
+    /// tilt has not arrived yet), s. Optional, default 0.5.
+    #[serde(default = "default_settle_s")]
+    pub settle_s: f64,
+}
+
+fn default_settle_s() -> f64 {
+    0.5
 }
 
 impl Default for ControllerConfig {
@@ -417,6 +425,7 @@ impl Default for AlignmentConfig {
         Self {
             tol_deg: 0.2,
             hold_tol_deg: 0.5,
+            settle_s: default_settle_s(),
         }
     }
 }
@@ -688,6 +697,7 @@ impl ControllerConfig {
             20.0,
             false,
         )?;
+        check("alignment.settle_s", a.settle_s, 0.0, 30.0, false)?;
         check("max_dt_s", self.max_dt_s, 0.0, 1.0, true)
     }
 }

@@ -167,6 +167,8 @@ struct Line {
     s_i_m: f64,
     d_i_m: f64,
     d_m: f64,
+    /// The feed advanced in the previous cycle (the stroke is under way).
+    moving: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -174,6 +176,7 @@ struct AngularState {
     hold_p_m: Vector2<f64>,
     line: Option<Line>,
     aligned: bool,
+    align_within_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -184,6 +187,7 @@ struct ActuatorState {
     d_prev_m: f64,
     phi2_d_rad: f64,
     aligned: bool,
+    align_within_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -214,6 +218,7 @@ pub struct Controller {
     branch_lookahead_m: f64,
     align_tol_rad: f64,
     align_hold_tol_rad: f64,
+    align_settle_s: f64,
     max_dt_s: f64,
     state: State,
 }
@@ -282,6 +287,7 @@ impl Controller {
             branch_lookahead_m: cfg.reach.branch_lookahead_m,
             align_tol_rad: cfg.alignment.tol_deg.to_radians(),
             align_hold_tol_rad: cfg.alignment.hold_tol_deg.to_radians(),
+            align_settle_s: cfg.alignment.settle_s,
             max_dt_s: cfg.max_dt_s,
             state: State::Idle,
         })
@@ -553,13 +559,20 @@ impl Controller {
         ]
     }
 
-    fn update_aligned(&self, aligned: bool, e3_rad: f64) -> bool {
-        let tol = if aligned {
-            self.align_hold_tol_rad
+    /// Alignment with hysteresis and settling: θ must stay within the tolerance for
+    /// `settle_s` before it counts as aligned (an overshooting tilt has not arrived), and
+    /// stays aligned until it leaves the wider hold tolerance. Returns (aligned, time within).
+    fn update_aligned(&self, aligned: bool, within_s: f64, e3_rad: f64, dt_s: f64) -> (bool, f64) {
+        if aligned {
+            let still = e3_rad.abs() <= self.align_hold_tol_rad;
+            return (still, if still { within_s } else { 0.0 });
+        }
+        if e3_rad.abs() <= self.align_tol_rad {
+            let within = within_s + dt_s;
+            (within >= self.align_settle_s, within)
         } else {
-            self.align_tol_rad
-        };
-        e3_rad.abs() <= tol
+            (false, 0.0)
+        }
     }
 
     fn step_angular(&mut self, input: &ControlInput, out: &mut ControlOutput) {
@@ -590,6 +603,7 @@ impl Controller {
                     hold_p_m: p_meas,
                     line: None,
                     aligned: false,
+                    align_within_s: 0.0,
                 }
             }
         };
@@ -610,12 +624,14 @@ impl Controller {
                     s_i_m: frame.s_m(st.hold_p_m),
                     d_i_m: d,
                     d_m: d,
+                    moving: false,
                 }
             }
         };
         let theta_d = line.frame.theta_d_rad();
         let e3 = wrap_angle_rad(theta_d - theta);
-        st.aligned = self.update_aligned(st.aligned, e3);
+        (st.aligned, st.align_within_s) =
+            self.update_aligned(st.aligned, st.align_within_s, e3, input.dt_s);
 
         let mut reach = Reachability::Ok;
         let mut d_dot_applied = 0.0;
@@ -630,7 +646,10 @@ impl Controller {
                 };
                 0.0
             };
-            let cmd = if st.aligned { cmd } else { 0.0 };
+            // A stroke starts only with θ within the alignment tolerance; once under way it
+            // goes on while θ stays within the wider hold tolerance (hysteresis).
+            let may_feed = st.aligned && (line.moving || e3.abs() <= self.align_tol_rad);
+            let cmd = if may_feed { cmd } else { 0.0 };
             let d_new =
                 (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
             let step_m = d_new - line.d_m;
@@ -655,6 +674,7 @@ impl Controller {
                     line.d_m = d_new;
                 }
             }
+            line.moving = d_dot_applied != 0.0;
             st.line = Some(line);
         }
 
@@ -760,6 +780,7 @@ impl Controller {
                     d_prev_m: d,
                     phi2_d_rad: phi2,
                     aligned: false,
+                    align_within_s: 0.0,
                 }
             }
         };
@@ -830,7 +851,12 @@ impl Controller {
         ];
 
         let theta = wrap_angle_rad(phi1 + phi2 + phi3);
-        st.aligned = self.update_aligned(st.aligned, wrap_angle_rad(theta_d - theta));
+        (st.aligned, st.align_within_s) = self.update_aligned(
+            st.aligned,
+            st.align_within_s,
+            wrap_angle_rad(theta_d - theta),
+            dt,
+        );
         let d = st.frame.d_m(p_meas);
         out.d_m = d;
         out.d_dot_m_per_s = (d - st.d_prev_m) / dt;

@@ -549,7 +549,9 @@ impl DaemonNode {
     fn plausibility(&self, m: &Measurement) -> PerJoint<f64> {
         // Until every sensor has reported once there is nothing to compare; a sensor that
         // never reports is the supervisor's timeout, not an implausible value.
-        if self.inputs.incl.iter().any(Option::is_none) || self.inputs.stroke.iter().any(Option::is_none) {
+        if self.inputs.incl.iter().any(Option::is_none)
+            || self.inputs.stroke.iter().any(Option::is_none)
+        {
             return PerJoint::splat(0.0);
         }
         let from_stroke = |joint: control::Joint, z: f64| {

@@ -49,9 +49,9 @@ pub struct SimulateOptions {
 /// Tracking figures of one simulated stroke, judged on the plant's true state.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct TrackingSummary {
-    /// Time spent aligning (engagement to feed), s.
+    /// Time from engagement to the first feeding cycle, s.
     pub align_s: f64,
-    /// Time spent feeding, s.
+    /// Duration of the stroke (first to last cycle with ḋ ≠ 0), s.
     pub feed_s: f64,
     /// Distance the grip point moved along the line while feeding, m.
     pub fed_m: f64,
@@ -129,8 +129,8 @@ pub struct SimulationResult {
     pub trace: Vec<TraceRecord>,
     /// Every frame on the bus with its simulated time (µs).
     pub frames: Vec<(u64, Frame)>,
-    /// The daemon's mode per status frame, with its simulated time (µs).
-    pub modes: Vec<(u64, DaemonMode)>,
+    /// The daemon's mode and feed rate (mm/s) per status frame, with its simulated time (µs).
+    pub modes: Vec<(u64, DaemonMode, f64)>,
     /// The tracking figures.
     pub summary: TrackingSummary,
 }
@@ -236,7 +236,9 @@ async fn run_in_process(
     while let Some(frame) = tap.try_recv() {
         match can::decode(&frame, &addresses) {
             Ok(Message::SimSync(sync)) => now_us = u64::from(sync.sim_time_ms) * 1000,
-            Ok(Message::DaemonStatus(status)) => modes.push((now_us, status.mode)),
+            Ok(Message::DaemonStatus(status)) => {
+                modes.push((now_us, status.mode, status.feed_rate_mm_per_s));
+            }
             _ => {}
         }
         frames.push((now_us, frame));
@@ -260,18 +262,21 @@ async fn run_in_process(
 /// Computes the tracking figures from the true trace and the daemon's modes.
 fn summarize(
     trace: &[TraceRecord],
-    modes: &[(u64, DaemonMode)],
+    modes: &[(u64, DaemonMode, f64)],
     frames: &[(u64, Frame)],
     addresses: &can::Addresses,
     theta_d_rad: f64,
 ) -> TrackingSummary {
-    let mode_at = |t_us: u64| -> DaemonMode {
-        match modes.binary_search_by_key(&t_us, |(t, _)| *t) {
-            Ok(i) => modes.get(i).map_or(DaemonMode::Standby, |m| m.1),
-            Err(0) => DaemonMode::Standby,
-            Err(i) => modes.get(i - 1).map_or(DaemonMode::Standby, |m| m.1),
-        }
+    let status_at = |t_us: u64| -> (DaemonMode, f64) {
+        let i = match modes.binary_search_by_key(&t_us, |m| m.0) {
+            Ok(i) => Some(i),
+            Err(0) => None,
+            Err(i) => Some(i - 1),
+        };
+        i.and_then(|i| modes.get(i))
+            .map_or((DaemonMode::Standby, 0.0), |m| (m.1, m.2))
     };
+    let mode_at = |t_us: u64| status_at(t_us).0;
     let t_us = |r: &TraceRecord| -> u64 {
         let us = (r.time_s * 1e6).round();
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
@@ -291,12 +296,22 @@ fn summarize(
     let mut first_engaged: Option<f64> = None;
     let mut feed_start: Option<f64> = None;
     let mut last_feed = 0.0;
+    // The stroke: from the first cycle that feeds (Feed mode, ḋ ≠ 0) to the last one; the
+    // tracking bounds are about the pile while it is being driven.
+    let feeding = |t: u64| {
+        let (mode, rate) = status_at(t);
+        mode == DaemonMode::Feed && rate != 0.0
+    };
+    let stroke_start = trace.iter().map(t_us).find(|t| feeding(*t));
+    let stroke_end = trace.iter().map(t_us).filter(|t| feeding(*t)).last();
     for r in trace {
         let mode = mode_at(t_us(r));
         if first_engaged.is_none() && matches!(mode, DaemonMode::Align | DaemonMode::Feed) {
             first_engaged = Some(r.time_s);
         }
-        if mode == DaemonMode::Feed {
+        let in_stroke =
+            matches!((stroke_start, stroke_end), (Some(a), Some(b)) if (a..=b).contains(&t_us(r)));
+        if in_stroke {
             let g = r.grip_m;
             let g_0 = *g0.get_or_insert(g);
             feed_start.get_or_insert(r.time_s);

@@ -1,8 +1,9 @@
 //! Scripted operator: a timed list of lever and button states (plain values, serde), so tests
 //! and the simulation mode can drive the assisted controller like a person in the cab.
 //!
-//! The daemon maps the feed axis (−100…100 %) to ḋ = axis/100·ḋ_max; with the default
-//! ḋ_max of [`DEFAULT_D_DOT_MAX_M_PER_S`] a feed of 3 m/min is 50 %.
+//! The daemon maps the feed axis (−100…100 %) outside its dead zone continuously to ḋ:
+//! ḋ = (|a| − dz)/(1 − dz)·ḋ_max (sign of a). With the defaults ḋ_max =
+//! [`DEFAULT_D_DOT_MAX_M_PER_S`] and dz = [`DEFAULT_LEVER_DEAD_ZONE`], 3 m/min is 52.5 %.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -10,6 +11,17 @@ use thiserror::Error;
 /// Feed rate at 100 % feed axis assumed by the default script (the daemon's default).
 pub const DEFAULT_D_DOT_MAX_M_PER_S: f64 = 0.1;
 
+/// The daemon's default lever dead zone (fraction of full deflection), assumed by the
+/// default script.
+pub const DEFAULT_LEVER_DEAD_ZONE: f64 = 0.05;
+
+/// Feed rate the daemon derives from a feed axis value with the default mapping, m/s.
+#[must_use]
+pub fn default_feed_rate_m_per_s(feed_axis_pct: f64) -> f64 {
+    let a = (feed_axis_pct / 100.0).clamp(-1.0, 1.0);
+    let u = ((a.abs() - DEFAULT_LEVER_DEAD_ZONE) / (1.0 - DEFAULT_LEVER_DEAD_ZONE)).max(0.0);
+    a.signum() * u * DEFAULT_D_DOT_MAX_M_PER_S
+}
 /// Lever and button state from `at_s` until the next step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -74,10 +86,11 @@ pub enum ScriptError {
 }
 
 impl Default for OperatorScript {
-    /// Idle 1 s (enable released, sticks neutral), press enable (alignment), at 4 s feed at
-    /// 3 m/min (50 %) for 40 s = 2 m, stop the lever, release enable at 45 s.
+    /// Idle 1 s (enable released, sticks neutral), press enable (alignment), at 8 s feed at
+    /// 3 m/min (52.5 %) for 40 s = 2 m, stop the lever, release enable at 49 s.
     fn default() -> Self {
-        let feed = 0.05 / DEFAULT_D_DOT_MAX_M_PER_S * 100.0;
+        let u = 0.05 / DEFAULT_D_DOT_MAX_M_PER_S;
+        let feed = (DEFAULT_LEVER_DEAD_ZONE + (1.0 - DEFAULT_LEVER_DEAD_ZONE) * u) * 100.0;
         let step = |at_s, feed_axis_pct, enable| OperatorStep {
             at_s,
             feed_axis_pct,
@@ -89,9 +102,9 @@ impl Default for OperatorScript {
             steps: vec![
                 step(0.0, 0.0, false),
                 step(1.0, 0.0, true),
-                step(4.0, feed, true),
-                step(44.0, 0.0, true),
-                step(45.0, 0.0, false),
+                step(8.0, feed, true),
+                step(48.0, 0.0, true),
+                step(49.0, 0.0, false),
             ],
         }
     }
@@ -168,19 +181,16 @@ mod tests {
         s.validate().unwrap();
         assert!(!s.at(0.5).enable && s.at(0.5).feed_neutral);
         assert!(s.at(2.0).enable && s.at(2.0).feed_neutral);
-        // Integrate ḋ = axis·ḋ_max over the script.
+        // Integrate ḋ over the script with the daemon's lever mapping.
         let mut d = 0.0;
         let dt = 0.001;
-        for k in 0..50_000 {
+        for k in 0..55_000 {
             let i = s.at(f64::from(k) * dt);
-            d += i.feed_axis_pct / 100.0 * DEFAULT_D_DOT_MAX_M_PER_S * dt;
+            d += default_feed_rate_m_per_s(i.feed_axis_pct) * dt;
         }
         assert!((d - 2.0).abs() < 1e-6, "{d}");
-        assert!(
-            (s.at(10.0).feed_axis_pct / 100.0 * DEFAULT_D_DOT_MAX_M_PER_S * 60.0 - 3.0).abs()
-                < 1e-12
-        );
-        assert!(!s.at(46.0).enable);
+        assert!((default_feed_rate_m_per_s(s.at(10.0).feed_axis_pct) * 60.0 - 3.0).abs() < 1e-12);
+        assert!(!s.at(50.0).enable);
     }
 
     #[test]
