@@ -161,7 +161,9 @@ fn run_feed(
 
 #[test]
 fn feed_tracks_stroke_a_and_feed_forward_helps() {
-    let cfg = ControllerConfig::default();
+    // Aligned from the first cycle (no settling time), so the feed runs the whole 25 s.
+    let mut cfg = ControllerConfig::default();
+    cfg.alignment.settle_s = 0.0;
     let on = run_feed(&cfg, [5.5, 2.5], 0.0, 0.0, 0.05, 2500);
     let mut off_cfg = cfg.clone();
     off_cfg.feed_forward.enabled = false;

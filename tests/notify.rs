@@ -34,9 +34,9 @@ const OBSERVE: Duration = Duration::from_secs(4);
 /// start.
 const STALL_AFTER_S: f64 = 1.5;
 
-/// Arguments that run the daemon against the in-process plant in real time.
-// Placeholder until the daemon (issue 5) defines its test mode.
-const SIMULATE_ARGS: [&str; 3] = ["simulate", "--realtime", "--notify-test"];
+/// Arguments that run the daemon against the in-process plant in real time (10 ms timer
+/// cycles on the wall clock), writing its outputs to the temp dir.
+const SIMULATE_ARGS: [&str; 2] = ["simulate", "--realtime"];
 
 /// One notification assignment (`READY=1`, `STATUS=...`) and when it arrived.
 #[derive(Debug, Clone)]
@@ -81,6 +81,8 @@ fn run_daemon(test: &str, extra_args: &[&str], watchdog_pid: Option<u32>) -> Run
     let mut command = Command::new(env!("CARGO_BIN_EXE_sheetpilerd"));
     command
         .args(SIMULATE_ARGS)
+        .arg("--out")
+        .arg(path.with_extension("out"))
         .args(extra_args)
         .env("NOTIFY_SOCKET", &path)
         .env("WATCHDOG_USEC", WATCHDOG_USEC.to_string())
@@ -146,7 +148,6 @@ fn median_gap(times: &[Duration]) -> Option<Duration> {
 }
 
 #[test]
-#[ignore = "needs the daemon (issue 5)"]
 fn ready_status_and_watchdog_pings_reach_the_service_manager() {
     let run = run_daemon("steady", &[], None);
     assert!(
@@ -204,7 +205,6 @@ fn ready_status_and_watchdog_pings_reach_the_service_manager() {
 }
 
 #[test]
-#[ignore = "needs the daemon (issue 5)"]
 fn watchdog_pings_stop_when_the_control_cycle_stalls() {
     let stall = STALL_AFTER_S.to_string();
     let run = run_daemon("stall", &["--stall-after-s", &stall], None);
@@ -241,7 +241,6 @@ fn watchdog_pings_stop_when_the_control_cycle_stalls() {
 }
 
 #[test]
-#[ignore = "needs the daemon (issue 5)"]
 fn no_watchdog_pings_when_watchdog_pid_names_another_process() {
     // systemd sets WATCHDOG_PID to the main process; anything else inheriting the
     // environment must not ping. Here it names the test process, not the daemon.

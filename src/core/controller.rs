@@ -354,8 +354,12 @@ impl Controller {
     ///     ..ControlInput::default()
     /// };
     /// let out = c.step(&input);
-    /// assert!(out.aligned && out.reach.is_ok());
+    /// assert!(out.reach.is_ok());
     /// assert!(out.valve_ma.iter().all(|i| i.abs() < 1e-6)); // captured posture: no error
+    /// // θ = θd: aligned once it has stayed so for the settling time (0.5 s).
+    /// assert!(!out.aligned);
+    /// let out = (0..50).map(|_| c.step(&input)).last().unwrap();
+    /// assert!(out.aligned);
     /// ```
     pub fn step(&mut self, input: &ControlInput) -> ControlOutput {
         let mut out = ControlOutput {

@@ -264,6 +264,20 @@ impl DaemonConfig {
         self.controller
             .validate()
             .map_err(|e| ConfigError::invalid("controller", e.to_string()))?;
+        // The valve command frame carries at most the DBC's signal range.
+        let bus_max_ma = crate::can::spec::valve_cmd::BOOM_CURRENT.max;
+        let v = &self.controller.valves;
+        for (key, valve) in [("boom", &v.boom), ("arm", &v.arm), ("tilt", &v.tilt)] {
+            if valve.limit_ma > bus_max_ma {
+                return Err(ConfigError::invalid(
+                    &format!("controller.valves.{key}.limit_ma"),
+                    format!(
+                        "{} mA exceeds the valve command's range of ±{bus_max_ma} mA (dbc/sheetpiler.dbc)",
+                        valve.limit_ma
+                    ),
+                ));
+            }
+        }
         self.supervisor
             .validate()
             .map_err(|e| ConfigError::invalid("supervisor", e.to_string()))?;

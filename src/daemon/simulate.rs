@@ -303,7 +303,7 @@ fn summarize(
         mode == DaemonMode::Feed && rate != 0.0
     };
     let stroke_start = trace.iter().map(t_us).find(|t| feeding(*t));
-    let stroke_end = trace.iter().map(t_us).filter(|t| feeding(*t)).last();
+    let stroke_end = trace.iter().rev().map(t_us).find(|t| feeding(*t));
     for r in trace {
         let mode = mode_at(t_us(r));
         if first_engaged.is_none() && matches!(mode, DaemonMode::Align | DaemonMode::Feed) {
@@ -416,7 +416,7 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
     let s = &result.summary;
     if options.progress {
         println!(
-            "  aligned in {:.2} s, fed {:.3} m in {:.1} s, final pile depth {:.2} m",
+            "  feed began {:.2} s after engagement; fed {:.3} m in {:.1} s; final pile depth {:.2} m",
             s.align_s, s.fed_m, s.feed_s, s.final_depth_m
         );
         println!(

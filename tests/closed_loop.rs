@@ -1,0 +1,106 @@
+//! The whole loop in-process: the daemon (supervisor, control core, codec) against the plant
+//! model in lock-step on the in-memory bus, with sensor noise, judged on the plant's true
+//! state (issue: a 2 m vertical stroke in medium sand keeps the grip point within 20 mm of
+//! the line, RMS under 5 mm, and the orientation within 0.15°, RMS under 0.05°).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::float_cmp,
+    clippy::panic
+)]
+
+use sheetpiler::can::{self, DaemonMode, Message};
+use sheetpiler::daemon::config::DaemonConfig;
+use sheetpiler::daemon::simulate::{self, SimulationResult};
+use sheetpiler::plant::{OperatorScript, PlantParams};
+
+fn nominal(seed: u64, feed_forward: bool) -> SimulationResult {
+    let mut config = DaemonConfig::embedded_default().unwrap();
+    config.controller.feed_forward.enabled = feed_forward;
+    let params = PlantParams {
+        seed,
+        ..PlantParams::default()
+    };
+    let script = OperatorScript::default();
+    let duration_s = script.end_s() + 2.0;
+    simulate::run_lockstep(config, params, script, duration_s).unwrap()
+}
+
+#[test]
+fn a_two_metre_stroke_in_medium_sand_tracks_the_line_within_the_bounds() {
+    let result = nominal(1, true);
+    let s = result.summary;
+    println!("{s:#?}");
+    assert!(s.violations(1.9).is_empty(), "{:?}", s.violations(1.9));
+    // The stroke really happened: the pile went about 2 m deeper.
+    assert!(s.final_depth_m > 2.0, "final depth {}", s.final_depth_m);
+    // The sequence an operator sees: standby, align, feed, hold after the release.
+    let mut seen = Vec::new();
+    for (_, mode, _) in &result.modes {
+        if seen.last() != Some(mode) {
+            seen.push(*mode);
+        }
+    }
+    assert_eq!(
+        seen,
+        [
+            DaemonMode::Standby,
+            DaemonMode::Align,
+            DaemonMode::Feed,
+            DaemonMode::Hold
+        ]
+    );
+}
+
+#[test]
+fn lock_step_runs_are_bit_identical() {
+    let a = nominal(7, true);
+    let b = nominal(7, true);
+    assert_eq!(a.valve_commands(), b.valve_commands());
+    assert_eq!(a.trace.len(), b.trace.len());
+    for (x, y) in a.trace.iter().zip(&b.trace) {
+        assert_eq!(x, y);
+    }
+    // And the seed matters: another seed gives other sensor noise, other commands.
+    let c = nominal(8, true);
+    assert_ne!(a.valve_commands(), c.valve_commands());
+}
+
+#[test]
+fn every_frame_of_the_run_is_in_the_contract_and_currents_are_zero_outside_the_drive() {
+    let result = nominal(2, true);
+    let addrs = can::Addresses::default();
+    for (_, frame) in &result.frames {
+        can::decode(frame, &addrs).unwrap_or_else(|e| panic!("{frame:?}: {e}"));
+    }
+    assert!(result.summary.current_outside_drive_ma.abs() < f64::EPSILON);
+    // One valve command per lock-step cycle, plus the safe-state command the daemon writes
+    // when it stops: zero current, channels disabled.
+    let syncs = result
+        .frames
+        .iter()
+        .filter(|(_, f)| matches!(can::decode(f, &addrs), Ok(Message::SimSync(_))))
+        .count();
+    let commands = result.valve_commands();
+    assert_eq!(commands.len(), syncs + 1);
+    match can::decode(commands.last().unwrap(), &addrs).unwrap() {
+        Message::ValveCommand(c) => {
+            assert!(c.current_ma == [0.0; 3] && c.enabled == [false; 3], "{c:?}")
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn velocity_feed_forward_improves_on_the_papers_pid_only_law() {
+    let with = nominal(3, true).summary;
+    let without = nominal(3, false).summary;
+    println!("feed-forward: {with:?}\nPID only: {without:?}");
+    assert!(
+        with.lateral_rms_m < without.lateral_rms_m,
+        "lateral RMS {} vs {}",
+        with.lateral_rms_m,
+        without.lateral_rms_m
+    );
+}
