@@ -167,13 +167,14 @@ pub async fn run<B: Bus>(
             break StopReason::CycleLimit;
         }
     };
-    notifier.stopping();
-    // Safe state first: zero current, counter still running, whatever ended the loop.
+    // Safe state before anything else: zero current, counter still running, whatever ended
+    // the loop.
     for frame in node.safe_state_frames() {
         if bus.send(&frame).await.is_err() {
             stats.bus_errors += 1;
         }
     }
+    notifier.stopping();
     Ok((reason, stats))
 }
 
