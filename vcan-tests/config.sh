@@ -45,3 +45,19 @@
 export VCAN_IFACE VCAN_READY_TIMEOUT_S VCAN_FRAME_TIMEOUT_S VCAN_EXIT_TIMEOUT_S \
     VCAN_SCENARIO_TIMEOUT_S VCAN_POLL_S VCAN_VM_TIMEOUT_S VCAN_VM_MEMORY VCAN_VM_CPUS VCAN_VM_MODULE_BLACKLIST \
     VCAN_PROFILE VCAN_VIRTME_NG_VERSION VCAN_CANTOOLS_VERSION
+
+# --- daemon and plant scenarios ------------------------------------------------
+# Lock-step: the plant's longest wait (wall clock) for the daemon's valve command per
+# cycle. Only reached when the daemon is silent; a nominal run never waits that long, and
+# a timeout in a run that compares frames is a failure (the plant counts them).
+: "${VCAN_COMMAND_TIMEOUT_MS:=5000}"
+# The same for scenarios where the daemon is gone on purpose (killed, link down): every
+# remaining cycle waits this long, so it is short. A cycle in the VM takes well under it.
+: "${VCAN_DEAD_COMMAND_TIMEOUT_MS:=200}"
+# Seed of the plant's sensor noise, the same for the vcan run and `sheetpilerd simulate`.
+: "${VCAN_SEED:=7}"
+# How long the link stays down in the link scenario, s (wall clock; the plant's and the
+# daemon's reaction is counted in cycles, not in seconds).
+: "${VCAN_LINK_DOWN_S:=2}"
+
+export VCAN_COMMAND_TIMEOUT_MS VCAN_DEAD_COMMAND_TIMEOUT_MS VCAN_SEED VCAN_LINK_DOWN_S

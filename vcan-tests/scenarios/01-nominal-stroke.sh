@@ -1,0 +1,71 @@
+# shellcheck shell=bash
+# 01-nominal-stroke: engage, align, feed 2 m, release; daemon and plant as two processes.
+#
+# The plant's built-in operator script (enable at 1 s, feed lever 50 % = 3 m/min from 4 s
+# to 44 s, release at 45 s), 47 s of simulated time in lock-step. Checks:
+# - every SimSync cycle is answered by exactly one ValveCmd, and the plant never advanced
+#   without one (a timeout would make the run depend on the machine's speed);
+# - tracking within the issue's bounds over the Feed phase (the daemon's mode from its
+#   DaemonStatus frames), judged on the plant's true state (trace.csv) by analyze.py;
+# - the ValveCmd frames are byte-identical, cycle by cycle, to those of the in-process
+#   `sheetpilerd simulate` with the same seed and duration. Both runs end with one safe-state
+#   frame after the last cycle (vcan: the daemon's answer to SIGTERM; simulate: the daemon's
+#   stop at the end of the run): it is checked apart (zero, counter advanced);
+# - trace.csv of both runs is identical.
+# shellcheck source=vcan-tests/stroke.sh
+source "$VCAN_TESTS_DIR/stroke.sh"
+
+make_daemon_config
+run_simulate "$SCENARIO_DIR/simulate"
+
+start_candump bus
+start_daemon
+start_plant "$NOMINAL_DURATION_S"
+timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
+cycles="$(count_frames bus 08FF50FA)"
+# The last cycle's ValveCmd, then the safe-state frame after SIGTERM.
+wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus "$cycles"
+stop_daemon
+wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
+stop_candump bus
+
+failures=0
+check() {
+    if ! "$@"; then
+        failures=$((failures + 1))
+    fi
+}
+
+check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
+check assert_eq "SimSync cycles (47 s at 10 ms)" $((NOMINAL_DURATION_S * 100)) "$cycles"
+analyze cycles --trailing 1 "$(candump_log bus)" | tee "$SCENARIO_DIR/cycles.txt" ||
+    check fail "a SimSync cycle without exactly one ValveCmd, or a bad safe-state frame (cycles.txt)"
+analyze cycles --trailing 1 "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/simulate-cycles.txt" ||
+    check fail "simulate: a cycle without exactly one ValveCmd or a bad final frame (simulate-cycles.txt)"
+
+analyze tracking "$(candump_log bus)" "$SCENARIO_DIR/trace.csv" "$DAEMON_CONFIG" |
+    tee "$SCENARIO_DIR/tracking.txt" || check fail "tracking bounds missed on vcan (tracking.txt)"
+
+analyze valvecmds "$(candump_log bus)" >"$SCENARIO_DIR/valvecmd-vcan.txt"
+analyze valvecmds "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/valvecmd-simulate.txt"
+n_vcan="$(wc -l <"$SCENARIO_DIR/valvecmd-vcan.txt")"
+n_sim="$(wc -l <"$SCENARIO_DIR/valvecmd-simulate.txt")"
+check assert_eq "ValveCmd frames, vcan vs simulate (both: one per cycle + one safe-state)" "$n_sim" "$n_vcan"
+# Cycle by cycle: the frames answering the SimSync cycles (all but the safe-state frame).
+if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
+    log "ok: the $cycles ValveCmd frames of the cycles are byte-identical to simulate's"
+else
+    diff <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt" | nl) \
+        <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt" | nl) | head -10 >&2 || true
+    check fail "ValveCmd frames differ from simulate's (diff above: < simulate, > vcan; first column = cycle + 1)"
+fi
+log "safe-state frame: vcan (SIGTERM) $(tail -n1 "$SCENARIO_DIR/valvecmd-vcan.txt"), simulate (end of run) $(tail -n1 "$SCENARIO_DIR/valvecmd-simulate.txt")"
+
+if cmp -s "$SCENARIO_DIR/simulate/trace.csv" "$SCENARIO_DIR/trace.csv"; then
+    log "ok: trace.csv identical to simulate's"
+else
+    diff "$SCENARIO_DIR/simulate/trace.csv" "$SCENARIO_DIR/trace.csv" | head -4 >&2 || true
+    check fail "trace.csv differs from simulate's (diff above: < simulate, > vcan)"
+fi
+
+((failures == 0)) || fail "$failures checks failed (see above)"

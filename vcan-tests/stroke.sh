@@ -1,0 +1,93 @@
+# shellcheck shell=bash
+# Helpers for the scenarios that run the daemon and the plant (sourced by them after lib.sh).
+#
+# The daemon (`sheetpilerd run`) and the plant (`sheetpiler-plant`) run as two processes,
+# each with its own CAN socket on VCAN_IFACE, in lock-step: the plant sends its sensor
+# frames and SimSync, the daemon runs one cycle per SimSync and answers with ValveCmd, and
+# only then does the plant advance 10 ms of simulated time. What they exchange therefore
+# depends on the inputs alone, not on the speed of the (emulated) machine.
+#
+# The daemon's configuration is config/sheetpilerd.toml with two lines changed by sed
+# (trigger sim-sync, the interface), so no second copy of the configuration exists.
+#
+# Analysis is done by analyze.py (cantools and the project's DBC).
+
+SHEETPILERD="$VCAN_BIN_DIR/sheetpilerd"
+SHEETPILER_PLANT="$VCAN_BIN_DIR/sheetpiler-plant"
+DAEMON_CONFIG="$SCENARIO_DIR/sheetpilerd.toml"
+
+# The nominal stroke of the plant's built-in operator script and of `sheetpilerd simulate`:
+# 47 s of simulated time.
+NOMINAL_DURATION_S=47
+
+# analyze ARGS...: the scenario analysis script (see analyze.py --help).
+analyze() {
+    "$VCAN_PYTHON" "$VCAN_TESTS_DIR/analyze.py" --dbc "$VCAN_DBC" "$@"
+}
+
+# make_daemon_config [OUT]: config/sheetpilerd.toml for lock-step on VCAN_IFACE.
+make_daemon_config() {
+    local out="${1:-$DAEMON_CONFIG}"
+    sed -e 's/^trigger = "timer"/trigger = "sim-sync"/' \
+        -e "s/^interface = \"[^\"]*\"/interface = \"$VCAN_IFACE\"/" \
+        "$VCAN_REPO/config/sheetpilerd.toml" >"$out"
+    grep -qx 'trigger = "sim-sync"' "$out" ||
+        fail "make_daemon_config: no 'trigger = \"timer\"' line in config/sheetpilerd.toml to switch to sim-sync"
+    grep -qx "interface = \"$VCAN_IFACE\"" "$out" ||
+        fail "make_daemon_config: no 'interface = ...' line in config/sheetpilerd.toml"
+}
+
+# start_daemon [CONFIG]: start sheetpilerd (background process "daemon") and wait until
+# its socket receives, so that it sees the plant's first frame.
+start_daemon() {
+    local cfg="${1:-$DAEMON_CONFIG}" before
+    before="$(can_receiver_count)"
+    start_bg daemon "$SHEETPILERD" run --config "$cfg" --interface "$VCAN_IFACE"
+    wait_for_receivers $((before + 1))
+}
+
+# start_plant DURATION_S [TIMEOUT_MS] [PLANT_ARGS...]: start the lock-step plant
+# (background process "plant"), true state in SCENARIO_DIR/trace.csv.
+start_plant() {
+    local duration_s="$1" timeout_ms="${2:-$VCAN_COMMAND_TIMEOUT_MS}"
+    shift 2 || shift $#
+    start_bg plant "$SHEETPILER_PLANT" --interface "$VCAN_IFACE" --clock lockstep \
+        --command-timeout-ms "$timeout_ms" --duration-s "$duration_s" \
+        --trace "$SCENARIO_DIR/trace.csv" --seed "$VCAN_SEED" "$@"
+}
+
+# stop_daemon: SIGTERM to the daemon; it must exit 0 (after its safe-state frame).
+stop_daemon() {
+    kill -TERM "$(bg_pid daemon)"
+    wait_bg daemon "$VCAN_READY_TIMEOUT_S" || fail "the daemon did not exit 0 on SIGTERM"
+}
+
+# run_simulate OUT_DIR [DURATION]: `sheetpilerd simulate` with the scenario's config and
+# seed, the in-process reference run (lock-step, 47 s). Its exit status only says whether
+# the tracking bounds hold: the scenario judges that itself, so it is logged, not fatal.
+run_simulate() {
+    local out="$1" rc=0
+    timed simulate "$SHEETPILERD" simulate --config "$DAEMON_CONFIG" --out "$out" --seed "$VCAN_SEED" \
+        >"$out.log" 2>&1 || rc=$?
+    log "sheetpilerd simulate exited with status $rc (1 = its tracking bounds missed; see $(basename "$out").log)"
+    ((rc == 0 || rc == 1)) || fail "sheetpilerd simulate failed with status $rc"
+    [[ -s "$out/frames.log" ]] || fail "sheetpilerd simulate wrote no $out/frames.log"
+}
+
+# sim_sync_frame CYCLE: the SimSync frame of lock-step cycle CYCLE (ID#DATA), for
+# wait_for_frame: CycleIndex and SimTime (ms) little-endian, 10 ms per cycle.
+sim_sync_frame() {
+    local c="$1" t=$(($1 * 10))
+    printf '08FF50FA#%02X%02X%02X%02X%02X%02X%02X%02X\n' \
+        $((c & 255)) $((c >> 8 & 255)) $((c >> 16 & 255)) $((c >> 24 & 255)) \
+        $((t & 255)) $((t >> 8 & 255)) $((t >> 16 & 255)) $((t >> 24 & 255))
+}
+
+# plant_command_timeouts: the plant's count of cycles it advanced without a valve command
+# (from its "plant stopped" summary line).
+plant_command_timeouts() {
+    local n
+    n="$(sed -n 's/.*command_timeouts: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
+    [[ -n "$n" ]] || fail "no command_timeouts figure in plant.log"
+    printf '%s\n' "$n"
+}
