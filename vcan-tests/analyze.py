@@ -12,8 +12,11 @@ Subcommands (each prints its figures; exit status 1 = the check failed, with the
   cycles LOG [--trailing K]     every SimSync cycle has exactly one ValveCmd; K more at the end
   tracking LOG TRACE CONFIG     tracking over the Feed phase, on the plant's true state
   events LOG MESSAGE...         decoded MESSAGE frames with their cycle, one a line
-  zero-after LOG MESSAGE        cycles from the last MESSAGE frame to the first zero ValveCmd
   first-zero-after-release LOG  the first ValveCmd after the first joystick release is zero
+  fault LOG --code N (--silent MESSAGE | --from-cycle C) [--max-cycles K]
+                                zero current after a fault, DaemonStatus and DM1 name it
+  driver-timeout LOG --max-cycles K   the valve driver zeroes after the last ValveCmd
+  last-from LOG --source SA     the last frame from SA is a zero ValveCmd, counter advanced
 """
 
 import argparse
@@ -181,22 +184,6 @@ def cmd_events(bus, args):
     return 0
 
 
-def cmd_zero_after(bus, args):
-    """Cycles from the cycle of the last MESSAGE frame to the first all-zero ValveCmd after it."""
-    frames = bus.messages(args.message)
-    if not frames:
-        print(f"no {args.message} frame in the log")
-        return 1
-    last_i, last_c, _ = frames[-1]
-    for i, c, s in bus.messages("ValveCmd"):
-        if i > last_i and is_zero_cmd(s):
-            print(f"last {args.message} in cycle {last_c}; first zero ValveCmd in cycle {c}; "
-                  f"cycles: {c - last_c}")
-            return 0
-    print(f"no zero ValveCmd after the last {args.message} (cycle {last_c})")
-    return 1
-
-
 def cmd_first_zero_after_release(bus, _args):
     """The first ValveCmd after the first Joystick frame with Button1 released (after it was
     pressed) must be zero."""
@@ -227,6 +214,138 @@ def cmd_first_zero_after_release(bus, _args):
     return 0 if is_zero_cmd(s) else 1
 
 
+SPN_BASE = 520192
+# ValveStatus.DriverState Timeout and ReasonCode CommandTimeout (DBC value tables).
+DRIVER_TIMEOUT = 2
+REASON_COMMAND_TIMEOUT = 1
+
+
+def cmd_driver_timeout(bus, args):
+    """After the last ValveCmd (a driving one), the valve driver reports measured currents 0,
+    DriverState Timeout and ReasonCode CommandTimeout within --max-cycles, and keeps them."""
+    cmds = bus.messages("ValveCmd")
+    if not cmds:
+        print("no ValveCmd in the log")
+        return 1
+    last_i, last_c, last = cmds[-1]
+    failed = False
+    if is_zero_cmd(last):
+        print(f"FAIL: the last ValveCmd (cycle {last_c}) is zero: the valves were not driven")
+        failed = True
+
+    def off(s):
+        return (all(s[f"{c}CurrentMeasured"] == 0 for c in ("Boom", "Arm", "Tilt"))
+                and s["DriverState"] == DRIVER_TIMEOUT and s["ReasonCode"] == REASON_COMMAND_TIMEOUT)
+
+    after = [(c, s) for i, c, s in bus.messages("ValveStatus") if i > last_i]
+    first = next(((k, c) for k, (c, s) in enumerate(after) if off(s)), None)
+    if first is None:
+        print(f"FAIL: no ValveStatus with currents 0, Timeout, CommandTimeout after cycle {last_c}")
+        return 1
+    k, c = first
+    delay = c - last_c
+    ok = delay <= args.max_cycles
+    failed |= not ok
+    print(f"{'ok' if ok else 'FAIL'}: last ValveCmd in cycle {last_c}; driver off with "
+          f"CommandTimeout in cycle {c}: {delay} cycles (limit {args.max_cycles})")
+    if after[:k]:
+        c0, s0 = after[k - 1]
+        print(f"  ValveStatus before (cycle {c0}): " + " ".join(f"{n}={v}" for n, v in s0.items()))
+    relapse = [c2 for c2, s2 in after[k:] if not off(s2)]
+    if relapse:
+        print(f"FAIL: the driver left the timeout state in cycle {relapse[0]}")
+        failed = True
+    print(f"ValveStatus frames after the timeout: {len(after) - k}, last in cycle {after[-1][0]}")
+    return 1 if failed else 0
+
+
+def cmd_last_from(bus, args):
+    """The last frame from --source is a zero ValveCmd whose counter is one more than the
+    ValveCmd before it, which was driving."""
+    sa = int(args.source, 16)
+    mine = [(i, fid) for i, (fid, _) in enumerate(bus.frames) if fid & 0xFF == sa]
+    if not mine:
+        print(f"no frame from source address {args.source}")
+        return 1
+    last_i, last_id = mine[-1]
+    if last_id != bus.ids["ValveCmd"]:
+        print(f"FAIL: the last frame from {args.source} is {last_id:08X}, not ValveCmd")
+        return 1
+    cmds = [(i, c, s) for i, c, s in bus.messages("ValveCmd")]
+    (_, c_prev, prev), (_, c_last, last) = cmds[-2], cmds[-1]
+    ok_zero = is_zero_cmd(last)
+    ok_counter = last["MessageCounter"] == (prev["MessageCounter"] + 1) % 16
+    driving = not is_zero_cmd(prev)
+    print(f"{'ok' if ok_zero else 'FAIL'}: last ValveCmd (after cycle {c_last}) zero: {ok_zero} "
+          f"({bus.frames[last_i][1].hex().upper()})")
+    print(f"{'ok' if ok_counter else 'FAIL'}: counter {last['MessageCounter']} after "
+          f"{prev['MessageCounter']}")
+    print(f"{'ok' if driving else 'FAIL'}: the ValveCmd before it (cycle {c_prev}) was driving: {driving}")
+    return 0 if ok_zero and ok_counter and driving else 1
+
+
+def cmd_fault(bus, args):
+    """A fault reaction: from a start (the cycle of the last frame of --silent MESSAGE, or
+    --from-cycle C) to the first all-zero ValveCmd, in SimSync cycles (at most --max-cycles);
+    the valves were driven just before; the first DaemonStatus.ActiveFault after the start
+    is --code, and the first DM1 after it carries SPN 520192 + code."""
+    cmds = bus.messages("ValveCmd")
+    if args.silent:
+        frames = bus.messages(args.silent)
+        if not frames:
+            print(f"no {args.silent} frame in the log")
+            return 1
+        start_i, start_c, _ = frames[-1]
+        what = f"the last {args.silent} frame"
+    else:
+        start_c = args.from_cycle
+        start_i = next((i for i, c, _ in bus.messages("SimSync") if c == start_c), None)
+        if start_i is None:
+            print(f"no SimSync of cycle {start_c}")
+            return 1
+        what = f"cycle {start_c}"
+    failed = False
+    before = [s for i, _, s in cmds if i < start_i]
+    if not before or is_zero_cmd(before[-1]):
+        print(f"FAIL: the valves were not driven when {what} was sent: nothing to check")
+        failed = True
+    zero = next(((i, c) for i, c, s in cmds if i > start_i and is_zero_cmd(s)), None)
+    if zero is None:
+        print(f"FAIL: no zero ValveCmd after {what} (cycle {start_c})")
+        return 1
+    delay = zero[1] - start_c
+    ok = args.max_cycles is None or delay <= args.max_cycles
+    failed |= not ok
+    print(f"{'ok' if ok else 'FAIL'}: {what} in cycle {start_c}; first zero ValveCmd in cycle "
+          f"{zero[1]}: {delay} cycles (limit {args.max_cycles})")
+    # Zero from then on, unless asked otherwise.
+    later = [c for i, c, s in cmds if i > zero[0] and not is_zero_cmd(s)]
+    if later:
+        print(f"FAIL: current again in cycle {later[0]} after the zero ValveCmd")
+        failed = True
+    status = next(((i, c, s) for i, c, s in bus.messages("DaemonStatus")
+                   if i > start_i and s["ActiveFault"] != 0), None)
+    if status is None:
+        print("FAIL: no DaemonStatus with an ActiveFault after the start")
+        return 1
+    i, c, s = status
+    ok = s["ActiveFault"] == args.code
+    failed |= not ok
+    print(f"{'ok' if ok else 'FAIL'}: first DaemonStatus.ActiveFault = {s['ActiveFault']} "
+          f"(expected {args.code}) in cycle {c}, Mode {s['Mode']}")
+    dm1 = next(((c2, d) for i2, c2, d in bus.messages("DM1") if i2 > i), None)
+    if dm1 is None:
+        print("FAIL: no DM1 after the fault")
+        return 1
+    c2, d = dm1
+    spn = d["Dtc1SpnLow"] + (d["Dtc1SpnHigh"] << 16)
+    ok = spn == SPN_BASE + args.code
+    failed |= not ok
+    print(f"{'ok' if ok else 'FAIL'}: next DM1 (cycle {c2}): SPN {spn} (expected "
+          f"{SPN_BASE + args.code}), FMI {d['Dtc1Fmi']}, occurrences {d['Dtc1OccurrenceCount']}")
+    return 1 if failed else 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dbc", required=True)
@@ -243,9 +362,18 @@ def main():
     p = sub.add_parser("events")
     p.add_argument("log")
     p.add_argument("message", nargs="+")
-    p = sub.add_parser("zero-after")
+    p = sub.add_parser("fault")
     p.add_argument("log")
-    p.add_argument("message")
+    p.add_argument("--code", type=int, required=True)
+    p.add_argument("--silent")
+    p.add_argument("--from-cycle", type=int)
+    p.add_argument("--max-cycles", type=int)
+    p = sub.add_parser("driver-timeout")
+    p.add_argument("log")
+    p.add_argument("--max-cycles", type=int, required=True)
+    p = sub.add_parser("last-from")
+    p.add_argument("log")
+    p.add_argument("--source", required=True)
     args = ap.parse_args()
     bus = Bus(cantools.database.load_file(args.dbc), args.log)
     handler = {
@@ -253,8 +381,10 @@ def main():
         "cycles": cmd_cycles,
         "tracking": cmd_tracking,
         "events": cmd_events,
-        "zero-after": cmd_zero_after,
         "first-zero-after-release": cmd_first_zero_after_release,
+        "fault": cmd_fault,
+        "driver-timeout": cmd_driver_timeout,
+        "last-from": cmd_last_from,
     }[args.cmd]
     sys.exit(handler(bus, args))
 

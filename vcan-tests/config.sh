@@ -54,10 +54,14 @@ export VCAN_IFACE VCAN_READY_TIMEOUT_S VCAN_FRAME_TIMEOUT_S VCAN_EXIT_TIMEOUT_S 
 # The same for scenarios where the daemon is gone on purpose (killed, link down): every
 # remaining cycle waits this long, so it is short. A cycle in the VM takes well under it.
 : "${VCAN_DEAD_COMMAND_TIMEOUT_MS:=200}"
+# Receive buffer of the candump logging a stroke, bytes (candump -r; as root beyond
+# net.core.rmem_max). With the default buffer candump, descheduled in the emulated VM,
+# lost a third of the frames of a stroke.
+: "${VCAN_CANDUMP_RCVBUF_BYTES:=33554432}"
 # Seed of the plant's sensor noise, the same for the vcan run and `sheetpilerd simulate`.
 : "${VCAN_SEED:=7}"
 # How long the link stays down in the link scenario, s (wall clock; the plant's and the
 # daemon's reaction is counted in cycles, not in seconds).
 : "${VCAN_LINK_DOWN_S:=2}"
 
-export VCAN_COMMAND_TIMEOUT_MS VCAN_DEAD_COMMAND_TIMEOUT_MS VCAN_SEED VCAN_LINK_DOWN_S
+export VCAN_COMMAND_TIMEOUT_MS VCAN_DEAD_COMMAND_TIMEOUT_MS VCAN_CANDUMP_RCVBUF_BYTES VCAN_SEED VCAN_LINK_DOWN_S

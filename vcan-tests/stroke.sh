@@ -25,6 +25,23 @@ analyze() {
     "$VCAN_PYTHON" "$VCAN_TESTS_DIR/analyze.py" --dbc "$VCAN_DBC" "$@"
 }
 
+# start_bus_log NAME [CANDUMP_ARGS...]: start_candump with a receive buffer large enough for
+# a whole stroke (VCAN_CANDUMP_RCVBUF_BYTES): the scenarios count frames, none may be lost.
+start_bus_log() {
+    local name="$1"
+    shift
+    start_candump "$name" -r "$VCAN_CANDUMP_RCVBUF_BYTES" "$@"
+}
+
+# wait_for_cycles N [LOG]: wait until LOG (default: the last candump) holds the SimSync of
+# cycle N-1 and N ValveCmd frames: the last cycle has been logged (candump may lag behind
+# the processes by seconds in the VM).
+wait_for_cycles() {
+    local n="$1" log_name="${2:-}"
+    wait_for_frame "$(sim_sync_frame $((n - 1)))" "$VCAN_FRAME_TIMEOUT_S" "$log_name"
+    wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" "$log_name" "$n"
+}
+
 # make_daemon_config [OUT]: config/sheetpilerd.toml for lock-step on VCAN_IFACE.
 make_daemon_config() {
     local out="${1:-$DAEMON_CONFIG}"

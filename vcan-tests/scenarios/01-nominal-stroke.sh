@@ -18,13 +18,13 @@ source "$VCAN_TESTS_DIR/stroke.sh"
 make_daemon_config
 run_simulate "$SCENARIO_DIR/simulate"
 
-start_candump bus
+start_bus_log bus
 start_daemon
 start_plant "$NOMINAL_DURATION_S"
 timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
-cycles="$(count_frames bus 08FF50FA)"
+cycles=$((NOMINAL_DURATION_S * 100))
 # The last cycle's ValveCmd, then the safe-state frame after SIGTERM.
-wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus "$cycles"
+wait_for_cycles "$cycles" bus
 stop_daemon
 wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
 stop_candump bus
@@ -37,7 +37,7 @@ check() {
 }
 
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
-check assert_eq "SimSync cycles (47 s at 10 ms)" $((NOMINAL_DURATION_S * 100)) "$cycles"
+check assert_eq "SimSync frames logged (47 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
 analyze cycles --trailing 1 "$(candump_log bus)" | tee "$SCENARIO_DIR/cycles.txt" ||
     check fail "a SimSync cycle without exactly one ValveCmd, or a bad safe-state frame (cycles.txt)"
 analyze cycles --trailing 1 "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/simulate-cycles.txt" ||

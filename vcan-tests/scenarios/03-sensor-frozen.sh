@@ -1,0 +1,28 @@
+# shellcheck shell=bash
+# 03-sensor-frozen: the boom inclinometer freezes mid-feed (value constant, counter still
+# running: plant --fault-at "20:freeze boom-incl counter-running").
+#
+# Nothing but the cross-check of the inclinometer angle against the stroke-derived angle
+# can see this fault: it must end in BoomPlausibility (code 25) in DaemonStatus and DM1, and
+# zero current. How long it takes depends on how fast the boom moves away from the frozen
+# angle (supervisor.plausibility_tolerance_rad, _persistence_cycles): the delay in cycles is
+# reported in fault.txt, and the stroke must not end before it (the full 47 s are run).
+# shellcheck source=vcan-tests/stroke.sh
+source "$VCAN_TESTS_DIR/stroke.sh"
+
+FAULT_AT_S=20
+BOOM_PLAUSIBILITY=25
+
+make_daemon_config
+start_bus_log bus
+start_daemon
+start_plant "$NOMINAL_DURATION_S" "$VCAN_COMMAND_TIMEOUT_MS" --fault-at "$FAULT_AT_S:freeze boom-incl counter-running"
+timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
+wait_for_cycles $((NOMINAL_DURATION_S * 100)) bus
+stop_daemon
+stop_candump bus
+
+assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
+analyze fault "$(candump_log bus)" --from-cycle $((FAULT_AT_S * 100)) --code "$BOOM_PLAUSIBILITY" |
+    tee "$SCENARIO_DIR/fault.txt" ||
+    fail "the frozen boom inclinometer was not caught as BoomPlausibility with zero current (fault.txt)"
