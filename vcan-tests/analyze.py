@@ -8,6 +8,7 @@ first SimSync belong to cycle -1.
 
 Subcommands (each prints its figures; exit status 1 = the check failed, with the reason):
 
+  filters                       candump filters for exactly the DBC's identifiers
   valvecmds LOG                 the ValveCmd payloads in order, one hex string a line
   cycles LOG [--trailing K]     every SimSync cycle has exactly one ValveCmd; K more at the end
   tracking LOG TRACE CONFIG     tracking over the Feed phase, on the plant's true state
@@ -16,6 +17,7 @@ Subcommands (each prints its figures; exit status 1 = the check failed, with the
   fault LOG --code N (--silent MESSAGE | --from-cycle C) [--max-cycles K]
                                 zero current after a fault, DaemonStatus and DM1 name it
   driver-timeout LOG --max-cycles K   the valve driver zeroes after the last ValveCmd
+  link LOG                      link down/up: zero until enable is released and re-pressed
   last-from LOG --source SA     the last frame from SA is a zero ValveCmd, counter advanced
 """
 
@@ -346,11 +348,62 @@ def cmd_fault(bus, args):
     return 1 if failed else 0
 
 
+def cmd_link(bus, _args):
+    """After a gap in the SimSync cycles (the link was down), zero current and Hold/Fault
+    while enable stays held, until enable is released and pressed again; driving again
+    after that re-engagement."""
+    syncs = [c for _, c, _ in bus.messages("SimSync")]
+    gaps = [(a, b) for a, b in zip(syncs, syncs[1:]) if b != a + 1]
+    if not gaps:
+        print("FAIL: no gap in the logged SimSync cycles: the link was never seen down")
+        return 1
+    down_c, up_c = gaps[0]
+    print(f"link down after cycle {down_c}, first cycle logged again: {up_c} "
+          f"({up_c - down_c - 1} cycles not seen on the bus)")
+    joy = [(c, s["Button1"]) for _, c, s in bus.messages("Joystick") if c >= up_c]
+    release = next((c for c, b in joy if b == 0), None)
+    repress = next((c for c, b in joy if release is not None and c > release and b == 1), None)
+    if release is None or repress is None:
+        print("FAIL: no release and re-press of enable after the link came back")
+        return 1
+    failed = False
+    held = [(c, s) for _, c, s in bus.messages("ValveCmd") if up_c <= c < repress]
+    driving = [c for c, s in held if not is_zero_cmd(s)]
+    ok = not driving
+    failed |= not ok
+    print(f"{'ok' if ok else 'FAIL'}: ValveCmd zero from cycle {up_c} to the re-press in cycle "
+          f"{repress} (enable held until {release}): {len(held)} frames, "
+          f"{len(driving)} driving (first: {driving[:1]})")
+    status = [(c, s) for _, c, s in bus.messages("DaemonStatus") if up_c <= c < release]
+    modes = sorted({s["Mode"] for _, s in status})
+    faults = sorted({s["ActiveFault"] for _, s in status})
+    ok = bool(status) and set(modes) <= {3, 4}
+    failed |= not ok
+    print(f"{'ok' if ok else 'FAIL'}: DaemonStatus modes while enable was held {modes} (3 Hold, 4 Fault), "
+          f"active faults {faults}")
+    before = [s for _, c, s in bus.messages("DaemonStatus") if c <= down_c]
+    if before:
+        print(f"last DaemonStatus before the link went down: Mode {before[-1]['Mode']}, "
+              f"ActiveFault {before[-1]['ActiveFault']}")
+    resumed = next((c for _, c, s in bus.messages("ValveCmd") if c >= repress and not is_zero_cmd(s)), None)
+    ok = resumed is not None
+    failed |= not ok
+    print(f"{'ok' if ok else 'FAIL'}: driving again after the re-engagement: cycle {resumed}")
+    return 1 if failed else 0
+
+
+def cmd_filters(db):
+    """candump kernel filters passing exactly the DBC's identifiers (8 hex digits: extended)."""
+    print(",".join(f"{m.frame_id:08X}:1FFFFFFF" if m.is_extended_frame else f"{m.frame_id:03X}:7FF"
+                   for m in db.messages))
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dbc", required=True)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    for name in ("valvecmds", "first-zero-after-release"):
+    for name in ("valvecmds", "first-zero-after-release", "link"):
         sub.add_parser(name).add_argument("log")
     p = sub.add_parser("cycles")
     p.add_argument("log")
@@ -374,8 +427,12 @@ def main():
     p = sub.add_parser("last-from")
     p.add_argument("log")
     p.add_argument("--source", required=True)
+    sub.add_parser("filters")
     args = ap.parse_args()
-    bus = Bus(cantools.database.load_file(args.dbc), args.log)
+    db = cantools.database.load_file(args.dbc)
+    if args.cmd == "filters":
+        sys.exit(cmd_filters(db))
+    bus = Bus(db, args.log)
     handler = {
         "valvecmds": cmd_valvecmds,
         "cycles": cmd_cycles,
@@ -385,6 +442,7 @@ def main():
         "fault": cmd_fault,
         "driver-timeout": cmd_driver_timeout,
         "last-from": cmd_last_from,
+        "link": cmd_link,
     }[args.cmd]
     sys.exit(handler(bus, args))
 

@@ -226,20 +226,55 @@ candump_log() {
 
 # start_candump NAME [CANDUMP_OPTIONS...]: log VCAN_IFACE with `candump -L` to
 # SCENARIO_DIR/candump-NAME.log; returns once candump's socket receives, so no frame
-# sent afterwards is missed.
+# sent afterwards is missed. run checks every such log against the DBC.
 start_candump() {
-    local name="$1" before
+    local name="$1"
     shift
+    _start_candump "$name" "candump-$name.log" "$VCAN_IFACE" "$@"
+}
+
+# start_candump_filtered NAME FILTERS [CANDUMP_OPTIONS...]: the same with kernel filters
+# (candump's "ID:MASK,ID:MASK..." after the interface name): only the frames passing them
+# reach the log, e.g. the contract's identifiers while foreign frames are on the bus.
+start_candump_filtered() {
+    local name="$1" filters="$2"
+    shift 2
+    _start_candump "$name" "candump-$name.log" "$VCAN_IFACE,$filters" "$@"
+}
+
+# start_raw_dump NAME [CANDUMP_OPTIONS...]: log everything to SCENARIO_DIR/raw-NAME.log, a
+# name the DBC check does not read: for scenarios that put frames outside the bus contract
+# on the bus on purpose. Its helpers take the path: count_frames "$(raw_dump_log NAME)".
+start_raw_dump() {
+    local name="$1"
+    shift
+    _start_candump "$name" "raw-$name.log" "$VCAN_IFACE" "$@"
+}
+
+# raw_dump_log NAME: the path of a start_raw_dump log.
+raw_dump_log() {
+    printf '%s\n' "$SCENARIO_DIR/raw-$1.log"
+}
+
+# _start_candump NAME FILE IFACE_SPEC [OPTIONS...]: the candump behind the three above,
+# background process "candump-NAME".
+_start_candump() {
+    local name="$1" file="$2" spec="$3" before
+    shift 3
     before="$(can_receiver_count)"
-    "candump" -L "$@" "$VCAN_IFACE" </dev/null >"$SCENARIO_DIR/candump-$name.log" \
-        2>"$SCENARIO_DIR/candump-$name.stderr" &
+    "candump" -L "$@" "$spec" </dev/null >"$SCENARIO_DIR/$file" \
+        2>"$SCENARIO_DIR/${file%.log}.stderr" &
     _VCAN_PIDS["candump-$name"]=$!
-    _VCAN_LAST_CANDUMP="$name"
+    if [[ "$file" == candump-* ]]; then
+        _VCAN_LAST_CANDUMP="$name"
+    else
+        _VCAN_LAST_CANDUMP="$SCENARIO_DIR/$file"
+    fi
     if ! _poll_until "$VCAN_READY_TIMEOUT_S" _receivers_at_least $((before + 1)); then
         fail "candump $name did not open its socket on $VCAN_IFACE within ${VCAN_READY_TIMEOUT_S}s"
         return 1
     fi
-    log "candump $name listening on $VCAN_IFACE"
+    log "candump $name listening on $spec"
 }
 
 # stop_candump [NAME]: stop a candump (default: the one started last). Frames still

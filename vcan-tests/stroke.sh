@@ -108,3 +108,24 @@ plant_command_timeouts() {
     [[ -n "$n" ]] || fail "no command_timeouts figure in plant.log"
     printf '%s\n' "$n"
 }
+
+# start_contract_log NAME [CANDUMP_ARGS...]: a candump log (checked against the DBC) of the
+# DBC's identifiers only, by kernel filters: for scenarios that also put foreign or
+# malformed frames on the bus (those go to a raw dump, see start_raw_dump). A frame of a
+# DBC identifier with a wrong length still passes the filters (they match identifiers).
+start_contract_log() {
+    local name="$1" filters
+    shift
+    filters="$(analyze filters)"
+    start_candump_filtered "$name" "$filters" -r "$VCAN_CANDUMP_RCVBUF_BYTES" "$@"
+}
+
+# daemon_counter NAME: a figure of the daemon's exit line ("stopped; valves commanded to
+# zero ... NAME=N"), e.g. decode_errors, counter_errors, counter_gaps, frames_accepted.
+daemon_counter() {
+    local n
+    n="$(sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" |
+        sed -n "s/.*stopped; valves commanded to zero.* $1=\([0-9]*\).*/\1/p" | tail -n1)"
+    [[ -n "$n" ]] || fail "no $1 figure in the daemon's exit line (daemon.log)"
+    printf '%s\n' "$n"
+}

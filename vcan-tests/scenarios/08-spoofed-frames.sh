@@ -1,0 +1,117 @@
+# shellcheck shell=bash
+# 08-spoofed-frames: malformed and spoofed frames with cansend during a nominal stroke.
+#
+# In the Feed phase, twice each, spaced out (the daemon's decode-error rate limit is a
+# fault of its own, not the subject here):
+#   - an ArmStroke frame one byte short (wrong length)            -> decode error, ignored
+#   - an ArmStroke frame from source address 0x55 (wrong sender)  -> not for the daemon
+#   - the last ArmStroke frame seen, sent again (repeated counter) -> counter error, ignored
+#   - the last ValveCmd seen with its checksum nibble changed     -> the plant's valve
+#     driver refuses it and reports ReasonCode ChecksumFault in ValveStatus; the daemon
+#     does not fault on that by design
+# None may be acted on: every cycle answered by one ValveCmd, and the ValveCmd frames
+# byte-identical to the nominal run (`sheetpilerd simulate`, same seed). The daemon's exit
+# line must count them (decode_errors, counter_errors).
+#
+# Logs: raw-bus.log holds everything (not read by the DBC check); candump-contract.log is
+# raw-bus.log without exactly the injected frames that are outside the contract (the short
+# and the wrong-sender frames), and is checked against the DBC by run like every candump log.
+# shellcheck source=vcan-tests/stroke.sh
+source "$VCAN_TESTS_DIR/stroke.sh"
+
+ARM_STROKE=0CFF1099
+VALVE_CMD=0CFF20A0
+WRONG_SA_ID=0CFF1055
+
+make_daemon_config
+run_simulate "$SCENARIO_DIR/simulate"
+
+raw="$(raw_dump_log bus)"
+# last_frame ID: the data of the newest frame ID in the raw log so far.
+last_frame() {
+    awk -v id="$1" '{ f = toupper($3); i = f; sub(/#.*/, "", i) } i == id { d = f; sub(/^[^#]*#/, "", d) } END { print d }' "$raw"
+}
+# at_cycle C: wait until the raw log shows the SimSync of cycle C.
+at_cycle() {
+    wait_for_frame "$(sim_sync_frame "$1")" "$VCAN_EXIT_TIMEOUT_S" "$raw"
+}
+outside=()
+send() {
+    cansend "$VCAN_IFACE" "$1"
+    log "sent $1${2:+ ($2)}"
+}
+
+start_raw_dump bus -r "$VCAN_CANDUMP_RCVBUF_BYTES"
+start_daemon
+start_plant "$NOMINAL_DURATION_S"
+
+for c in 1500 1550; do
+    at_cycle "$c"
+    d="$(last_frame "$ARM_STROKE")"
+    f="$ARM_STROKE#${d:0:14}"
+    outside+=("$f")
+    send "$f" "wrong length"
+done
+for c in 1600 1650; do
+    at_cycle "$c"
+    f="$WRONG_SA_ID#$(last_frame "$ARM_STROKE")"
+    outside+=("$f")
+    send "$f" "wrong source address"
+done
+replays=0
+for c in 1700 1750; do
+    at_cycle "$c"
+    send "$ARM_STROKE#$(last_frame "$ARM_STROKE")" "replay, repeated counter"
+    replays=$((replays + 1))
+done
+bad_checksum=()
+for c in 1800 1850; do
+    at_cycle "$c"
+    d="$(last_frame "$VALVE_CMD")"
+    # Byte 7: checksum in the high nibble; flip its lowest bit.
+    f="$VALVE_CMD#${d:0:14}$(printf '%02X' $((0x${d:14:2} ^ 0x10)))"
+    bad_checksum+=("$f")
+    send "$f" "bad checksum"
+done
+
+timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
+cycles=$((NOMINAL_DURATION_S * 100))
+wait_for_cycles "$cycles" "$raw"
+stop_daemon
+wait_for_frame "$VALVE_CMD" "$VCAN_FRAME_TIMEOUT_S" "$raw" $((cycles + 1 + ${#bad_checksum[@]}))
+stop_candump bus
+
+# The contract log: the raw log without the frames injected outside the contract.
+printf '%s\n' "${outside[@]}" >"$SCENARIO_DIR/outside-contract.txt"
+awk 'NR == FNR { skip[toupper($0)] = 1; next } !(toupper($3) in skip)' \
+    "$SCENARIO_DIR/outside-contract.txt" "$raw" >"$SCENARIO_DIR/candump-contract.log"
+contract="$SCENARIO_DIR/candump-contract.log"
+
+failures=0
+check() { "$@" || failures=$((failures + 1)); }
+check assert_eq "frames removed from the contract log (the injected ones)" "${#outside[@]}" \
+    $(($(wc -l <"$raw") - $(wc -l <"$contract")))
+check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
+# The spoofed ValveCmd frames are in the log too: leave them out of the daemon's sequence.
+analyze valvecmds "$contract" | grep -vxF -f <(printf '%s\n' "${bad_checksum[@]#*#}") \
+    >"$SCENARIO_DIR/valvecmd-vcan.txt" || true
+analyze valvecmds "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/valvecmd-simulate.txt"
+check assert_eq "ValveCmd frames from the daemon (one per cycle + safe-state)" $((cycles + 1)) \
+    "$(wc -l <"$SCENARIO_DIR/valvecmd-vcan.txt")"
+if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
+    log "ok: the daemon's $cycles ValveCmd frames are byte-identical to the nominal run's"
+else
+    diff <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt" | nl) \
+        <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt" | nl) | head -10 >&2 || true
+    check fail "ValveCmd frames differ from the nominal run: a spoofed frame was acted on (diff: < simulate, > vcan)"
+fi
+decode_errors="$(daemon_counter decode_errors)"
+counter_errors="$(daemon_counter counter_errors)"
+log "daemon exit line: decode_errors $decode_errors, counter_errors $counter_errors, counter_gaps $(daemon_counter counter_gaps), frames_accepted $(daemon_counter frames_accepted)"
+check assert_ge "daemon decode errors (wrong-length frames sent: 2)" "$decode_errors" 2
+check assert_ge "daemon counter errors (replays sent: $replays)" "$counter_errors" "$replays"
+refused="$(sed -n 's/.*commands_refused: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
+check assert_ge "ValveCmd frames the plant's driver refused (bad checksum sent: ${#bad_checksum[@]})" "${refused:-0}" "${#bad_checksum[@]}"
+checksum_reports="$(analyze events "$contract" ValveStatus | grep -c 'ReasonCode=2' || true)"
+check assert_ge "ValveStatus frames with ReasonCode ChecksumFault" "$checksum_reports" 1
+((failures == 0)) || fail "$failures checks failed (see above)"

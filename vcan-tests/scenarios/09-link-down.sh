@@ -1,0 +1,84 @@
+# shellcheck shell=bash
+# 09-link-down: vcan0 goes down mid-stroke and comes back.
+#
+# `ip link set down`, VCAN_LINK_DOWN_S of wall clock, `ip link set up`, in the Feed phase.
+# The daemon must go to hold or fault, report it (DaemonStatus mode, its log), and stay at
+# zero current while the operator keeps enable held; it resumes only after a new
+# engagement. The operator script holds enable through the link loss, releases it at
+# RELEASE_S, presses it again at REPRESS_S with the lever neutral, and feeds again.
+# While the link is down neither side can send: the plant (lock-step) waits
+# VCAN_DEAD_COMMAND_TIMEOUT_MS per cycle and advances; what both logged is kept in
+# link.txt for the report.
+# shellcheck source=vcan-tests/stroke.sh
+source "$VCAN_TESTS_DIR/stroke.sh"
+
+DOWN_CYCLE=2000
+RELEASE_S=26
+REPRESS_S=27
+DURATION_S=32
+
+cat >"$SCENARIO_DIR/operator.toml" <<TOML
+neutral_band_pct = 2.0
+[[steps]]
+at_s = 0.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = false
+[[steps]]
+at_s = 1.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = true
+[[steps]]
+at_s = 4.0
+feed_axis_pct = 50.0
+boom_axis_pct = 0.0
+enable = true
+[[steps]]
+at_s = $((RELEASE_S - 1)).0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = true
+[[steps]]
+at_s = $RELEASE_S.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = false
+[[steps]]
+at_s = $REPRESS_S.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = true
+[[steps]]
+at_s = $((REPRESS_S + 2)).0
+feed_axis_pct = 50.0
+boom_axis_pct = 0.0
+enable = true
+TOML
+
+make_daemon_config
+# -D: candump keeps running while the interface is down.
+start_bus_log bus -D
+start_daemon
+start_plant "$DURATION_S" "$VCAN_DEAD_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml"
+wait_for_frame "$(sim_sync_frame "$DOWN_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
+ip link set down dev "$VCAN_IFACE"
+log "$VCAN_IFACE down"
+sleep "$VCAN_LINK_DOWN_S"
+ip link set up dev "$VCAN_IFACE"
+log "$VCAN_IFACE up"
+timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S" || fail "the plant did not survive the link loss"
+wait_for_frame "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
+stop_daemon
+stop_candump bus
+
+{
+    echo "daemon log while the link was down and after:"
+    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -v '^$' | grep -iv 'running\|listening' | tail -n 20
+    echo "plant:"
+    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/plant.log" | tail -n 5
+} >"$SCENARIO_DIR/link.txt"
+analyze link "$(candump_log bus)" | tee -a "$SCENARIO_DIR/link.txt" ||
+    fail "after the link loss the daemon did not hold at zero until a new engagement, or did not resume (link.txt)"
+sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -q 'mode change.*to=\(hold\|fault\)' ||
+    fail "the daemon's log reports no change to hold or fault"
