@@ -6,10 +6,13 @@ the cycle (CycleIndex, SimTime): the plant sends its sensor frames, then SimSync
 answers with ValveCmd and its status frames before the plant's next cycle. Frames before the
 first SimSync belong to cycle -1.
 
-Subcommands (each prints its figures; exit status 1 = the check failed, with the reason):
+Usage: analyze.py --dbc DBC COMMAND ARGS [+ COMMAND ARGS ...]
 
+Commands (each prints its figures; exit status 1 = the check failed, with the reason):
+
+  count LOG MESSAGE SIGNAL VALUE [--min N]  at least N frames with SIGNAL = VALUE
   filters                       candump filters for exactly the DBC's identifiers
-  valvecmds LOG                 the ValveCmd payloads in order, one hex string a line
+  valvecmds LOG [--out F] [--exclude F]  the ValveCmd payloads in order, one hex a line
   cycles LOG [--trailing K]     every SimSync cycle has exactly one ValveCmd; K more at the end
   tracking LOG TRACE CONFIG     tracking over the Feed phase, on the plant's true state
   events LOG MESSAGE...         decoded MESSAGE frames with their cycle, one a line
@@ -61,6 +64,7 @@ class Bus:
         self.frames = read_log(path)
         sync_id = self.ids["SimSync"]
         self.cycle_of = []
+        self.decoded = {}
         cycle = -1
         for ident, data in self.frames:
             if ident == sync_id and len(data) == 8:
@@ -69,6 +73,11 @@ class Bus:
 
     def messages(self, name):
         """(index, cycle, decoded signals) of every frame of message NAME that decodes."""
+        if name not in self.decoded:
+            self.decoded[name] = self._decode(name)
+        return self.decoded[name]
+
+    def _decode(self, name):
         ident = self.ids[name]
         out = []
         for i, (fid, data) in enumerate(self.frames):
@@ -93,9 +102,19 @@ def is_zero_cmd(sig):
     )
 
 
-def cmd_valvecmds(bus, _args):
-    for p in bus.payloads("ValveCmd"):
-        print(p)
+def cmd_valvecmds(bus, args):
+    """The ValveCmd payloads in order (to --out), leaving out those listed in --exclude."""
+    exclude = set()
+    if args.exclude:
+        with open(args.exclude, encoding="ascii") as f:
+            exclude = {line.strip().upper() for line in f if line.strip()}
+    out = [p for p in bus.payloads("ValveCmd") if p not in exclude]
+    text = "".join(p + "\n" for p in out)
+    if args.out:
+        with open(args.out, "w", encoding="ascii") as f:
+            f.write(text)
+    else:
+        sys.stdout.write(text)
     return 0
 
 
@@ -111,7 +130,8 @@ def cmd_cycles(bus, args):
     for _, c, _ in cmds:
         per_cycle[c] = per_cycle.get(c, 0) + 1
     bad = [(c, per_cycle.get(c, 0)) for c in syncs if per_cycle.get(c, 0) != 1]
-    outside = sum(n for c, n in per_cycle.items() if c not in set(syncs))
+    sync_set = set(syncs)
+    outside = sum(n for c, n in per_cycle.items() if c not in sync_set)
     print(f"SimSync cycles: {len(syncs)}, ValveCmd frames answering them: {len(cmds)}")
     print(f"cycles without exactly one ValveCmd: {len(bad)}")
     for c, n in bad[:10]:
@@ -392,6 +412,15 @@ def cmd_link(bus, _args):
     return 1 if failed else 0
 
 
+def cmd_count(bus, args):
+    """How many MESSAGE frames have SIGNAL == VALUE (raw); at least --min."""
+    n = sum(1 for _, _, s in bus.messages(args.message) if s[args.signal] == args.value)
+    ok = n >= args.min
+    print(f"{'ok' if ok else 'FAIL'}: {args.message} frames with {args.signal} = {args.value}: "
+          f"{n} (at least {args.min})")
+    return 0 if ok else 1
+
+
 def cmd_filters(db):
     """candump kernel filters passing exactly the DBC's identifiers (8 hex digits: extended)."""
     print(",".join(f"{m.frame_id:08X}:1FFFFFFF" if m.is_extended_frame else f"{m.frame_id:03X}:7FF"
@@ -403,8 +432,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dbc", required=True)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    for name in ("valvecmds", "first-zero-after-release", "link"):
+    for name in ("first-zero-after-release", "link"):
         sub.add_parser(name).add_argument("log")
+    p = sub.add_parser("valvecmds")
+    p.add_argument("log")
+    p.add_argument("--out")
+    p.add_argument("--exclude")
     p = sub.add_parser("cycles")
     p.add_argument("log")
     p.add_argument("--trailing", type=int, default=0)
@@ -427,12 +460,46 @@ def main():
     p = sub.add_parser("last-from")
     p.add_argument("log")
     p.add_argument("--source", required=True)
+    p = sub.add_parser("count")
+    p.add_argument("log")
+    p.add_argument("message")
+    p.add_argument("signal")
+    p.add_argument("value", type=int)
+    p.add_argument("--min", type=int, default=1)
     sub.add_parser("filters")
-    args = ap.parse_args()
-    db = cantools.database.load_file(args.dbc)
-    if args.cmd == "filters":
-        sys.exit(cmd_filters(db))
-    bus = Bus(db, args.log)
+    # Several commands in one run ("CMD ARGS + CMD ARGS ..."): in the emulated VM starting
+    # Python and importing cantools costs seconds, and each log is read once.
+    argv = sys.argv[1:]
+    if argv[:1] != ["--dbc"] or len(argv) < 3:
+        ap.parse_args()
+        ap.error("--dbc DBC must come first")
+    dbc, rest = argv[1], argv[2:]
+    parts = [[]]
+    for a in rest:
+        if a == "+":
+            parts.append([])
+        else:
+            parts[-1].append(a)
+    db = cantools.database.load_file(dbc)
+    buses = {}
+    failed = []
+    for part in parts:
+        args = ap.parse_args(["--dbc", dbc] + part)
+        if args.cmd == "filters":
+            rc = cmd_filters(db)
+        else:
+            if args.log not in buses:
+                buses[args.log] = Bus(db, args.log)
+            rc = run(buses[args.log], args)
+        if rc != 0:
+            failed.append(" ".join(part))
+    if len(parts) > 1:
+        print(f"analyze: {len(parts) - len(failed)} of {len(parts)} checks passed"
+              + (f"; failed: {'; '.join(failed)}" if failed else ""))
+    sys.exit(1 if failed else 0)
+
+
+def run(bus, args):
     handler = {
         "valvecmds": cmd_valvecmds,
         "cycles": cmd_cycles,
@@ -443,8 +510,9 @@ def main():
         "driver-timeout": cmd_driver_timeout,
         "last-from": cmd_last_from,
         "link": cmd_link,
+        "count": cmd_count,
     }[args.cmd]
-    sys.exit(handler(bus, args))
+    return handler(bus, args)
 
 
 if __name__ == "__main__":

@@ -33,13 +33,31 @@ start_bus_log() {
     start_candump "$name" -r "$VCAN_CANDUMP_RCVBUF_BYTES" "$@"
 }
 
+# wait_for_logged FRAME [TIMEOUT_S] [LOG] [COUNT]: wait_for_frame for a whole frame ID#DATA or
+# an 8-digit identifier as candump writes it (upper case), with grep instead of awk: in the
+# emulated VM, polling a stroke's log with awk took a core away from the processes under test.
+wait_for_logged() {
+    local want="$1" timeout_s="${2:-$VCAN_FRAME_TIMEOUT_S}" path count="${4:-1}"
+    path="$(candump_log "${3:-}")"
+    [[ "$want" == *#* ]] || want="$want#"
+    if ! _poll_until "$timeout_s" _logged_at_least "$path" " $want" "$count"; then
+        fail "$want: fewer than $count frames in $path after ${timeout_s}s (found $(grep -cF " $want" "$path" || true))"
+        return 1
+    fi
+    log "seen $count x $want"
+}
+
+_logged_at_least() {
+    (($(grep -cF "$2" "$1" || true) >= $3))
+}
+
 # wait_for_cycles N [LOG]: wait until LOG (default: the last candump) holds the SimSync of
 # cycle N-1 and N ValveCmd frames: the last cycle has been logged (candump may lag behind
 # the processes by seconds in the VM).
 wait_for_cycles() {
     local n="$1" log_name="${2:-}"
-    wait_for_frame "$(sim_sync_frame $((n - 1)))" "$VCAN_FRAME_TIMEOUT_S" "$log_name"
-    wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" "$log_name" "$n"
+    wait_for_logged "$(sim_sync_frame $((n - 1)))" "$VCAN_FRAME_TIMEOUT_S" "$log_name"
+    wait_for_logged 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" "$log_name" "$n"
 }
 
 # make_daemon_config [OUT]: config/sheetpilerd.toml for lock-step on VCAN_IFACE.

@@ -26,7 +26,7 @@ cycles=$((NOMINAL_DURATION_S * 100))
 # The last cycle's ValveCmd, then the safe-state frame after SIGTERM.
 wait_for_cycles "$cycles" bus
 stop_daemon
-wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
+wait_for_logged 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
 stop_candump bus
 
 failures=0
@@ -38,16 +38,14 @@ check() {
 
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
 check assert_eq "SimSync frames logged (47 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
-analyze cycles --trailing 1 "$(candump_log bus)" | tee "$SCENARIO_DIR/cycles.txt" ||
-    check fail "a SimSync cycle without exactly one ValveCmd, or a bad safe-state frame (cycles.txt)"
-analyze cycles --trailing 1 "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/simulate-cycles.txt" ||
-    check fail "simulate: a cycle without exactly one ValveCmd or a bad final frame (simulate-cycles.txt)"
-
-analyze tracking "$(candump_log bus)" "$SCENARIO_DIR/trace.csv" "$DAEMON_CONFIG" |
-    tee "$SCENARIO_DIR/tracking.txt" || check fail "tracking bounds missed on vcan (tracking.txt)"
-
-analyze valvecmds "$(candump_log bus)" >"$SCENARIO_DIR/valvecmd-vcan.txt"
-analyze valvecmds "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/valvecmd-simulate.txt"
+# One analyze run for all checks (Python and cantools start slowly in the VM).
+analyze cycles --trailing 1 "$(candump_log bus)" \
+    + cycles --trailing 1 "$SCENARIO_DIR/simulate/frames.log" \
+    + tracking "$(candump_log bus)" "$SCENARIO_DIR/trace.csv" "$DAEMON_CONFIG" \
+    + valvecmds "$(candump_log bus)" --out "$SCENARIO_DIR/valvecmd-vcan.txt" \
+    + valvecmds "$SCENARIO_DIR/simulate/frames.log" --out "$SCENARIO_DIR/valvecmd-simulate.txt" |
+    tee "$SCENARIO_DIR/analysis.txt" ||
+    check fail "$(tail -n1 "$SCENARIO_DIR/analysis.txt") (a cycle without exactly one ValveCmd, a bad safe-state frame, or the tracking bounds missed: analysis.txt)"
 n_vcan="$(wc -l <"$SCENARIO_DIR/valvecmd-vcan.txt")"
 n_sim="$(wc -l <"$SCENARIO_DIR/valvecmd-simulate.txt")"
 check assert_eq "ValveCmd frames, vcan vs simulate (both: one per cycle + one safe-state)" "$n_sim" "$n_vcan"

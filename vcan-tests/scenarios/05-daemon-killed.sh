@@ -18,11 +18,11 @@ make_daemon_config
 start_bus_log bus
 start_daemon
 start_plant "$DURATION_S" "$VCAN_DEAD_COMMAND_TIMEOUT_MS"
-wait_for_frame "$(sim_sync_frame "$KILL_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
+wait_for_logged "$(sim_sync_frame "$KILL_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
 kill -KILL "$(bg_pid daemon)"
 wait_bg daemon "$VCAN_READY_TIMEOUT_S" || true
 timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S" || fail "the plant did not run to its end after the daemon died"
-wait_for_frame "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
+wait_for_logged "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
 stop_candump bus
 
 assert_eq "trace rows (header + one per 10 ms)" $((DURATION_S * 100 + 1)) "$(wc -l <"$SCENARIO_DIR/trace.csv")"

@@ -14,10 +14,10 @@ make_daemon_config
 start_bus_log bus
 start_daemon
 start_plant "$DURATION_S" "$VCAN_DEAD_COMMAND_TIMEOUT_MS"
-wait_for_frame "$(sim_sync_frame "$STOP_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
+wait_for_logged "$(sim_sync_frame "$STOP_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
 stop_daemon
 timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S" || fail "the plant did not run to its end"
-wait_for_frame "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
+wait_for_logged "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
 stop_candump bus
 
 grep -q 'stopped; valves commanded to zero' "$SCENARIO_DIR/daemon.log" ||

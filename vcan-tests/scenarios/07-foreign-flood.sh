@@ -35,7 +35,7 @@ packets_after="$(tx_packets)"
 cycles=$((NOMINAL_DURATION_S * 100))
 wait_for_cycles "$cycles" bus
 stop_daemon
-wait_for_frame 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
+wait_for_logged 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
 stop_candump bus
 
 contract="$(count_frames bus)"
@@ -49,10 +49,11 @@ check() { "$@" || failures=$((failures + 1)); }
 check assert_ge "foreign frames sent during the stroke" "$foreign" "$contract"
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
 check assert_eq "SimSync frames logged" "$cycles" "$(count_frames bus 08FF50FA)"
-analyze cycles --trailing 1 "$(candump_log bus)" | tee "$SCENARIO_DIR/cycles.txt" ||
-    check fail "a SimSync cycle without exactly one ValveCmd under the flood (cycles.txt)"
-analyze valvecmds "$(candump_log bus)" >"$SCENARIO_DIR/valvecmd-vcan.txt"
-analyze valvecmds "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/valvecmd-simulate.txt"
+analyze cycles --trailing 1 "$(candump_log bus)" \
+    + valvecmds "$(candump_log bus)" --out "$SCENARIO_DIR/valvecmd-vcan.txt" \
+    + valvecmds "$SCENARIO_DIR/simulate/frames.log" --out "$SCENARIO_DIR/valvecmd-simulate.txt" |
+    tee "$SCENARIO_DIR/analysis.txt" ||
+    check fail "a SimSync cycle without exactly one ValveCmd under the flood (analysis.txt)"
 if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
     log "ok: the $cycles ValveCmd frames of the cycles are byte-identical to the nominal run's"
 else

@@ -33,7 +33,7 @@ last_frame() {
 }
 # at_cycle C: wait until the raw log shows the SimSync of cycle C.
 at_cycle() {
-    wait_for_frame "$(sim_sync_frame "$1")" "$VCAN_EXIT_TIMEOUT_S" "$raw"
+    wait_for_logged "$(sim_sync_frame "$1")" "$VCAN_EXIT_TIMEOUT_S" "$raw"
 }
 outside=()
 send() {
@@ -78,7 +78,7 @@ timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
 cycles=$((NOMINAL_DURATION_S * 100))
 wait_for_cycles "$cycles" "$raw"
 stop_daemon
-wait_for_frame "$VALVE_CMD" "$VCAN_FRAME_TIMEOUT_S" "$raw" $((cycles + 1 + ${#bad_checksum[@]}))
+wait_for_logged "$VALVE_CMD" "$VCAN_FRAME_TIMEOUT_S" "$raw" $((cycles + 1 + ${#bad_checksum[@]}))
 stop_candump bus
 
 # The contract log: the raw log without the frames injected outside the contract.
@@ -93,9 +93,12 @@ check assert_eq "frames removed from the contract log (the injected ones)" "${#o
     $(($(wc -l <"$raw") - $(wc -l <"$contract")))
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
 # The spoofed ValveCmd frames are in the log too: leave them out of the daemon's sequence.
-analyze valvecmds "$contract" | grep -vxF -f <(printf '%s\n' "${bad_checksum[@]#*#}") \
-    >"$SCENARIO_DIR/valvecmd-vcan.txt" || true
-analyze valvecmds "$SCENARIO_DIR/simulate/frames.log" >"$SCENARIO_DIR/valvecmd-simulate.txt"
+printf '%s\n' "${bad_checksum[@]#*#}" >"$SCENARIO_DIR/spoofed-valvecmd.txt"
+analyze valvecmds "$contract" --out "$SCENARIO_DIR/valvecmd-vcan.txt" --exclude "$SCENARIO_DIR/spoofed-valvecmd.txt" \
+    + valvecmds "$SCENARIO_DIR/simulate/frames.log" --out "$SCENARIO_DIR/valvecmd-simulate.txt" \
+    + count "$contract" ValveStatus ReasonCode 2 |
+    tee "$SCENARIO_DIR/analysis.txt" ||
+    check fail "no ValveStatus with ReasonCode ChecksumFault: the bad-checksum ValveCmd did not reach the valve driver (analysis.txt)"
 check assert_eq "ValveCmd frames from the daemon (one per cycle + safe-state)" $((cycles + 1)) \
     "$(wc -l <"$SCENARIO_DIR/valvecmd-vcan.txt")"
 if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
@@ -112,6 +115,4 @@ check assert_ge "daemon decode errors (wrong-length frames sent: 2)" "$decode_er
 check assert_ge "daemon counter errors (replays sent: $replays)" "$counter_errors" "$replays"
 refused="$(sed -n 's/.*commands_refused: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
 check assert_ge "ValveCmd frames the plant's driver refused (bad checksum sent: ${#bad_checksum[@]})" "${refused:-0}" "${#bad_checksum[@]}"
-checksum_reports="$(analyze events "$contract" ValveStatus | grep -c 'ReasonCode=2' || true)"
-check assert_ge "ValveStatus frames with ReasonCode ChecksumFault" "$checksum_reports" 1
 ((failures == 0)) || fail "$failures checks failed (see above)"
