@@ -3,8 +3,9 @@
 
 Every frame of the lock-step exchange is placed in its cycle by the SimSync frame that opens
 the cycle (CycleIndex, SimTime): the plant sends its sensor frames, then SimSync; the daemon
-answers with ValveCmd and its status frames before the plant's next cycle. Frames before the
-first SimSync belong to cycle -1.
+answers with ValveCmd, which the plant waits for, then its status frames, which may reach
+the bus after the plant's next SimSync: the daemon's frames belong to the cycle of its last
+ValveCmd. Frames before the first SimSync belong to cycle -1.
 
 Usage: analyze.py --dbc DBC COMMAND ARGS [+ COMMAND ARGS ...]
 
@@ -63,13 +64,21 @@ class Bus:
         self.ids = {m.name: m.frame_id for m in db.messages}
         self.frames = read_log(path)
         sync_id = self.ids["SimSync"]
+        cmd_id = self.ids["ValveCmd"]
+        daemon_sa = cmd_id & 0xFF
         self.cycle_of = []
         self.decoded = {}
         cycle = -1
+        # The daemon's other frames of a cycle (DaemonStatus, DM1 ...) follow its ValveCmd,
+        # and on vcan they may reach the bus after the plant's next SimSync (the plant waits
+        # for ValveCmd only): they belong to the cycle of the daemon's last ValveCmd.
+        daemon_cycle = -1
         for ident, data in self.frames:
             if ident == sync_id and len(data) == 8:
                 cycle = int.from_bytes(data[0:4], "little")
-            self.cycle_of.append(cycle)
+            if ident == cmd_id:
+                daemon_cycle = cycle
+            self.cycle_of.append(daemon_cycle if ident & 0xFF == daemon_sa else cycle)
 
     def messages(self, name):
         """(index, cycle, decoded signals) of every frame of message NAME that decodes."""
