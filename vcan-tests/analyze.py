@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
 """Analysis of the daemon and plant scenarios: candump -L logs decoded with the project's DBC.
 
-Every frame of the lock-step exchange is placed in its cycle by the SimSync frame that opens
-the cycle (CycleIndex, SimTime): the plant sends its sensor frames, then SimSync; the daemon
+Every frame of the lock-step exchange is placed in its cycle (SimSync.CycleIndex): the plant
+sends its frames of cycle k (sensors, joystick, valve status), then SimSync k; the daemon
 answers with ValveCmd, which the plant waits for, then its status frames, which may reach
-the bus after the plant's next SimSync: the daemon's frames belong to the cycle of its last
-ValveCmd. Frames before the first SimSync belong to cycle -1.
+the bus after the plant's next frames. So a frame of the daemon belongs to the cycle of its
+last ValveCmd, any other frame to the cycle of the next SimSync.
 
 Usage: analyze.py --dbc DBC COMMAND ARGS [+ COMMAND ARGS ...]
 
@@ -79,6 +79,15 @@ class Bus:
             if ident == cmd_id:
                 daemon_cycle = cycle
             self.cycle_of.append(daemon_cycle if ident & 0xFF == daemon_sa else cycle)
+        # The plant's frames of a cycle (sensors, joystick, valve status) and anything else on
+        # the bus come before its SimSync: they belong to the cycle of the next SimSync.
+        following = cycle + 1
+        for k in range(len(self.frames) - 1, -1, -1):
+            ident, data = self.frames[k]
+            if ident == sync_id and len(data) == 8:
+                following = self.cycle_of[k]
+            elif ident & 0xFF != daemon_sa:
+                self.cycle_of[k] = following
 
     def messages(self, name):
         """(index, cycle, decoded signals) of every frame of message NAME that decodes."""
