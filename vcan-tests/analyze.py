@@ -343,7 +343,7 @@ def cmd_fault(bus, args):
         if start_i is None:
             print(f"no SimSync of cycle {start_c}")
             return 1
-        what = f"cycle {start_c}"
+        what = "the start"
     failed = False
     before = [s for i, _, s in cmds if i < start_i]
     if not before or is_zero_cmd(before[-1]):

@@ -53,7 +53,7 @@ export VCAN_IFACE VCAN_READY_TIMEOUT_S VCAN_FRAME_TIMEOUT_S VCAN_EXIT_TIMEOUT_S 
 : "${VCAN_COMMAND_TIMEOUT_MS:=5000}"
 # The same for scenarios where the daemon is gone on purpose (killed, link down): every
 # remaining cycle waits this long, so it is short. A cycle in the VM takes well under it.
-: "${VCAN_DEAD_COMMAND_TIMEOUT_MS:=200}"
+: "${VCAN_DEAD_COMMAND_TIMEOUT_MS:=100}"
 # Receive buffer of the candump logging a stroke, bytes (candump -r; as root beyond
 # net.core.rmem_max). With the default buffer candump, descheduled in the emulated VM,
 # lost a third of the frames of a stroke.

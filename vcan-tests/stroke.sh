@@ -147,3 +147,15 @@ daemon_counter() {
     [[ -n "$n" ]] || fail "no $1 figure in the daemon's exit line (daemon.log)"
     printf '%s\n' "$n"
 }
+
+# start_sync_watch: a second candump, of SimSync frames only (candump-sync.log), for
+# wait_for_cycle: a twelfth of the traffic, so it lags the plant far less than the full
+# log, which in the VM can be a couple of hundred cycles behind.
+start_sync_watch() {
+    start_candump_filtered sync 08FF50FA:1FFFFFFF
+}
+
+# wait_for_cycle N [TIMEOUT_S]: wait until the plant has sent the SimSync of cycle N.
+wait_for_cycle() {
+    wait_for_logged "$(sim_sync_frame "$1")" "${2:-$VCAN_EXIT_TIMEOUT_S}" sync
+}

@@ -3,26 +3,32 @@
 #
 # The plant's valve driver must time out after 50 ms of simulated time (5 cycles) without a
 # valve command and zero its outputs: ValveStatus measured currents 0, DriverState Timeout,
-# ReasonCode CommandTimeout, within 5 + 1 cycles of the cycle of the last ValveCmd; the
+# ReasonCode CommandTimeout, within 5 + 1 cycles of the cycle of the last ValveCmd; and the
 # plant keeps running to the end of its duration (exit 0, every trace row written).
-# With the daemon gone each remaining cycle waits the plant's command timeout, so this
-# scenario uses VCAN_DEAD_COMMAND_TIMEOUT_MS.
+# The plant is stopped (SIGSTOP) while the daemon is killed, so that the kill falls in the
+# Feed phase however far the logs lag; without the daemon each remaining cycle waits the
+# plant's command timeout, hence VCAN_DEAD_COMMAND_TIMEOUT_MS and a short remainder.
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
 
 KILL_CYCLE=2000
-DURATION_S=22
+DURATION_S=23
 DRIVER_TIMEOUT_CYCLES=5
 
 make_daemon_config
 start_bus_log bus
+start_sync_watch
 start_daemon
 start_plant "$DURATION_S" "$VCAN_DEAD_COMMAND_TIMEOUT_MS"
-wait_for_logged "$(sim_sync_frame "$KILL_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
+wait_for_cycle "$KILL_CYCLE"
+kill -STOP "$(bg_pid plant)"
 kill -KILL "$(bg_pid daemon)"
 wait_bg daemon "$VCAN_READY_TIMEOUT_S" || true
+kill -CONT "$(bg_pid plant)"
+log "daemon killed while the plant was stopped"
 timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S" || fail "the plant did not run to its end after the daemon died"
 wait_for_logged "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
+stop_candump sync
 stop_candump bus
 
 assert_eq "trace rows (header + one per 10 ms)" $((DURATION_S * 100 + 1)) "$(wc -l <"$SCENARIO_DIR/trace.csv")"

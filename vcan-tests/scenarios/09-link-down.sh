@@ -59,9 +59,10 @@ TOML
 make_daemon_config
 # -D: candump keeps running while the interface is down.
 start_bus_log bus -D
+start_sync_watch -D
 start_daemon
 start_plant "$DURATION_S" "$VCAN_DEAD_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml"
-wait_for_logged "$(sim_sync_frame "$DOWN_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
+wait_for_cycle "$DOWN_CYCLE"
 ip link set down dev "$VCAN_IFACE"
 log "$VCAN_IFACE down"
 sleep "$VCAN_LINK_DOWN_S"
@@ -70,6 +71,7 @@ log "$VCAN_IFACE up"
 timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S" || fail "the plant did not survive the link loss"
 wait_for_logged "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
 stop_daemon
+stop_candump sync
 stop_candump bus
 
 {
