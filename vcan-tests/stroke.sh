@@ -18,6 +18,7 @@ DAEMON_CONFIG="$SCENARIO_DIR/sheetpilerd.toml"
 
 # The nominal stroke of the plant's built-in operator script and of `sheetpilerd simulate`:
 # 47 s of simulated time.
+# shellcheck disable=SC2034 # used by the scenarios
 NOMINAL_DURATION_S=47
 
 # analyze ARGS...: the scenario analysis script (see analyze.py --help).
@@ -60,9 +61,9 @@ wait_for_cycles() {
     wait_for_logged 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" "$log_name" "$n"
 }
 
-# make_daemon_config [OUT]: config/sheetpilerd.toml for lock-step on VCAN_IFACE.
+# make_daemon_config: DAEMON_CONFIG = config/sheetpilerd.toml for lock-step on VCAN_IFACE.
 make_daemon_config() {
-    local out="${1:-$DAEMON_CONFIG}"
+    local out="$DAEMON_CONFIG"
     sed -e 's/^trigger = "timer"/trigger = "sim-sync"/' \
         -e "s/^interface = \"[^\"]*\"/interface = \"$VCAN_IFACE\"/" \
         "$VCAN_REPO/config/sheetpilerd.toml" >"$out"
@@ -72,10 +73,10 @@ make_daemon_config() {
         fail "make_daemon_config: no 'interface = ...' line in config/sheetpilerd.toml"
 }
 
-# start_daemon [CONFIG]: start sheetpilerd (background process "daemon") and wait until
-# its socket receives, so that it sees the plant's first frame.
+# start_daemon: start sheetpilerd with DAEMON_CONFIG (background process "daemon") and wait
+# until its socket receives, so that it sees the plant's first frame.
 start_daemon() {
-    local cfg="${1:-$DAEMON_CONFIG}" before
+    local cfg="$DAEMON_CONFIG" before
     before="$(can_receiver_count)"
     start_bg daemon "$SHEETPILERD" run --config "$cfg" --interface "$VCAN_IFACE"
     wait_for_receivers $((before + 1))
