@@ -12,7 +12,6 @@ Usage: analyze.py --dbc DBC COMMAND ARGS [+ COMMAND ARGS ...]
 Commands (each prints its figures; exit status 1 = the check failed, with the reason):
 
   count LOG MESSAGE SIGNAL VALUE [--min N]  at least N frames with SIGNAL = VALUE
-  filters                       candump filters for exactly the DBC's identifiers
   valvecmds LOG [--out F] [--exclude F]  the ValveCmd payloads in order, one hex a line
   cycles LOG [--trailing K]     every SimSync cycle has exactly one ValveCmd; K more at the end
   tracking LOG TRACE CONFIG     tracking over the Feed phase, on the plant's true state
@@ -439,13 +438,6 @@ def cmd_count(bus, args):
     return 0 if ok else 1
 
 
-def cmd_filters(db):
-    """candump kernel filters passing exactly the DBC's identifiers (8 hex digits: extended)."""
-    print(",".join(f"{m.frame_id:08X}:1FFFFFFF" if m.is_extended_frame else f"{m.frame_id:03X}:7FF"
-                   for m in db.messages))
-    return 0
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dbc", required=True)
@@ -484,7 +476,6 @@ def main():
     p.add_argument("signal")
     p.add_argument("value", type=int)
     p.add_argument("--min", type=int, default=1)
-    sub.add_parser("filters")
     # Several commands in one run ("CMD ARGS + CMD ARGS ..."): in the emulated VM starting
     # Python and importing cantools costs seconds, and each log is read once.
     argv = sys.argv[1:]
@@ -503,12 +494,9 @@ def main():
     failed = []
     for part in parts:
         args = ap.parse_args(["--dbc", dbc] + part)
-        if args.cmd == "filters":
-            rc = cmd_filters(db)
-        else:
-            if args.log not in buses:
-                buses[args.log] = Bus(db, args.log)
-            rc = run(buses[args.log], args)
+        if args.log not in buses:
+            buses[args.log] = Bus(db, args.log)
+        rc = run(buses[args.log], args)
         if rc != 0:
             failed.append(" ".join(part))
     if len(parts) > 1:

@@ -135,7 +135,10 @@ plant_command_timeouts() {
 start_contract_log() {
     local name="$1" filters
     shift
-    filters="$(analyze filters)"
+    # From the DBC's BO_ lines (extended identifiers carry bit 31 there); awk, because
+    # starting Python with cantools costs 10-25 s in the VM.
+    filters="$(awk '/^BO_ / { id = $2 + 0; if (id >= 2147483648) printf "%s%08X:1FFFFFFF", sep, id - 2147483648; else printf "%s%03X:7FF", sep, id; sep = "," }' "$VCAN_DBC")"
+    [[ -n "$filters" ]] || fail "no message in $VCAN_DBC"
     start_candump_filtered "$name" "$filters" -r "$VCAN_CANDUMP_RCVBUF_BYTES" "$@"
 }
 
@@ -159,4 +162,14 @@ start_sync_watch() {
 # wait_for_cycle N [TIMEOUT_S]: wait until the plant has sent the SimSync of cycle N.
 wait_for_cycle() {
     wait_for_logged "$(sim_sync_frame "$1")" "${2:-$VCAN_EXIT_TIMEOUT_S}" sync
+}
+
+# plant_commands_accepted: valve commands the plant's driver obeyed (its exit line). In
+# lock-step every cycle's wait ends on one command: a run that compares frames expects
+# exactly one accepted per cycle.
+plant_commands_accepted() {
+    local n
+    n="$(sed -n 's/.*commands_accepted: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
+    [[ -n "$n" ]] || fail "no commands_accepted figure in plant.log"
+    printf '%s\n' "$n"
 }

@@ -37,6 +37,7 @@ check() {
 }
 
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
+check assert_eq "valve commands the plant obeyed (one per cycle)" "$cycles" "$(plant_commands_accepted)"
 check assert_eq "SimSync frames logged (47 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
 # One analyze run for all checks (Python and cantools start slowly in the VM).
 analyze cycles --trailing 1 "$(candump_log bus)" \

@@ -48,6 +48,7 @@ failures=0
 check() { "$@" || failures=$((failures + 1)); }
 check assert_ge "foreign frames sent during the stroke" "$foreign" "$contract"
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
+check assert_eq "valve commands the plant obeyed (one per cycle)" "$cycles" "$(plant_commands_accepted)"
 check assert_eq "SimSync frames logged" "$cycles" "$(count_frames bus 08FF50FA)"
 analyze cycles --trailing 1 "$(candump_log bus)" \
     + valvecmds "$(candump_log bus)" --out "$SCENARIO_DIR/valvecmd-vcan.txt" \

@@ -10,8 +10,9 @@
 #     driver refuses it and reports ReasonCode ChecksumFault in ValveStatus; the daemon
 #     does not fault on that by design
 # None may be acted on: every cycle answered by one ValveCmd, and the ValveCmd frames
-# byte-identical to the nominal run (`sheetpilerd simulate`, same seed). The daemon's exit
-# line must count them (decode_errors, counter_errors).
+# byte-identical to the nominal run (`sheetpilerd simulate`, same seed), and the plant's
+# driver obeyed exactly one command per cycle. The daemon's exit line must count them
+# (decode_errors, counter_errors).
 #
 # Logs: raw-bus.log holds everything (not read by the DBC check); candump-contract.log is
 # raw-bus.log without exactly the injected frames that are outside the contract (the short
@@ -92,6 +93,7 @@ check() { "$@" || failures=$((failures + 1)); }
 check assert_eq "frames removed from the contract log (the injected ones)" "${#outside[@]}" \
     $(($(wc -l <"$raw") - $(wc -l <"$contract")))
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
+check assert_eq "valve commands the plant obeyed (one per cycle)" "$cycles" "$(plant_commands_accepted)"
 # The spoofed ValveCmd frames are in the log too: leave them out of the daemon's sequence.
 printf '%s\n' "${bad_checksum[@]#*#}" >"$SCENARIO_DIR/spoofed-valvecmd.txt"
 analyze valvecmds "$contract" --out "$SCENARIO_DIR/valvecmd-vcan.txt" --exclude "$SCENARIO_DIR/spoofed-valvecmd.txt" \

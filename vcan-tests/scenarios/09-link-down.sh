@@ -75,10 +75,10 @@ stop_candump sync
 stop_candump bus
 
 {
-    echo "daemon log while the link was down and after:"
-    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -v '^$' | grep -iv 'running\|listening' | tail -n 20
-    echo "plant:"
-    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/plant.log" | tail -n 5
+    echo "daemon log:"
+    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log"
+    echo "plant log:"
+    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/plant.log"
 } >"$SCENARIO_DIR/link.txt"
 analyze link "$(candump_log bus)" | tee -a "$SCENARIO_DIR/link.txt" ||
     fail "after the link loss the daemon did not hold at zero until a new engagement, or did not resume (link.txt)"
