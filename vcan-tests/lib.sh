@@ -182,6 +182,7 @@ _vcan_cleanup() {
     for name in "${!_VCAN_PIDS[@]}"; do
         stop_bg "$name" || true
     done
+    _settle_logs || true
 }
 trap _vcan_cleanup EXIT
 trap 'exit 143' TERM
@@ -220,8 +221,40 @@ candump_log() {
     if [[ "$arg" == */* ]]; then
         printf '%s\n' "$arg"
     else
-        printf '%s\n' "$SCENARIO_DIR/candump-$arg.log"
+        _log_path "candump-$arg.log"
     fi
+}
+
+# Logs being written live in VCAN_LIVE_DIR/<scenario>/ when scenarios.sh provides one (a
+# local tmpfs in the VM): candump flushes every frame, and a write to the results folder,
+# a 9p share in the VM, made candump fall a minute behind a stroke. stop_candump (or the
+# end of the scenario) moves a log into SCENARIO_DIR.
+_VCAN_LIVE="${VCAN_LIVE_DIR:+$VCAN_LIVE_DIR/$SCENARIO_NAME}"
+if [[ -n "$_VCAN_LIVE" ]]; then
+    mkdir -p "$_VCAN_LIVE"
+fi
+
+# _log_path FILE: where log FILE of this scenario is now (live, or SCENARIO_DIR).
+_log_path() {
+    if [[ -n "$_VCAN_LIVE" && -e "$_VCAN_LIVE/$1" ]]; then
+        printf '%s\n' "$_VCAN_LIVE/$1"
+    else
+        printf '%s\n' "$SCENARIO_DIR/$1"
+    fi
+}
+
+# Live logs by candump name: NAME -> file name.
+declare -A _VCAN_LIVE_FILES=()
+
+# _settle_logs: move the live logs of the candumps no longer running into SCENARIO_DIR.
+_settle_logs() {
+    local name file
+    for name in "${!_VCAN_LIVE_FILES[@]}"; do
+        [[ -z "${_VCAN_PIDS[candump-$name]:-}" ]] || continue
+        file="${_VCAN_LIVE_FILES[$name]}"
+        mv -f "$_VCAN_LIVE/$file" "$_VCAN_LIVE/${file%.log}.stderr" "$SCENARIO_DIR/"
+        unset "_VCAN_LIVE_FILES[$name]"
+    done
 }
 
 # start_candump NAME [CANDUMP_OPTIONS...]: log VCAN_IFACE with `candump -L` to
@@ -251,9 +284,9 @@ start_raw_dump() {
     _start_candump "$name" "raw-$name.log" "$VCAN_IFACE" "$@"
 }
 
-# raw_dump_log NAME: the path of a start_raw_dump log.
+# raw_dump_log NAME: the path of a start_raw_dump log (it moves when the dump stops: ask again).
 raw_dump_log() {
-    printf '%s\n' "$SCENARIO_DIR/raw-$1.log"
+    _log_path "raw-$1.log"
 }
 
 # _start_candump NAME FILE IFACE_SPEC [OPTIONS...]: the candump behind the three above,
@@ -261,14 +294,15 @@ raw_dump_log() {
 _start_candump() {
     local name="$1" file="$2" spec="$3" before
     shift 3
+    local dir="${_VCAN_LIVE:-$SCENARIO_DIR}"
     before="$(can_receiver_count)"
-    "candump" -L "$@" "$spec" </dev/null >"$SCENARIO_DIR/$file" \
-        2>"$SCENARIO_DIR/${file%.log}.stderr" &
+    "candump" -L "$@" "$spec" </dev/null >"$dir/$file" 2>"$dir/${file%.log}.stderr" &
     _VCAN_PIDS["candump-$name"]=$!
+    [[ -z "$_VCAN_LIVE" ]] || _VCAN_LIVE_FILES[$name]="$file"
     if [[ "$file" == candump-* ]]; then
         _VCAN_LAST_CANDUMP="$name"
     else
-        _VCAN_LAST_CANDUMP="$SCENARIO_DIR/$file"
+        _VCAN_LAST_CANDUMP="$dir/$file"
     fi
     if ! _poll_until "$VCAN_READY_TIMEOUT_S" _receivers_at_least $((before + 1)); then
         fail "candump $name did not open its socket on $VCAN_IFACE within ${VCAN_READY_TIMEOUT_S}s"
@@ -282,6 +316,7 @@ _start_candump() {
 stop_candump() {
     local name="${1:-$_VCAN_LAST_CANDUMP}"
     stop_bg "candump-$name"
+    _settle_logs
 }
 
 # frames [LOG]: the frames of a candump -L log, one ID#DATA a line, in order.

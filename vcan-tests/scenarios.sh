@@ -32,9 +32,16 @@ source "$HERE/config.sh"
 source "$HERE/tee-wait.sh"
 
 CREATED_IFACE=0
+# Live candump logs go to a local directory and are moved to the results at the end of
+# each scenario (lib.sh): in the VM the results folder is a 9p share, and candump, which
+# flushes every frame, fell a minute behind a stroke writing there. In the VM /tmp may be
+# the host's read-only one; /run is a tmpfs there.
+VCAN_LIVE_DIR="$(mktemp -d 2>/dev/null || mktemp -d /run/vcan-live.XXXXXX 2>/dev/null || true)"
+export VCAN_LIVE_DIR
 # shellcheck disable=SC2317 # called by the EXIT trap
 finish() {
     local rc=$?
+    [[ -z "$VCAN_LIVE_DIR" ]] || rm -rf "$VCAN_LIVE_DIR"
     tee_wait_cleanup
     if ((CREATED_IFACE)); then
         ip link delete dev "$VCAN_IFACE" 2>/dev/null || true
@@ -49,6 +56,7 @@ trap 'exit 130' INT
 date +%s.%N >"$RESULTS/scenarios.started"
 {
     echo "kernel: $(uname -r)"
+    echo "live_log_dir: ${VCAN_LIVE_DIR:-none (logs written to the results directly)}"
     echo "uptime_at_start_s: $(cut -d' ' -f1 /proc/uptime)"
     echo "host: $(uname -n)"
 } >"$RESULTS/environment.txt"

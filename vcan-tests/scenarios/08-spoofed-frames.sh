@@ -81,6 +81,7 @@ wait_for_cycles "$cycles" "$raw"
 stop_daemon
 wait_for_logged "$VALVE_CMD" "$VCAN_FRAME_TIMEOUT_S" "$raw" $((cycles + 1 + ${#bad_checksum[@]}))
 stop_candump bus
+raw="$(raw_dump_log bus)"
 
 # The contract log: the raw log without the frames injected outside the contract.
 printf '%s\n' "${outside[@]}" >"$SCENARIO_DIR/outside-contract.txt"
