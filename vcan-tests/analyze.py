@@ -147,10 +147,29 @@ def cmd_cycles(bus, args):
     for _, c, _ in cmds:
         per_cycle[c] = per_cycle.get(c, 0) + 1
     bad = [(c, per_cycle.get(c, 0)) for c in syncs if per_cycle.get(c, 0) != 1]
+    # vcan hands a frame to each receiving socket from the softirq of the sender's CPU, so
+    # a logger can see the daemon's answer to SimSync k before SimSync k itself when plant
+    # and daemon run on different CPUs (seen under the foreign-frame flood). Such an
+    # inversion shows as two adjacent cycles with 2 and 0 frames: counted, not a failure;
+    # the plant's own count of obeyed commands is the check that every cycle was answered.
+    inverted = []
+    rest = []
+    k = 0
+    while k < len(bad):
+        if (k + 1 < len(bad) and bad[k + 1][0] == bad[k][0] + 1
+                and sorted((bad[k][1], bad[k + 1][1])) == [0, 2]):
+            inverted.append(bad[k][0])
+            k += 2
+        else:
+            rest.append(bad[k])
+            k += 1
+    bad = rest
     sync_set = set(syncs)
     outside = sum(n for c, n in per_cycle.items() if c not in sync_set)
     print(f"SimSync cycles: {len(syncs)}, ValveCmd frames answering them: {len(cmds)}")
     print(f"cycles without exactly one ValveCmd: {len(bad)}")
+    print(f"logged out of order (ValveCmd of cycle k+1 before SimSync k+1, or back): "
+          f"{len(inverted)} {inverted[:10]}")
     for c, n in bad[:10]:
         print(f"  cycle {c}: {n} ValveCmd frames")
     print(f"ValveCmd frames outside a SimSync cycle: {outside}")
