@@ -49,7 +49,9 @@ wait_for_logged() {
 }
 
 _logged_at_least() {
-    (($(grep -cF "$2" "$1" || true) >= $3))
+    local n
+    n="$(grep -cF "$2" "$1" 2>/dev/null)" || true
+    ((${n:-0} >= $3))
 }
 
 # wait_for_cycles N [LOG]: wait until LOG (default: the last candump) holds the SimSync of

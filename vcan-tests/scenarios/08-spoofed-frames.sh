@@ -27,7 +27,6 @@ WRONG_SA_ID=0CFF1055
 make_daemon_config
 run_simulate "$SCENARIO_DIR/simulate"
 
-raw="$(raw_dump_log bus)"
 # last_frame ID: the data of the newest frame ID in the raw log so far.
 last_frame() {
     awk -v id="$1" '{ f = toupper($3); i = f; sub(/#.*/, "", i) } i == id { d = f; sub(/^[^#]*#/, "", d) } END { print d }' "$raw"
@@ -43,6 +42,8 @@ send() {
 }
 
 start_raw_dump bus -r "$VCAN_CANDUMP_RCVBUF_BYTES"
+# Where the dump is while it runs (it moves to SCENARIO_DIR when it stops).
+raw="$(raw_dump_log bus)"
 start_daemon
 start_plant "$NOMINAL_DURATION_S"
 
