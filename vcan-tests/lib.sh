@@ -182,6 +182,7 @@ _vcan_cleanup() {
     for name in "${!_VCAN_PIDS[@]}"; do
         stop_bg "$name" || true
     done
+    _settle_logs || true
 }
 trap _vcan_cleanup EXIT
 trap 'exit 143' TERM
@@ -220,26 +221,94 @@ candump_log() {
     if [[ "$arg" == */* ]]; then
         printf '%s\n' "$arg"
     else
-        printf '%s\n' "$SCENARIO_DIR/candump-$arg.log"
+        _log_path "candump-$arg.log"
     fi
+}
+
+# Logs being written live in VCAN_LIVE_DIR/<scenario>/ when scenarios.sh provides one (a
+# local tmpfs in the VM): candump flushes every frame, and a write to the results folder,
+# a 9p share in the VM, made candump fall a minute behind a stroke. stop_candump (or the
+# end of the scenario) moves a log into SCENARIO_DIR.
+_VCAN_LIVE="${VCAN_LIVE_DIR:+$VCAN_LIVE_DIR/$SCENARIO_NAME}"
+if [[ -n "$_VCAN_LIVE" ]]; then
+    mkdir -p "$_VCAN_LIVE"
+fi
+
+# _log_path FILE: where log FILE of this scenario is now (live, or SCENARIO_DIR).
+_log_path() {
+    if [[ -n "$_VCAN_LIVE" && -e "$_VCAN_LIVE/$1" ]]; then
+        printf '%s\n' "$_VCAN_LIVE/$1"
+    else
+        printf '%s\n' "$SCENARIO_DIR/$1"
+    fi
+}
+
+# Live logs by candump name: NAME -> file name.
+declare -A _VCAN_LIVE_FILES=()
+
+# _settle_logs: move the live logs of the candumps no longer running into SCENARIO_DIR.
+_settle_logs() {
+    local name file
+    for name in "${!_VCAN_LIVE_FILES[@]}"; do
+        [[ -z "${_VCAN_PIDS[candump-$name]:-}" ]] || continue
+        file="${_VCAN_LIVE_FILES[$name]}"
+        mv -f "$_VCAN_LIVE/$file" "$_VCAN_LIVE/${file%.log}.stderr" "$SCENARIO_DIR/"
+        unset "_VCAN_LIVE_FILES[$name]"
+    done
 }
 
 # start_candump NAME [CANDUMP_OPTIONS...]: log VCAN_IFACE with `candump -L` to
 # SCENARIO_DIR/candump-NAME.log; returns once candump's socket receives, so no frame
-# sent afterwards is missed.
+# sent afterwards is missed. run checks every such log against the DBC.
 start_candump() {
-    local name="$1" before
+    local name="$1"
     shift
+    _start_candump "$name" "candump-$name.log" "$VCAN_IFACE" "$@"
+}
+
+# start_candump_filtered NAME FILTERS [CANDUMP_OPTIONS...]: the same with kernel filters
+# (candump's "ID:MASK,ID:MASK..." after the interface name): only the frames passing them
+# reach the log, e.g. the contract's identifiers while foreign frames are on the bus.
+start_candump_filtered() {
+    local name="$1" filters="$2"
+    shift 2
+    _start_candump "$name" "candump-$name.log" "$VCAN_IFACE,$filters" "$@"
+}
+
+# start_raw_dump NAME [CANDUMP_OPTIONS...]: log everything to SCENARIO_DIR/raw-NAME.log, a
+# name the DBC check does not read: for scenarios that put frames outside the bus contract
+# on the bus on purpose. Its helpers take the path: count_frames "$(raw_dump_log NAME)".
+start_raw_dump() {
+    local name="$1"
+    shift
+    _start_candump "$name" "raw-$name.log" "$VCAN_IFACE" "$@"
+}
+
+# raw_dump_log NAME: the path of a start_raw_dump log (it moves when the dump stops: ask again).
+raw_dump_log() {
+    _log_path "raw-$1.log"
+}
+
+# _start_candump NAME FILE IFACE_SPEC [OPTIONS...]: the candump behind the three above,
+# background process "candump-NAME".
+_start_candump() {
+    local name="$1" file="$2" spec="$3" before
+    shift 3
+    local dir="${_VCAN_LIVE:-$SCENARIO_DIR}"
     before="$(can_receiver_count)"
-    "candump" -L "$@" "$VCAN_IFACE" </dev/null >"$SCENARIO_DIR/candump-$name.log" \
-        2>"$SCENARIO_DIR/candump-$name.stderr" &
+    "candump" -L "$@" "$spec" </dev/null >"$dir/$file" 2>"$dir/${file%.log}.stderr" &
     _VCAN_PIDS["candump-$name"]=$!
-    _VCAN_LAST_CANDUMP="$name"
+    [[ -z "$_VCAN_LIVE" ]] || _VCAN_LIVE_FILES[$name]="$file"
+    if [[ "$file" == candump-* ]]; then
+        _VCAN_LAST_CANDUMP="$name"
+    else
+        _VCAN_LAST_CANDUMP="$dir/$file"
+    fi
     if ! _poll_until "$VCAN_READY_TIMEOUT_S" _receivers_at_least $((before + 1)); then
         fail "candump $name did not open its socket on $VCAN_IFACE within ${VCAN_READY_TIMEOUT_S}s"
         return 1
     fi
-    log "candump $name listening on $VCAN_IFACE"
+    log "candump $name listening on $spec"
 }
 
 # stop_candump [NAME]: stop a candump (default: the one started last). Frames still
@@ -247,6 +316,7 @@ start_candump() {
 stop_candump() {
     local name="${1:-$_VCAN_LAST_CANDUMP}"
     stop_bg "candump-$name"
+    _settle_logs
 }
 
 # frames [LOG]: the frames of a candump -L log, one ID#DATA a line, in order.

@@ -1,0 +1,177 @@
+# shellcheck shell=bash
+# Helpers for the scenarios that run the daemon and the plant (sourced by them after lib.sh).
+#
+# The daemon (`sheetpilerd run`) and the plant (`sheetpiler-plant`) run as two processes,
+# each with its own CAN socket on VCAN_IFACE, in lock-step: the plant sends its sensor
+# frames and SimSync, the daemon runs one cycle per SimSync and answers with ValveCmd, and
+# only then does the plant advance 10 ms of simulated time. What they exchange therefore
+# depends on the inputs alone, not on the speed of the (emulated) machine.
+#
+# The daemon's configuration is config/sheetpilerd.toml with two lines changed by sed
+# (trigger sim-sync, the interface), so no second copy of the configuration exists.
+#
+# Analysis is done by analyze.py (cantools and the project's DBC).
+
+SHEETPILERD="$VCAN_BIN_DIR/sheetpilerd"
+SHEETPILER_PLANT="$VCAN_BIN_DIR/sheetpiler-plant"
+DAEMON_CONFIG="$SCENARIO_DIR/sheetpilerd.toml"
+
+# The nominal stroke of the plant's built-in operator script and of `sheetpilerd simulate`:
+# 47 s of simulated time.
+# shellcheck disable=SC2034 # used by the scenarios
+NOMINAL_DURATION_S=47
+
+# analyze ARGS...: the scenario analysis script (see analyze.py --help).
+analyze() {
+    "$VCAN_PYTHON" "$VCAN_TESTS_DIR/analyze.py" --dbc "$VCAN_DBC" "$@"
+}
+
+# start_bus_log NAME [CANDUMP_ARGS...]: start_candump with a receive buffer large enough for
+# a whole stroke (VCAN_CANDUMP_RCVBUF_BYTES): the scenarios count frames, none may be lost.
+start_bus_log() {
+    local name="$1"
+    shift
+    start_candump "$name" -r "$VCAN_CANDUMP_RCVBUF_BYTES" "$@"
+}
+
+# wait_for_logged FRAME [TIMEOUT_S] [LOG] [COUNT]: wait_for_frame for a whole frame ID#DATA or
+# an 8-digit identifier as candump writes it (upper case), with grep instead of awk: in the
+# emulated VM, polling a stroke's log with awk took a core away from the processes under test.
+wait_for_logged() {
+    local want="$1" timeout_s="${2:-$VCAN_FRAME_TIMEOUT_S}" path count="${4:-1}"
+    path="$(candump_log "${3:-}")"
+    [[ "$want" == *#* ]] || want="$want#"
+    if ! _poll_until "$timeout_s" _logged_at_least "$path" " $want" "$count"; then
+        fail "$want: fewer than $count frames in $path after ${timeout_s}s (found $(grep -cF " $want" "$path" || true))"
+        return 1
+    fi
+    log "seen $count x $want"
+}
+
+_logged_at_least() {
+    local n
+    n="$(grep -cF "$2" "$1" 2>/dev/null)" || true
+    ((${n:-0} >= $3))
+}
+
+# wait_for_cycles N [LOG]: wait until LOG (default: the last candump) holds the SimSync of
+# cycle N-1 and N ValveCmd frames: the last cycle has been logged (candump may lag behind
+# the processes by seconds in the VM).
+wait_for_cycles() {
+    local n="$1" log_name="${2:-}"
+    wait_for_logged "$(sim_sync_frame $((n - 1)))" "$VCAN_FRAME_TIMEOUT_S" "$log_name"
+    wait_for_logged 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" "$log_name" "$n"
+}
+
+# make_daemon_config: DAEMON_CONFIG = config/sheetpilerd.toml for lock-step on VCAN_IFACE.
+make_daemon_config() {
+    local out="$DAEMON_CONFIG"
+    sed -e 's/^trigger = "timer"/trigger = "sim-sync"/' \
+        -e "s/^interface = \"[^\"]*\"/interface = \"$VCAN_IFACE\"/" \
+        "$VCAN_REPO/config/sheetpilerd.toml" >"$out"
+    grep -qx 'trigger = "sim-sync"' "$out" ||
+        fail "make_daemon_config: no 'trigger = \"timer\"' line in config/sheetpilerd.toml to switch to sim-sync"
+    grep -qx "interface = \"$VCAN_IFACE\"" "$out" ||
+        fail "make_daemon_config: no 'interface = ...' line in config/sheetpilerd.toml"
+}
+
+# start_daemon: start sheetpilerd with DAEMON_CONFIG (background process "daemon") and wait
+# until its socket receives, so that it sees the plant's first frame.
+start_daemon() {
+    local cfg="$DAEMON_CONFIG" before
+    before="$(can_receiver_count)"
+    start_bg daemon "$SHEETPILERD" run --config "$cfg" --interface "$VCAN_IFACE"
+    wait_for_receivers $((before + 1))
+}
+
+# start_plant DURATION_S [TIMEOUT_MS] [PLANT_ARGS...]: start the lock-step plant
+# (background process "plant"), true state in SCENARIO_DIR/trace.csv.
+start_plant() {
+    local duration_s="$1" timeout_ms="${2:-$VCAN_COMMAND_TIMEOUT_MS}"
+    shift 2 || shift $#
+    start_bg plant "$SHEETPILER_PLANT" --interface "$VCAN_IFACE" --clock lockstep \
+        --command-timeout-ms "$timeout_ms" --duration-s "$duration_s" \
+        --trace "$SCENARIO_DIR/trace.csv" --seed "$VCAN_SEED" "$@"
+}
+
+# stop_daemon: SIGTERM to the daemon; it must exit 0 (after its safe-state frame).
+stop_daemon() {
+    kill -TERM "$(bg_pid daemon)"
+    wait_bg daemon "$VCAN_READY_TIMEOUT_S" || fail "the daemon did not exit 0 on SIGTERM"
+}
+
+# run_simulate OUT_DIR [DURATION]: `sheetpilerd simulate` with the scenario's config and
+# seed, the in-process reference run (lock-step, 47 s). Its exit status only says whether
+# the tracking bounds hold: the scenario judges that itself, so it is logged, not fatal.
+run_simulate() {
+    local out="$1" rc=0
+    timed simulate "$SHEETPILERD" simulate --config "$DAEMON_CONFIG" --out "$out" --seed "$VCAN_SEED" \
+        >"$out.log" 2>&1 || rc=$?
+    log "sheetpilerd simulate exited with status $rc (1 = its tracking bounds missed; see $(basename "$out").log)"
+    ((rc == 0 || rc == 1)) || fail "sheetpilerd simulate failed with status $rc"
+    [[ -s "$out/frames.log" ]] || fail "sheetpilerd simulate wrote no $out/frames.log"
+}
+
+# sim_sync_frame CYCLE: the SimSync frame of lock-step cycle CYCLE (ID#DATA), for
+# wait_for_frame: CycleIndex and SimTime (ms) little-endian, 10 ms per cycle.
+sim_sync_frame() {
+    local c="$1" t=$(($1 * 10))
+    printf '08FF50FA#%02X%02X%02X%02X%02X%02X%02X%02X\n' \
+        $((c & 255)) $((c >> 8 & 255)) $((c >> 16 & 255)) $((c >> 24 & 255)) \
+        $((t & 255)) $((t >> 8 & 255)) $((t >> 16 & 255)) $((t >> 24 & 255))
+}
+
+# plant_command_timeouts: the plant's count of cycles it advanced without a valve command
+# (from its "plant stopped" summary line).
+plant_command_timeouts() {
+    local n
+    n="$(sed -n 's/.*command_timeouts: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
+    [[ -n "$n" ]] || fail "no command_timeouts figure in plant.log"
+    printf '%s\n' "$n"
+}
+
+# start_contract_log NAME [CANDUMP_ARGS...]: a candump log (checked against the DBC) of the
+# DBC's identifiers only, by kernel filters: for scenarios that also put foreign or
+# malformed frames on the bus (those go to a raw dump, see start_raw_dump). A frame of a
+# DBC identifier with a wrong length still passes the filters (they match identifiers).
+start_contract_log() {
+    local name="$1" filters
+    shift
+    # From the DBC's BO_ lines (extended identifiers carry bit 31 there); awk, because
+    # starting Python with cantools costs 10-25 s in the VM.
+    filters="$(awk '/^BO_ / { id = $2 + 0; if (id >= 2147483648) printf "%s%08X:1FFFFFFF", sep, id - 2147483648; else printf "%s%03X:7FF", sep, id; sep = "," }' "$VCAN_DBC")"
+    [[ -n "$filters" ]] || fail "no message in $VCAN_DBC"
+    start_candump_filtered "$name" "$filters" -r "$VCAN_CANDUMP_RCVBUF_BYTES" "$@"
+}
+
+# daemon_counter NAME: a figure of the daemon's exit line ("stopped; valves commanded to
+# zero ... NAME=N"), e.g. decode_errors, counter_errors, counter_gaps, frames_accepted.
+daemon_counter() {
+    local n
+    n="$(sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" |
+        sed -n "s/.*stopped; valves commanded to zero.* $1=\([0-9]*\).*/\1/p" | tail -n1)"
+    [[ -n "$n" ]] || fail "no $1 figure in the daemon's exit line (daemon.log)"
+    printf '%s\n' "$n"
+}
+
+# start_sync_watch: a second candump, of SimSync frames only (candump-sync.log), for
+# wait_for_cycle: a twelfth of the traffic, so it lags the plant far less than the full
+# log, which in the VM can be a couple of hundred cycles behind.
+start_sync_watch() {
+    start_candump_filtered sync 08FF50FA:1FFFFFFF
+}
+
+# wait_for_cycle N [TIMEOUT_S]: wait until the plant has sent the SimSync of cycle N.
+wait_for_cycle() {
+    wait_for_logged "$(sim_sync_frame "$1")" "${2:-$VCAN_EXIT_TIMEOUT_S}" sync
+}
+
+# plant_commands_accepted: valve commands the plant's driver obeyed (its exit line). In
+# lock-step every cycle's wait ends on one command: a run that compares frames expects
+# exactly one accepted per cycle.
+plant_commands_accepted() {
+    local n
+    n="$(sed -n 's/.*commands_accepted: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
+    [[ -n "$n" ]] || fail "no commands_accepted figure in plant.log"
+    printf '%s\n' "$n"
+}
