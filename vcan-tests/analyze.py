@@ -187,10 +187,14 @@ def cmd_cycles(bus, args):
 def cmd_tracking(bus, args):
     with open(args.config, "rb") as f:
         theta_d = math.radians(tomllib.load(f)["operator"]["line_angle_deg"])
-    feed_cycles = {c for _, c, s in bus.messages("DaemonStatus") if s["Mode"] == MODE_FEED}
-    if not feed_cycles:
-        print("the daemon never reported Feed")
+    # The stroke, as `sheetpilerd simulate` judges it: from the first to the last cycle that
+    # feeds (Feed mode with a non-zero feed rate); the bounds are about the pile being driven.
+    feeding = sorted(c for _, c, s in bus.messages("DaemonStatus")
+                     if s["Mode"] == MODE_FEED and s["FeedRate"] != 0)
+    if not feeding:
+        print("the daemon never fed")
         return 1
+    feed_cycles = set(range(feeding[0], feeding[-1] + 1))
     # The line: through the grip point at the first Feed cycle, along E_d (pile tip
     # direction); lateral = the component across it, along D_d.
     e_d = (math.sin(theta_d), -math.cos(theta_d))

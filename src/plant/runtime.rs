@@ -101,7 +101,8 @@ impl PlantRunSummary {
         }
     }
 
-    /// Counts one received frame's effect; returns whether it was a valve command.
+    /// Counts one received frame's effect; returns whether it was a valve command the driver
+    /// obeyed.
     fn count(&mut self, event: &PlantFrameEvent) -> bool {
         match event {
             PlantFrameEvent::ValveCommand { accepted: true } => self.commands_accepted += 1,
@@ -113,7 +114,7 @@ impl PlantRunSummary {
             }
             PlantFrameEvent::Ignored => {}
         }
-        matches!(event, PlantFrameEvent::ValveCommand { .. })
+        matches!(event, PlantFrameEvent::ValveCommand { accepted: true })
     }
 }
 
@@ -208,7 +209,17 @@ pub async fn run_streaming<B: Bus>(
                     }
                     received = tokio::time::timeout_at(deadline, bus.recv()) => match received {
                         Err(_elapsed) => break,
-                        Ok(Ok(frame)) => answered = summary.count(&node.on_frame(&frame)),
+                        // The cycle is answered by a command the driver obeyed. A refused one
+                        // (bad checksum, replayed counter: a spoofed frame) is not the
+                        // daemon's answer; while the driver is stopped nothing can be obeyed,
+                        // so any command answers.
+                        Ok(Ok(frame)) => {
+                            let event = node.on_frame(&frame);
+                            let obeyed = summary.count(&event);
+                            answered = obeyed
+                                || (matches!(event, PlantFrameEvent::ValveCommand { .. })
+                                    && node.plant().driver().is_stopped());
+                        }
                         Ok(Err(error)) => {
                             survive(error, &mut summary)?;
                             // Nothing to read until the link returns: wait out the cycle.

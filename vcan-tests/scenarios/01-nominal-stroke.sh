@@ -1,8 +1,8 @@
 # shellcheck shell=bash
 # 01-nominal-stroke: engage, align, feed 2 m, release; daemon and plant as two processes.
 #
-# The plant's built-in operator script (enable at 1 s, feed lever 50 % = 3 m/min from 4 s
-# to 44 s, release at 45 s), 47 s of simulated time in lock-step. Checks:
+# The plant's built-in operator script (enable at 1 s, feed lever 52.5 % = 3 m/min from 8 s
+# to 48 s, release at 49 s), 51 s of simulated time in lock-step. Checks:
 # - every SimSync cycle is answered by exactly one ValveCmd, and the plant never advanced
 #   without one (a timeout would make the run depend on the machine's speed);
 # - tracking within the bounds over the Feed phase (the daemon's mode from its
@@ -38,7 +38,7 @@ check() {
 
 check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
 check assert_eq "valve commands the plant obeyed (one per cycle)" "$cycles" "$(plant_commands_accepted)"
-check assert_eq "SimSync frames logged (47 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
+check assert_eq "SimSync frames logged (51 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
 # One analyze run for all checks (Python and cantools start slowly in the VM).
 analyze cycles --trailing 1 "$(candump_log bus)" \
     + cycles --trailing 1 "$SCENARIO_DIR/simulate/frames.log" \

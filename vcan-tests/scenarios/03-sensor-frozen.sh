@@ -6,7 +6,7 @@
 # can see this fault: it must end in BoomPlausibility (code 25) in DaemonStatus and DM1, and
 # zero current. How long it takes depends on how fast the boom moves away from the frozen
 # angle (supervisor.plausibility_tolerance_rad, _persistence_cycles): the delay in cycles is
-# reported in fault.txt, and the stroke must not end before it (the full 47 s are run).
+# reported in fault.txt, and the stroke must not end before it (the full 51 s are run).
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
 
