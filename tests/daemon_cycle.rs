@@ -13,7 +13,7 @@ use std::time::Duration;
 use sheetpiler::bus::Bus;
 use sheetpiler::bus::memory::MemoryBus;
 use sheetpiler::can::{
-    self, Addresses, Button, Cylinder, DaemonMode, DriverState, FigureOfMerit, Frame, Inclination,
+    self, Addresses, Button, Cylinder, DriverState, FigureOfMerit, Frame, Inclination,
     JoystickState, Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand, ValveStatus,
 };
 use sheetpiler::core::{Controller, Joint};
@@ -422,5 +422,4 @@ async fn shutdown_writes_a_zero_command_with_the_counter_running() {
         (before.counter + 1) % 16,
         "the safe-state frame must advance the counter"
     );
-    let _ = DaemonMode::Standby;
 }

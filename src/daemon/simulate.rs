@@ -187,7 +187,6 @@ async fn run_in_process(
     daemon_options: RunOptions,
 ) -> Result<SimulationResult, DaemonError> {
     let addresses = config.addresses;
-    let period_us = u64::from(config.cycle.period_ms) * 1000;
     let bus = MemoryBus::new();
     let mut daemon_ep = bus.endpoint();
     let mut plant_ep = bus.endpoint();
@@ -243,7 +242,6 @@ async fn run_in_process(
         }
         frames.push((now_us, frame));
     }
-    let _ = period_us;
     let summary = summarize(
         &trace_rows,
         &modes,
