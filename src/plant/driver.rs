@@ -164,6 +164,9 @@ pub struct ValveDriver {
     last_valid_s: Option<f64>,
     timed_out: bool,
     last_reject: Reason,
+    /// When the last frame was refused: a valid command in the same instant (the daemon's
+    /// own, right after a spoofed one) does not hide the refusal from the next status report.
+    last_reject_s: Option<f64>,
     rejected: u32,
     stopped: bool,
     coils: [CoilFault; 3],
@@ -179,6 +182,7 @@ impl ValveDriver {
             last_valid_s: None,
             timed_out: false,
             last_reject: Reason::None,
+            last_reject_s: None,
             rejected: 0,
             stopped: false,
             coils: [CoilFault::None; 3],
@@ -194,11 +198,13 @@ impl ValveDriver {
             // A non-finite decoded value can only come from a corrupt frame.
             self.rejected = self.rejected.saturating_add(1);
             self.last_reject = Reason::ChecksumFault;
+            self.last_reject_s = Some(now_s);
             return false;
         }
         if !cmd.counter_ok {
             self.rejected = self.rejected.saturating_add(1);
             self.last_reject = Reason::CounterFault;
+            self.last_reject_s = Some(now_s);
             return false;
         }
         let lim = self.max_current_ma;
@@ -212,7 +218,9 @@ impl ValveDriver {
         }
         self.last_valid_s = Some(now_s);
         self.timed_out = false;
-        self.last_reject = Reason::None;
+        if self.last_reject_s.is_none_or(|t| (now_s - t).abs() > 1e-9) {
+            self.last_reject = Reason::None;
+        }
         true
     }
 
