@@ -50,11 +50,27 @@ export PATH="$PWD/$VENV/bin:$PATH"
 say "cargo fmt --check"
 cargo fmt --all -- --check
 
-say "cargo clippy --all-targets -- -D warnings"
-cargo clippy --locked --all-targets -- -D warnings
+say "cargo clippy --workspace --all-targets -- -D warnings"
+cargo clippy --locked --workspace --all-targets -- -D warnings
 
-say "cargo test"
-cargo test --locked
+say "crate boundaries"
+# The pure core links no runtime, bus or plotting crate (the workspace keeps it so; this
+# says so in CI), and the cab build of the daemon leaves the plant model and plotters out.
+core_tree="$(cargo tree --locked -p sheetpiler-core -e normal,build --prefix none)"
+if grep -E '^(tokio|socketcan|plotters|tracing|libc) ' <<<"$core_tree"; then
+    echo "sheetpiler-core must not depend on the crates above" >&2
+    exit 1
+fi
+cab_tree="$(cargo tree --locked -p sheetpiler --no-default-features -e normal --prefix none)"
+if grep -E '^(sheetpiler-plant|plotters|rand_distr) ' <<<"$cab_tree"; then
+    echo "the cab build of sheetpilerd (--no-default-features) must not link the plant model" >&2
+    exit 1
+fi
+cargo clippy --locked -p sheetpiler --no-default-features --bin sheetpilerd -- -D warnings
+echo "core: $(wc -l <<<"$core_tree") crates, none of tokio/socketcan/plotters; cab build without the plant"
+
+say "cargo test --workspace"
+cargo test --locked --workspace
 
 say "vcan suite"
 vcan-tests/run

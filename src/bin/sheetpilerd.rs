@@ -6,7 +6,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use sheetpiler::daemon::{self, exit, runtime::RunOptions, simulate::SimulateOptions};
+#[cfg(feature = "sim")]
+use sheetpiler::daemon::simulate::SimulateOptions;
+use sheetpiler::daemon::{self, exit, runtime::RunOptions};
 
 #[derive(Parser)]
 #[command(
@@ -40,9 +42,11 @@ enum Command {
     },
     /// Run the daemon against the in-process plant model: engage, align, feed a 2 m stroke at
     /// 3 m/min, release; print a tracking summary and write the trace and an SVG plot.
+    #[cfg(feature = "sim")]
     Simulate(SimulateArgs),
 }
 
+#[cfg(feature = "sim")]
 #[derive(clap::Args)]
 struct SimulateArgs {
     /// Daemon configuration (TOML); the embedded default when omitted.
@@ -106,6 +110,7 @@ fn main() -> ExitCode {
                 println!("configuration OK");
             })
             .map_err(daemon::DaemonError::from),
+        #[cfg(feature = "sim")]
         Command::Simulate(args) => daemon::simulate::run(&SimulateOptions {
             config: args.config,
             plant_config: args.plant_config,

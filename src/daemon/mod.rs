@@ -4,12 +4,14 @@
 //! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
 //! - [`runtime`]: the async loop around the node: bus, cycle clock, shutdown, systemd.
 //! - [`service`]: logging set-up and the systemd notification protocol.
-//! - [`simulate`]: the simulation mode: the daemon against the in-process plant.
+//! - [`simulate`] (feature `sim`): the simulation mode: the daemon against the in-process
+//!   plant.
 
 pub mod config;
 pub mod node;
 pub mod runtime;
 pub mod service;
+#[cfg(feature = "sim")]
 pub mod simulate;
 
 use std::path::Path;

@@ -9,7 +9,7 @@ use embedded_can::ExtendedId;
 use socketcan::{CanFilter, CanFrame, EmbeddedFrame, Frame as _, SocketOptions};
 
 use super::{Bus, BusError};
-use crate::can::Frame;
+use sheetpiler_can::Frame;
 
 /// Bits of `can_id` in the kernel's representation.
 const CAN_EFF_FLAG: u32 = 0x8000_0000;

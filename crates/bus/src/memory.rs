@@ -3,8 +3,8 @@
 //!
 //! ```
 //! # tokio_test_block_on(async {
-//! use sheetpiler::bus::{Bus, memory::MemoryBus};
-//! use sheetpiler::can::Frame;
+//! use sheetpiler_bus::{Bus, memory::MemoryBus};
+//! use sheetpiler_can::Frame;
 //! let bus = MemoryBus::new();
 //! let mut a = bus.endpoint();
 //! let mut b = bus.endpoint();
@@ -22,7 +22,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 use tokio::sync::mpsc;
 
 use super::{Bus, BusError};
-use crate::can::Frame;
+use sheetpiler_can::Frame;
 
 /// The receive queues of the attached endpoints, each with its endpoint number.
 type Taps = Vec<(usize, mpsc::UnboundedSender<Frame>)>;

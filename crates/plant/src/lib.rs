@@ -72,7 +72,7 @@ pub enum PlantError {
     Script(#[from] operator::ScriptError),
     /// The CAN source addresses are unusable.
     #[error("plant CAN addresses: {0}")]
-    Addresses(#[from] crate::can::AddressError),
+    Addresses(#[from] sheetpiler_can::AddressError),
     /// The state became non-finite or the mass matrix singular; the step was undone.
     #[error("plant integration failed at t = {time_s} s; the step was undone")]
     Diverged {

@@ -13,8 +13,8 @@
 //! therefore sends its frame one byte short (a wrong-length frame), which every receiver
 //! must reject just like a bad checksum.
 
-use crate::can::{
-    self, Addresses, Button, DecodeError, FaultKind, FaultTarget, FigureOfMerit, Frame,
+use sheetpiler_can::{
+    self as can, Addresses, Button, DecodeError, FaultKind, FaultTarget, FigureOfMerit, Frame,
     Inclination, JoystickState, Message, RxCounter, SimFaultCmd, SimSync, Stroke, StrokeStatus,
     TxCounter, ValveStatus, spec,
 };

@@ -47,14 +47,14 @@
 
 use nalgebra::Vector2;
 
-use crate::core::config::{ConfigError, ControllerConfig, GainPoint};
-use crate::core::geometry::{
+use crate::config::{ConfigError, ControllerConfig, GainPoint};
+use crate::geometry::{
     AbsAngles, KinematicsError, LineFrame, LineSolution, Linkage, wrap_angle_rad,
 };
-use crate::core::hydraulics::{Cylinder, Valve};
-use crate::core::joint::JointTransform;
-use crate::core::pid::{Pid, depth_gain_scale};
-use crate::core::reach::{Command, Joint, Reachability, Sensor, UnreachableReason};
+use crate::hydraulics::{Cylinder, Valve};
+use crate::joint::JointTransform;
+use crate::pid::{Pid, depth_gain_scale};
+use crate::reach::{Command, Joint, Reachability, Sensor, UnreachableReason};
 
 /// What the controller is asked to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -232,7 +232,7 @@ impl Controller {
     /// Validates the configuration and builds the controller (disengaged).
     ///
     /// ```
-    /// use sheetpiler::core::{config::ControllerConfig, controller::Controller};
+    /// use sheetpiler_core::{config::ControllerConfig, controller::Controller};
     /// assert!(Controller::new(ControllerConfig::default()).is_ok());
     /// let mut bad = ControllerConfig::default();
     /// bad.linkage.l1_m = -1.0;
@@ -296,7 +296,7 @@ impl Controller {
     /// The linkage (link lengths) the controller was built with.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, controller::Controller};
+    /// # use sheetpiler_core::{config::ControllerConfig, controller::Controller};
     /// let c = Controller::new(ControllerConfig::default()).unwrap();
     /// assert_eq!(c.linkage().l1_m(), 5.70);
     /// ```
@@ -308,7 +308,7 @@ impl Controller {
     /// The joint transform of a joint.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, controller::Controller, reach::Joint};
+    /// # use sheetpiler_core::{config::ControllerConfig, controller::Controller, reach::Joint};
     /// let c = Controller::new(ControllerConfig::default()).unwrap();
     /// assert!(c.joint(Joint::Boom).length_m(0.0).is_ok());
     /// ```
@@ -324,7 +324,7 @@ impl Controller {
     /// True while engaged (an active mode has run since the last Standby/Hold).
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, controller::Controller};
+    /// # use sheetpiler_core::{config::ControllerConfig, controller::Controller};
     /// let c = Controller::new(ControllerConfig::default()).unwrap();
     /// assert!(!c.is_engaged());
     /// ```
@@ -337,8 +337,8 @@ impl Controller {
     /// by earlier calls and `input`.
     ///
     /// ```
-    /// use sheetpiler::core::config::ControllerConfig;
-    /// use sheetpiler::core::controller::{ControlInput, Controller, Measurement, Mode};
+    /// use sheetpiler_core::config::ControllerConfig;
+    /// use sheetpiler_core::controller::{ControlInput, Controller, Measurement, Mode};
     /// let mut c = Controller::new(ControllerConfig::default()).unwrap();
     /// let (phi1, phi2) = (40f64.to_radians(), -110f64.to_radians());
     /// let input = ControlInput {

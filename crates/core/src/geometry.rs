@@ -19,7 +19,7 @@ const ACOS_CLAMP_TOL: f64 = 1e-12;
 /// Wraps an angle to [−π, π]. Non-finite input is returned unchanged (callers check).
 ///
 /// ```
-/// use sheetpiler::core::geometry::wrap_angle_rad;
+/// use sheetpiler_core::geometry::wrap_angle_rad;
 /// let a = wrap_angle_rad(3.0 * std::f64::consts::PI / 2.0);
 /// assert!((a + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
 /// ```
@@ -36,7 +36,7 @@ pub fn wrap_angle_rad(a_rad: f64) -> f64 {
 /// Piler orientation θ = φ1 + φ2 + φ3 (eq 6), wrapped to [−π, π].
 ///
 /// ```
-/// use sheetpiler::core::geometry::piler_orientation_rad;
+/// use sheetpiler_core::geometry::piler_orientation_rad;
 /// assert!((piler_orientation_rad(0.7, -1.9, 1.2)).abs() < 1e-12);
 /// ```
 #[must_use]
@@ -92,7 +92,7 @@ impl LineFrame {
     /// Frame for a desired pile normal θd in rad (0 = vertical pile).
     ///
     /// ```
-    /// use sheetpiler::core::geometry::LineFrame;
+    /// use sheetpiler_core::geometry::LineFrame;
     /// let f = LineFrame::new(0.0);
     /// assert_eq!(f.e_d(), nalgebra::Vector2::new(0.0, -1.0));
     /// ```
@@ -109,7 +109,7 @@ impl LineFrame {
     /// θd in rad.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::LineFrame;
+    /// # use sheetpiler_core::geometry::LineFrame;
     /// assert_eq!(LineFrame::new(0.1).theta_d_rad(), 0.1);
     /// ```
     #[must_use]
@@ -120,7 +120,7 @@ impl LineFrame {
     /// Drive direction E_d = (sin θd, −cos θd) (unitless).
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::LineFrame;
+    /// # use sheetpiler_core::geometry::LineFrame;
     /// assert!((LineFrame::new(0.3).e_d().norm() - 1.0).abs() < 1e-15);
     /// ```
     #[must_use]
@@ -131,7 +131,7 @@ impl LineFrame {
     /// Line normal D_d = (cos θd, sin θd) (unitless).
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::LineFrame;
+    /// # use sheetpiler_core::geometry::LineFrame;
     /// let f = LineFrame::new(0.3);
     /// assert!(f.d_d().dot(&f.e_d()).abs() < 1e-15);
     /// ```
@@ -143,7 +143,7 @@ impl LineFrame {
     /// Normal coordinate s = P·D_d in m of a point P in m.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::LineFrame;
+    /// # use sheetpiler_core::geometry::LineFrame;
     /// assert_eq!(LineFrame::new(0.0).s_m(nalgebra::Vector2::new(5.5, 2.5)), 5.5);
     /// ```
     #[must_use]
@@ -154,7 +154,7 @@ impl LineFrame {
     /// Feed coordinate d = P·E_d in m of a point P in m.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::LineFrame;
+    /// # use sheetpiler_core::geometry::LineFrame;
     /// assert_eq!(LineFrame::new(0.0).d_m(nalgebra::Vector2::new(5.5, 2.5)), -2.5);
     /// ```
     #[must_use]
@@ -165,7 +165,7 @@ impl LineFrame {
     /// The point s·D_d + d·E_d in m.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::LineFrame;
+    /// # use sheetpiler_core::geometry::LineFrame;
     /// let f = LineFrame::new(0.2);
     /// let p = nalgebra::Vector2::new(5.8, 2.0);
     /// assert!((f.point_m(f.s_m(p), f.d_m(p)) - p).norm() < 1e-12);
@@ -189,7 +189,7 @@ impl AbsAngles {
     /// From the relative joint angles φ1, φ2 in rad.
     ///
     /// ```
-    /// use sheetpiler::core::geometry::AbsAngles;
+    /// use sheetpiler_core::geometry::AbsAngles;
     /// let a = AbsAngles::from_relative(0.6, -1.8);
     /// assert!((a.theta2_rad - 1.2).abs() < 1e-12);
     /// ```
@@ -204,7 +204,7 @@ impl AbsAngles {
     /// Back to the relative joint angles (φ1, φ2) in rad.
     ///
     /// ```
-    /// use sheetpiler::core::geometry::AbsAngles;
+    /// use sheetpiler_core::geometry::AbsAngles;
     /// let (p1, p2) = AbsAngles::from_relative(0.6, -1.8).to_relative();
     /// assert!((p1 - 0.6).abs() < 1e-12 && (p2 + 1.8).abs() < 1e-12);
     /// ```
@@ -252,7 +252,7 @@ impl Linkage {
     /// A chain with boom length l1 and arm length l2 in m (both positive, finite).
     ///
     /// ```
-    /// use sheetpiler::core::geometry::Linkage;
+    /// use sheetpiler_core::geometry::Linkage;
     /// assert!(Linkage::new(5.70, 2.90).is_ok());
     /// assert!(Linkage::new(0.0, 2.90).is_err());
     /// ```
@@ -268,7 +268,7 @@ impl Linkage {
     /// Boom length l1 in m.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::Linkage;
+    /// # use sheetpiler_core::geometry::Linkage;
     /// assert_eq!(Linkage::new(5.70, 2.90).unwrap().l1_m(), 5.70);
     /// ```
     #[must_use]
@@ -279,7 +279,7 @@ impl Linkage {
     /// Arm length l2 in m.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::Linkage;
+    /// # use sheetpiler_core::geometry::Linkage;
     /// assert_eq!(Linkage::new(5.70, 2.90).unwrap().l2_m(), 2.90);
     /// ```
     #[must_use]
@@ -290,7 +290,7 @@ impl Linkage {
     /// Boom end P in m from the relative angles φ1, φ2 in rad (eq 5).
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::Linkage;
+    /// # use sheetpiler_core::geometry::Linkage;
     /// let k = Linkage::new(5.70, 2.90).unwrap();
     /// let p = k.boom_end_m(0.0, -std::f64::consts::FRAC_PI_2);
     /// assert!((p.x - 5.70).abs() < 1e-12 && (p.y + 2.90).abs() < 1e-12);
@@ -308,7 +308,7 @@ impl Linkage {
     /// Boom end P in m from the absolute angles (θ2 clockwise).
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::{AbsAngles, Linkage};
+    /// # use sheetpiler_core::geometry::{AbsAngles, Linkage};
     /// let k = Linkage::new(5.70, 2.90).unwrap();
     /// let p = k.boom_end_abs_m(AbsAngles { theta1_rad: 0.0, theta2_rad: std::f64::consts::FRAC_PI_2 });
     /// assert!((p.y + 2.90).abs() < 1e-12);
@@ -329,7 +329,7 @@ impl Linkage {
     /// exact where the arm crosses the line normal (stroke B of the notes).
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::{LineFrame, Linkage};
+    /// # use sheetpiler_core::geometry::{LineFrame, Linkage};
     /// let k = Linkage::new(5.70, 2.90).unwrap();
     /// let line = LineFrame::new(0.0);
     /// let sol = k.line_target(&line, 5.5, -2.5 + 1.0).unwrap();
@@ -379,7 +379,7 @@ impl Linkage {
     /// Elbow-up inverse kinematics of a point P in m (the line solution for θd = 0).
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::Linkage;
+    /// # use sheetpiler_core::geometry::Linkage;
     /// let k = Linkage::new(5.70, 2.90).unwrap();
     /// let p = nalgebra::Vector2::new(6.5, 5.0);
     /// let a = k.inverse_m(p).unwrap();
@@ -397,7 +397,7 @@ impl Linkage {
     /// φ2^d = atan2(b, a) − atan2(√(a² + b² − c²), c) − φ1.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::{LineFrame, Linkage};
+    /// # use sheetpiler_core::geometry::{LineFrame, Linkage};
     /// let k = Linkage::new(5.70, 2.90).unwrap();
     /// let line = LineFrame::new(0.0);
     /// let f = k.follower_phi2_rad(0.5, &line, 5.5).unwrap();
@@ -437,7 +437,7 @@ impl Linkage {
     /// posture: the inverse of the Jacobian of P(θ1, θ2), det = l1·l2·sin(θ1 + θ2) = −l1·l2·sin φ2.
     ///
     /// ```
-    /// # use sheetpiler::core::geometry::{AbsAngles, Linkage};
+    /// # use sheetpiler_core::geometry::{AbsAngles, Linkage};
     /// let k = Linkage::new(5.70, 2.90).unwrap();
     /// let a = AbsAngles { theta1_rad: 0.5, theta2_rad: 1.2 };
     /// let v = nalgebra::Vector2::new(0.0, -0.1);

@@ -293,7 +293,7 @@ pub struct Stroke {
 /// The operator joystick (BJM1) as the daemon uses it.
 ///
 /// On the bus each axis is a magnitude (0..100 %) plus neutral / negative / positive status
-/// bits. Decoding rejects ([`DecodeError::Inconsistent`](crate::can::DecodeError)) both
+/// bits. Decoding rejects ([`DecodeError::Inconsistent`](crate::DecodeError)) both
 /// directions set, the neutral switch set with more than [`JOYSTICK_NEUTRAL_TOLERANCE`]
 /// deflection, and a deflection beyond that tolerance without a direction; inside the
 /// tolerance without a direction the axis reads 0. A status of 2 (error) or 3 (not available)
@@ -455,7 +455,7 @@ pub struct SimFaultCmd {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::can::spec::{self, SignalSpec};
+    use crate::spec::{self, SignalSpec};
 
     /// The enum's (raw, name) pairs equal the DBC value table, entry for entry.
     fn assert_matches_table(sig: &SignalSpec, all: &[(u8, &'static str)]) {

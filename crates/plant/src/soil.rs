@@ -272,8 +272,8 @@ mod tests {
     /// four times the reaction at twice the embedded length, and the reaction is k·δ·L²/2.
     #[test]
     fn soil_reaction_on_a_shifted_pile_grows_with_embedment_squared() {
-        use crate::plant::geometry::{Posture, pile_points};
-        use crate::plant::params::PlantParams;
+        use crate::geometry::{Posture, pile_points};
+        use crate::params::PlantParams;
         let p = PlantParams::default();
         let posture = Posture::new(&p.geometry, Vector3::new(0.92, -1.70, 0.78));
         let base = pile_points(&p.pile, &posture);

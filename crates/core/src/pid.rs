@@ -7,7 +7,7 @@
 //! is stored as its contribution to the output (K_I·∫e), so a gain change does not bump the
 //! output. A feed-forward term is added before saturation so anti-windup sees the real total.
 
-use crate::core::config::{GainPoint, PidConfig};
+use crate::config::{GainPoint, PidConfig};
 
 /// Largest error magnitude (rad or m) fed into the loop state.
 const ERROR_CLAMP: f64 = 1e3;
@@ -30,7 +30,7 @@ impl Pid {
     /// A loop with the given (validated) gains, not yet engaged.
     ///
     /// ```
-    /// use sheetpiler::core::{config::PidConfig, pid::Pid};
+    /// use sheetpiler_core::{config::PidConfig, pid::Pid};
     /// let pid = Pid::new(&PidConfig { kp: 2.0, ki_per_s: 0.0, kd_s: 0.0, tf_s: 0.05, u_max: 1.0 });
     /// assert_eq!(pid.integral(), 0.0);
     /// ```
@@ -52,7 +52,7 @@ impl Pid {
     /// Clears the integrator and derivative memory (Standby/Hold).
     ///
     /// ```
-    /// # use sheetpiler::core::{config::PidConfig, pid::Pid};
+    /// # use sheetpiler_core::{config::PidConfig, pid::Pid};
     /// let mut pid = Pid::new(&PidConfig { kp: 0.0, ki_per_s: 1.0, kd_s: 0.0, tf_s: 0.05, u_max: 1.0 });
     /// pid.update(0.1, 0.01, 1.0, 0.0);
     /// pid.reset();
@@ -68,7 +68,7 @@ impl Pid {
     /// The integral term's current contribution to the output (spool fraction).
     ///
     /// ```
-    /// # use sheetpiler::core::{config::PidConfig, pid::Pid};
+    /// # use sheetpiler_core::{config::PidConfig, pid::Pid};
     /// let mut pid = Pid::new(&PidConfig { kp: 0.0, ki_per_s: 1.0, kd_s: 0.0, tf_s: 0.05, u_max: 1.0 });
     /// pid.update(0.1, 0.01, 1.0, 0.0);
     /// pid.update(0.1, 0.01, 1.0, 0.0);
@@ -86,7 +86,7 @@ impl Pid {
     /// saturated feed-forward only (0 if it is not finite either).
     ///
     /// ```
-    /// # use sheetpiler::core::{config::PidConfig, pid::Pid};
+    /// # use sheetpiler_core::{config::PidConfig, pid::Pid};
     /// let mut pid = Pid::new(&PidConfig { kp: 2.0, ki_per_s: 0.0, kd_s: 1.0, tf_s: 0.05, u_max: 1.0 });
     /// assert!((pid.update(0.1, 0.01, 1.0, 0.0) - 0.2).abs() < 1e-12); // no derivative kick
     /// assert_eq!(pid.update(10.0, 0.01, 1.0, 0.0), 1.0); // saturated
@@ -133,7 +133,7 @@ impl Pid {
 /// gains). Held constant outside the table; 1.0 with an empty table or unknown depth.
 ///
 /// ```
-/// use sheetpiler::core::{config::GainPoint, pid::depth_gain_scale};
+/// use sheetpiler_core::{config::GainPoint, pid::depth_gain_scale};
 /// let table = [GainPoint { depth_m: 0.0, scale: 1.0 }, GainPoint { depth_m: 2.0, scale: 2.0 }];
 /// assert_eq!(depth_gain_scale(&table, Some(1.0)), 1.5);
 /// assert_eq!(depth_gain_scale(&table, Some(5.0)), 2.0);

@@ -301,7 +301,7 @@ impl SensorBank {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::faults::FaultCommand;
+    use crate::faults::FaultCommand;
 
     fn truth(pitch: f64) -> SensorTruth {
         SensorTruth {

@@ -139,7 +139,7 @@ pub fn angular_jacobian(body: Body) -> Vector3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::params::PlantParams;
+    use crate::params::PlantParams;
 
     /// Lagrange check: with no forces except gravity, the computed φ̈ must conserve
     /// T + V along a short trajectory integrated finely (RK4).

@@ -106,7 +106,7 @@ pub fn decode_physical(sig: &SignalSpec, raw: i64) -> Result<f64, DecodeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::can::spec;
+    use crate::spec;
 
     #[test]
     fn rounds_to_nearest_not_truncating() {

@@ -2,7 +2,7 @@
 
 use super::frame::FrameError;
 
-/// Why a received frame was rejected by [`crate::can::decode`].
+/// Why a received frame was rejected by [`crate::decode`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum DecodeError {
     /// No message of the DBC has this PGN.
@@ -91,7 +91,7 @@ pub enum DecodeError {
     },
 }
 
-/// Why a value could not be encoded by [`crate::can::encode`]. Nothing is ever clamped.
+/// Why a value could not be encoded by [`crate::encode`]. Nothing is ever clamped.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum EncodeError {
     /// NaN or infinite physical value.

@@ -1,7 +1,7 @@
 //! The typed status of a control cycle: reachability of the target and validity of the
 //! inputs. Every variant carries finite diagnostics only, never NaN.
 
-use crate::core::geometry::KinematicsError;
+use crate::geometry::KinematicsError;
 
 /// A joint / valve channel. Channels are indexed boom = 0, arm = 1, tilt = 2.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -21,7 +21,7 @@ impl Joint {
     /// The channel index (boom 0, arm 1, tilt 2).
     ///
     /// ```
-    /// use sheetpiler::core::reach::Joint;
+    /// use sheetpiler_core::reach::Joint;
     /// assert_eq!(Joint::Tilt.index(), 2);
     /// ```
     #[must_use]
@@ -92,7 +92,7 @@ impl UnreachableReason {
     /// Maps a kinematics error to a reason (all fields finite; non-finite becomes `Singular`).
     ///
     /// ```
-    /// use sheetpiler::core::{geometry::KinematicsError, reach::UnreachableReason};
+    /// use sheetpiler_core::{geometry::KinematicsError, reach::UnreachableReason};
     /// let r = UnreachableReason::from_kinematics(KinematicsError::NonFinite);
     /// assert_eq!(r, UnreachableReason::Singular);
     /// ```
@@ -168,7 +168,7 @@ impl Reachability {
     /// True for `Ok`.
     ///
     /// ```
-    /// use sheetpiler::core::reach::Reachability;
+    /// use sheetpiler_core::reach::Reachability;
     /// assert!(Reachability::Ok.is_ok());
     /// ```
     #[must_use]
@@ -181,7 +181,7 @@ impl Reachability {
     /// angular-space law.
     ///
     /// ```
-    /// use sheetpiler::core::reach::{Joint, Reachability};
+    /// use sheetpiler_core::reach::{Joint, Reachability};
     /// let r = Reachability::NearEndStop { joint: Joint::Arm, length_m: 1.86, stop_m: 1.85 };
     /// assert!(r.blocks_feed());
     /// assert!(!Reachability::BranchPointAhead { arm_along_line_m: 0.01 }.blocks_feed());
@@ -194,7 +194,7 @@ impl Reachability {
     /// The more severe of two findings (the earlier variant in declaration order).
     ///
     /// ```
-    /// use sheetpiler::core::reach::{Command, Reachability};
+    /// use sheetpiler_core::reach::{Command, Reachability};
     /// let a = Reachability::BranchPointAhead { arm_along_line_m: 0.0 };
     /// let b = Reachability::InvalidCommand { which: Command::FeedRate };
     /// assert_eq!(a.worst(b), b);

@@ -1,6 +1,6 @@
 //! [`encode`] and [`decode`]: plain values ↔ J1939 frames.
 //!
-//! Bit layout comes from the dbc-codegen structs (`crate::can::messages`, raw accessors only),
+//! Bit layout comes from the dbc-codegen structs (`crate::messages`, raw accessors only),
 //! scaling and ranges from the generated [`spec`] consts, conversion from
 //! [`scale`](super::scale). This file only maps each message's signals to the fields of
 //! its value type.
@@ -746,7 +746,7 @@ fn decode_sim_fault_cmd(payload: &[u8]) -> Result<SimFaultCmd, DecodeError> {
 /// Physical values are rounded to the nearest raw step; NaN, infinite or out-of-range values
 /// and contradicting fields are errors, never clamped. Reserved bits are sent as 1; the
 /// ValveCmd checksum is computed here (the counter is the caller's, see
-/// [`TxCounter`](crate::can::j1939::TxCounter)).
+/// [`TxCounter`](crate::j1939::TxCounter)).
 pub fn encode(msg: &Message, addrs: &Addresses) -> Result<Frame, EncodeError> {
     let spec = msg.spec();
     let id = msg.id(addrs);
@@ -846,7 +846,7 @@ fn classify(id: u32, addrs: &Addresses) -> Result<Kind, DecodeError> {
 /// `addrs`, payload length, reserved bits (must be 1), the ValveCmd checksum, then every
 /// signal's raw value (range, J1939 error / not-available codes, value tables, joystick
 /// consistency). The priority bits are ignored, as J1939 receivers do. Counter sequencing
-/// is left to the receiver's [`RxCounter`](crate::can::j1939::RxCounter) per stream.
+/// is left to the receiver's [`RxCounter`](crate::j1939::RxCounter) per stream.
 pub fn decode(frame: &Frame, addrs: &Addresses) -> Result<Message, DecodeError> {
     let kind = classify(frame.id, addrs)?;
     let spec = kind.spec();

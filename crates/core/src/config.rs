@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::core::joint::{CylinderJoint, JointTransform, PinSide};
+use crate::joint::{CylinderJoint, JointTransform, PinSide};
 
 /// An invalid configuration value; the message names the key path and the allowed range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -620,7 +620,7 @@ impl ControllerConfig {
     /// allowed range.
     ///
     /// ```
-    /// use sheetpiler::core::config::ControllerConfig;
+    /// use sheetpiler_core::config::ControllerConfig;
     /// let mut cfg = ControllerConfig::default();
     /// assert!(cfg.validate().is_ok());
     /// cfg.joints.boom.phi_max_deg = 170.0;

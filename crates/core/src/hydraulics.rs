@@ -6,7 +6,7 @@
 //! angle*; the valve's `polarity` turns it into a coil current whose sign the bus defines
 //! (positive current supplies the cap-side chamber p, extending the cylinder).
 
-use crate::core::config::{CylinderConfig, ValveConfig};
+use crate::config::{CylinderConfig, ValveConfig};
 
 /// Litres per minute → m³/s.
 const M3_PER_S_PER_L_PER_MIN: f64 = 1e-3 / 60.0;
@@ -25,7 +25,7 @@ impl Cylinder {
     /// From a (validated) cylinder configuration.
     ///
     /// ```
-    /// use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
     /// let c = Cylinder::from_config(&ControllerConfig::default().joints.boom.cylinder);
     /// assert!((c.z_max_m() - 3.51).abs() < 1e-12);
     /// ```
@@ -48,7 +48,7 @@ impl Cylinder {
     /// Fully retracted length, m.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
     /// let c = Cylinder::from_config(&ControllerConfig::default().joints.arm.cylinder);
     /// assert_eq!(c.z_min_m(), 1.85);
     /// ```
@@ -60,7 +60,7 @@ impl Cylinder {
     /// Fully extended length, m.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
     /// let c = Cylinder::from_config(&ControllerConfig::default().joints.arm.cylinder);
     /// assert!((c.z_max_m() - 3.37).abs() < 1e-12);
     /// ```
@@ -73,7 +73,7 @@ impl Cylinder {
     /// `None` when z is clear of both. A non-finite z reports the retracted stop (fail safe).
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
     /// let c = Cylinder::from_config(&ControllerConfig::default().joints.arm.cylinder);
     /// assert_eq!(c.end_stop_near_m(1.86), Some(1.85));
     /// assert_eq!(c.end_stop_near_m(2.5), None);
@@ -92,7 +92,7 @@ impl Cylinder {
     /// Clamps a length setpoint (m) into the usable range inside the end-stop margins.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
     /// let c = Cylinder::from_config(&ControllerConfig::default().joints.arm.cylinder);
     /// assert!((c.clamp_m(9.0) - 3.35).abs() < 1e-12);
     /// ```
@@ -111,7 +111,7 @@ impl Cylinder {
     /// cap side when extending, into the rod side when retracting.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
     /// let c = Cylinder::from_config(&ControllerConfig::default().joints.boom.cylinder);
     /// assert!(c.meter_in_flow_m3_per_s(0.01) > c.meter_in_flow_m3_per_s(-0.01));
     /// ```
@@ -131,7 +131,7 @@ impl Cylinder {
     /// [`Cylinder::meter_in_flow_m3_per_s`].
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
     /// let c = Cylinder::from_config(&ControllerConfig::default().joints.arm.cylinder);
     /// let v = c.speed_for_flow_m_per_s(1e-3, false);
     /// assert!((c.meter_in_flow_m3_per_s(v) - 1e-3).abs() < 1e-15);
@@ -161,7 +161,7 @@ impl Valve {
     /// From a (validated) valve configuration.
     ///
     /// ```
-    /// use sheetpiler::core::{config::ControllerConfig, hydraulics::Valve};
+    /// use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
     /// let v = Valve::from_config(&ControllerConfig::default().valves.boom);
     /// assert_eq!(v.limit_ma(), 1200.0);
     /// ```
@@ -183,7 +183,7 @@ impl Valve {
     /// Current limit, mA.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Valve};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
     /// assert_eq!(Valve::from_config(&ControllerConfig::default().valves.arm).limit_ma(), 1200.0);
     /// ```
     #[must_use]
@@ -195,7 +195,7 @@ impl Valve {
     /// feed-forward's assumed pressure drop: the inverse of eqs 3, 4.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Valve};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
     /// let v = Valve::from_config(&ControllerConfig::default().valves.arm);
     /// // 45 L/min is half of the rated 90 L/min at 35 bar.
     /// assert!((v.fraction_for_flow(45e-3 / 60.0) - 0.5).abs() < 1e-12);
@@ -209,7 +209,7 @@ impl Valve {
     /// pressure drop (eqs 3, 4 at that drop); the inverse of [`Valve::fraction_for_flow`].
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Valve};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
     /// let v = Valve::from_config(&ControllerConfig::default().valves.boom);
     /// assert!((v.flow_for_fraction_m3_per_s(-0.5) - 0.75e-3).abs() < 1e-15);
     /// ```
@@ -224,7 +224,7 @@ impl Valve {
     /// ±`limit_ma`. Non-finite u gives 0.
     ///
     /// ```
-    /// # use sheetpiler::core::{config::ControllerConfig, hydraulics::Valve};
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
     /// let v = Valve::from_config(&ControllerConfig::default().valves.arm);
     /// assert_eq!(v.current_ma(0.0), 0.0);
     /// // Arm polarity −1: raising φ2 needs negative current.
@@ -253,7 +253,7 @@ impl Valve {
 #[allow(clippy::float_cmp)] // exact limits and zeros are the point of these checks
 mod tests {
     use super::*;
-    use crate::core::config::ControllerConfig;
+    use crate::config::ControllerConfig;
 
     #[test]
     fn current_map_is_odd_monotonic_and_limited() {

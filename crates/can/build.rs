@@ -26,10 +26,13 @@ use can_dbc::{
 type BoxError = Box<dyn std::error::Error>;
 
 fn main() -> Result<(), BoxError> {
-    let dbc_path = "dbc/sheetpiler.dbc";
+    // The DBC lives at the workspace root (`dbc/`), the one place the bus contract is written.
+    let manifest_dir = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR")?);
+    let dbc_file = manifest_dir.join("../../dbc/sheetpiler.dbc");
+    let dbc_path = dbc_file.display().to_string();
     println!("cargo::rerun-if-changed={dbc_path}");
     println!("cargo::rerun-if-changed=build.rs");
-    let dbc = std::fs::read_to_string(dbc_path)?;
+    let dbc = std::fs::read_to_string(&dbc_file)?;
     let out_dir = PathBuf::from(std::env::var("OUT_DIR")?);
     dbc_codegen::Config::builder()
         .dbc_name("sheetpiler.dbc")

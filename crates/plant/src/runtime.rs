@@ -23,8 +23,8 @@ use tokio::time::{Instant, MissedTickBehavior};
 use super::PlantError;
 use super::node::{PlantFrameEvent, PlantNode};
 use super::trace::TraceRecord;
-use crate::bus::{Bus, BusError};
-use crate::can::Frame;
+use sheetpiler_bus::{Bus, BusError};
+use sheetpiler_can::Frame;
 
 /// How simulated time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -20,7 +20,7 @@
 //! - Align → Feed (assisted) or SemiAuto once the controller reports `aligned`.
 //! - Any fault → [`Mode::Fault`] in the cycle it is detected. Fault is left for Standby only
 //!   when enable is released and no fault is active; latching faults
-//!   ([`crate::core::fault::FaultInfo::latching`]) clear only once enable is released.
+//!   ([`crate::fault::FaultInfo::latching`]) clear only once enable is released.
 //! - Any manual input on the lever the running mode does not use (boom lever in assisted
 //!   mode, feed lever in semi-auto) cancels the assistance: Hold. So does a change of the
 //!   mode request.

@@ -8,7 +8,7 @@
 pub mod memory;
 pub mod socketcan;
 
-use crate::can::Frame;
+use sheetpiler_can::Frame;
 
 /// Why a bus operation failed. The cycle maps any of them to the safe state.
 #[derive(Debug, thiserror::Error)]

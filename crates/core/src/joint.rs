@@ -28,7 +28,7 @@ impl PinSide {
     /// The sign σ as a float (+1.0 or −1.0).
     ///
     /// ```
-    /// use sheetpiler::core::joint::PinSide;
+    /// use sheetpiler_core::joint::PinSide;
     /// assert_eq!(PinSide::Negative.sigma(), -1.0);
     /// ```
     #[must_use]
@@ -103,7 +103,7 @@ impl CylinderJoint {
     /// range.
     ///
     /// ```
-    /// use sheetpiler::core::joint::CylinderJoint;
+    /// use sheetpiler_core::joint::CylinderJoint;
     /// // The notes' boom cylinder: mirrored pins, σ = −1 found automatically.
     /// let boom = CylinderJoint::from_pins_m(
     ///     [0.40, -1.05], [2.70, -0.25], None, (-25f64).to_radians(), 60f64.to_radians()).unwrap();
@@ -145,7 +145,7 @@ impl CylinderJoint {
         };
         // The pin angle σ(γ − φ) is linear in φ, so checking the two ends covers the range;
         // wrap it once so that γ's 2π ambiguity does not matter.
-        let at_min = crate::core::geometry::wrap_angle_rad(sigma * (gamma_rad - phi_min_rad));
+        let at_min = crate::geometry::wrap_angle_rad(sigma * (gamma_rad - phi_min_rad));
         let at_max = at_min - sigma * (phi_max_rad - phi_min_rad);
         let (lo, hi) = if at_min < at_max {
             (at_min, at_max)
@@ -177,7 +177,7 @@ impl CylinderJoint {
     /// range in rad.
     ///
     /// ```
-    /// use sheetpiler::core::joint::CylinderJoint;
+    /// use sheetpiler_core::joint::CylinderJoint;
     /// // Pin A at (-3, 4) (5 m from J, 3 m behind it), pin B at (3, 4): a 3-4-5 layout.
     /// let j = CylinderJoint::from_triangle_sides_m(
     ///     [6.0, 5.0, 5.0], true, [6.0, 5.0, 5.0], true, None, -1.0, 0.5).unwrap();
@@ -218,7 +218,7 @@ impl CylinderJoint {
     /// σ = ±1, the orientation of the pin triangle over the working range.
     ///
     /// ```
-    /// # use sheetpiler::core::joint::CylinderJoint;
+    /// # use sheetpiler_core::joint::CylinderJoint;
     /// let j = CylinderJoint::from_pins_m([-2.0, 0.35], [0.483, 0.129], None, -0.3, 2.6).unwrap();
     /// assert_eq!(j.sigma(), 1.0);
     /// ```
@@ -230,7 +230,7 @@ impl CylinderJoint {
     /// The working range (φ_min, φ_max) in radians.
     ///
     /// ```
-    /// # use sheetpiler::core::joint::CylinderJoint;
+    /// # use sheetpiler_core::joint::CylinderJoint;
     /// let j = CylinderJoint::from_pins_m([-2.0, 0.35], [0.483, 0.129], None, -0.3, 2.6).unwrap();
     /// assert_eq!(j.range_rad(), (-0.3, 2.6));
     /// ```
@@ -243,7 +243,7 @@ impl CylinderJoint {
     /// for any finite φ; the working range is not enforced here.
     ///
     /// ```
-    /// # use sheetpiler::core::joint::CylinderJoint;
+    /// # use sheetpiler_core::joint::CylinderJoint;
     /// let boom = CylinderJoint::from_pins_m(
     ///     [0.40, -1.05], [2.70, -0.25], None, (-25f64).to_radians(), 60f64.to_radians()).unwrap();
     /// // Notes: z = 1.967 m at φ1 = −25°.
@@ -264,7 +264,7 @@ impl CylinderJoint {
     /// are an error, not NaN.
     ///
     /// ```
-    /// # use sheetpiler::core::joint::CylinderJoint;
+    /// # use sheetpiler_core::joint::CylinderJoint;
     /// let boom = CylinderJoint::from_pins_m(
     ///     [0.40, -1.05], [2.70, -0.25], None, (-25f64).to_radians(), 60f64.to_radians()).unwrap();
     /// let phi_rad = 0.5;
@@ -292,7 +292,7 @@ impl CylinderJoint {
     /// working range. Returns 0.0 for a non-finite angle or a zero length.
     ///
     /// ```
-    /// # use sheetpiler::core::joint::CylinderJoint;
+    /// # use sheetpiler_core::joint::CylinderJoint;
     /// let arm = CylinderJoint::from_pins_m([-2.45, 0.80], [-0.776, 0.194], None,
     ///     (-160f64).to_radians(), (-30f64).to_radians()).unwrap();
     /// // Extending the arm cylinder brings the arm in (φ2 decreases).
@@ -319,7 +319,7 @@ impl JointTransform {
     /// Cylinder length in m for a joint angle in rad (eq 9 for a direct cylinder).
     ///
     /// ```
-    /// # use sheetpiler::core::joint::{CylinderJoint, JointTransform};
+    /// # use sheetpiler_core::joint::{CylinderJoint, JointTransform};
     /// let j = JointTransform::Direct(CylinderJoint::from_pins_m(
     ///     [-2.0, 0.35], [0.483, 0.129], None, -0.3, 2.6).unwrap());
     /// assert!(j.length_m(1.0).unwrap() > 1.5);
@@ -333,7 +333,7 @@ impl JointTransform {
     /// Joint angle in rad for a cylinder length in m (corrected eq 10 for a direct cylinder).
     ///
     /// ```
-    /// # use sheetpiler::core::joint::{CylinderJoint, JointTransform};
+    /// # use sheetpiler_core::joint::{CylinderJoint, JointTransform};
     /// let j = JointTransform::Direct(CylinderJoint::from_pins_m(
     ///     [-2.0, 0.35], [0.483, 0.129], None, -0.3, 2.6).unwrap());
     /// let z_m = j.length_m(1.0).unwrap();
@@ -348,7 +348,7 @@ impl JointTransform {
     /// ∂z/∂φ in m/rad at a joint angle in rad.
     ///
     /// ```
-    /// # use sheetpiler::core::joint::{CylinderJoint, JointTransform};
+    /// # use sheetpiler_core::joint::{CylinderJoint, JointTransform};
     /// let j = JointTransform::Direct(CylinderJoint::from_pins_m(
     ///     [-2.0, 0.35], [0.483, 0.129], None, -0.3, 2.6).unwrap());
     /// assert!(j.dz_dphi_m_per_rad(1.0) < 0.0);
@@ -363,7 +363,7 @@ impl JointTransform {
     /// The working range (φ_min, φ_max) in rad.
     ///
     /// ```
-    /// # use sheetpiler::core::joint::{CylinderJoint, JointTransform};
+    /// # use sheetpiler_core::joint::{CylinderJoint, JointTransform};
     /// let j = JointTransform::Direct(CylinderJoint::from_pins_m(
     ///     [-2.0, 0.35], [0.483, 0.129], None, -0.3, 2.6).unwrap());
     /// assert_eq!(j.range_rad().1, 2.6);
@@ -378,7 +378,7 @@ impl JointTransform {
     /// Sign of ∂z/∂φ over the working range (+1.0: extending the cylinder raises φ).
     ///
     /// ```
-    /// # use sheetpiler::core::joint::{CylinderJoint, JointTransform};
+    /// # use sheetpiler_core::joint::{CylinderJoint, JointTransform};
     /// let boom = JointTransform::Direct(CylinderJoint::from_pins_m(
     ///     [0.40, -1.05], [2.70, -0.25], None, -0.4, 1.0).unwrap());
     /// assert_eq!(boom.extend_sign(), 1.0);

@@ -240,7 +240,7 @@ pub fn wrap(a_rad: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::params::PlantParams;
+    use crate::params::PlantParams;
 
     #[test]
     fn notes_cylinder_ranges_match() {
