@@ -8,7 +8,7 @@
 //!   PGN, priority, default source address, size, `GenMsgCycleTime`, `SpRxTimeoutMs`, the
 //!   reserved-bit mask; per signal its start bit, width, signedness, factor, offset, range
 //!   and value table; per transmitting node its source address). The hand-written layer in
-//!   `src/can/` converts physical `f64` values with these constants, so no factor, offset or
+//!   `crates/can/src/` converts physical `f64` values with these constants, so no factor, offset or
 //!   bit position is written by hand in Rust.
 //!
 //! The build fails when the DBC breaks an assumption the codec relies on (standard ids,
