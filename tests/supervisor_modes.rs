@@ -355,14 +355,14 @@ fn invalid_config_is_refused_with_its_key() {
         ..SupervisorConfig::default()
     };
     let err = Supervisor::new(cfg).unwrap_err();
-    assert_eq!(err.key, "feed_rate_min_m_per_s");
+    assert_eq!(err.key(), "feed_rate_min_m_per_s");
     assert!(err.to_string().contains("feed_rate_min_m_per_s"));
     let cfg = SupervisorConfig {
         plausibility_tolerance_rad: f64::NAN,
         ..SupervisorConfig::default()
     };
     assert_eq!(
-        Supervisor::new(cfg).unwrap_err().key,
+        Supervisor::new(cfg).unwrap_err().key(),
         "plausibility_tolerance_rad"
     );
     let cfg = SupervisorConfig {
@@ -370,7 +370,7 @@ fn invalid_config_is_refused_with_its_key() {
         ..SupervisorConfig::default()
     };
     assert_eq!(
-        Supervisor::new(cfg).unwrap_err().key,
+        Supervisor::new(cfg).unwrap_err().key(),
         "sensor_timeout_periods"
     );
 }

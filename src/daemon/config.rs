@@ -30,23 +30,10 @@ pub enum ConfigError {
     /// The file is not valid TOML for this schema (unknown key, wrong type, missing key).
     #[error("config: {0}")]
     Parse(#[from] toml::de::Error),
-    /// A value is outside its allowed range.
-    #[error("config key `{key}`: {message}")]
-    Invalid {
-        /// Dotted key path, e.g. `cycle.period_ms`.
-        key: String,
-        /// What is wrong and what is allowed.
-        message: String,
-    },
-}
-
-impl ConfigError {
-    fn invalid(key: &str, message: impl Into<String>) -> Self {
-        Self::Invalid {
-            key: key.to_owned(),
-            message: message.into(),
-        }
-    }
+    /// A value is outside its allowed range (the core's one validation error, naming the
+    /// key path, the value found and what is allowed).
+    #[error("config: {0}")]
+    Invalid(#[from] crate::core::validate::ConfigError),
 }
 
 /// The whole daemon configuration.
@@ -181,63 +168,63 @@ impl DaemonConfig {
     /// # Errors
     /// [`ConfigError::Invalid`].
     pub fn validate(&self) -> Result<(), ConfigError> {
+        use crate::core::validate::{ConfigError as Refused, check_f64, check_u32};
+        let not_allowed = |key: &str, value: String, allowed: &str| Refused::NotAllowed {
+            key: key.to_owned(),
+            value,
+            allowed: allowed.to_owned(),
+        };
         let b = &self.bus;
         if b.interface.is_empty() || b.interface.len() > 15 || b.interface.contains(['/', ' ']) {
-            return Err(ConfigError::invalid(
+            return Err(not_allowed(
                 "bus.interface",
-                format!(
-                    "`{}` is not an interface name (1..=15 characters, no '/' or spaces)",
-                    b.interface
-                ),
-            ));
+                format!("`{}`", b.interface),
+                "an interface name (1..=15 characters, no '/' or spaces)",
+            )
+            .into());
         }
         if b.bitrate_bit_per_s != 500_000 {
-            return Err(ConfigError::invalid(
+            return Err(not_allowed(
                 "bus.bitrate_bit_per_s",
-                format!(
-                    "{} is not the bus contract's 500000 bit/s",
-                    b.bitrate_bit_per_s
-                ),
-            ));
+                b.bitrate_bit_per_s.to_string(),
+                "the bus contract's 500000 bit/s",
+            )
+            .into());
         }
         if !(65_536..=64 * 1024 * 1024).contains(&b.rx_buffer_bytes) {
-            return Err(ConfigError::invalid(
+            return Err(not_allowed(
                 "bus.rx_buffer_bytes",
-                format!("{} is outside 65536..=67108864", b.rx_buffer_bytes),
-            ));
+                b.rx_buffer_bytes.to_string(),
+                "65536..=67108864",
+            )
+            .into());
         }
-        self.addresses
-            .validate()
-            .map_err(|e| ConfigError::invalid("addresses", e.to_string()))?;
+        self.addresses.validate().map_err(|e| {
+            let node = match e {
+                crate::can::AddressError::Duplicate { second, .. } => second,
+                crate::can::AddressError::Reserved { node, .. } => node,
+            };
+            Refused::Inconsistent {
+                key: format!("addresses.{node}"),
+                reason: e.to_string(),
+            }
+        })?;
         let c = &self.cycle;
-        if !(2..=100).contains(&c.period_ms) {
-            return Err(ConfigError::invalid(
-                "cycle.period_ms",
-                format!("{} is outside 2..=100", c.period_ms),
-            ));
-        }
-        if c.overrun_threshold_ms == 0 || c.overrun_threshold_ms > c.period_ms {
-            return Err(ConfigError::invalid(
-                "cycle.overrun_threshold_ms",
-                format!(
-                    "{} is outside 1..=cycle.period_ms ({})",
-                    c.overrun_threshold_ms, c.period_ms
-                ),
-            ));
-        }
-        if c.rt_priority > 99 {
-            return Err(ConfigError::invalid(
-                "cycle.rt_priority",
-                format!("{} is outside 0..=99", c.rt_priority),
-            ));
-        }
-        let o = &self.operator;
-        if !(o.line_angle_deg.is_finite() && o.line_angle_deg.abs() <= 30.0) {
-            return Err(ConfigError::invalid(
-                "operator.line_angle_deg",
-                format!("{} is outside [-30, 30] degrees", o.line_angle_deg),
-            ));
-        }
+        check_u32("cycle.period_ms", c.period_ms, 2, 100)?;
+        check_u32(
+            "cycle.overrun_threshold_ms",
+            c.overrun_threshold_ms,
+            1,
+            c.period_ms,
+        )?;
+        check_u32("cycle.rt_priority", u32::from(c.rt_priority), 0, 99)?;
+        check_f64(
+            "operator.line_angle_deg",
+            self.operator.line_angle_deg,
+            -30.0,
+            30.0,
+            false,
+        )?;
         let cal = &self.calibration;
         for (key, s) in [
             ("calibration.boom_incl", cal.boom_incl),
@@ -249,38 +236,36 @@ impl DaemonConfig {
         ] {
             #[allow(clippy::float_cmp)] // exact ±1 is what is required
             if s.sign != 1.0 && s.sign != -1.0 {
-                return Err(ConfigError::invalid(
-                    &format!("{key}.sign"),
-                    format!("{} is not 1 or -1", s.sign),
-                ));
+                return Err(Refused::OutOfRange {
+                    key: format!("{key}.sign"),
+                    value: s.sign,
+                    allowed: "1 or -1".to_owned(),
+                }
+                .into());
             }
-            if !(s.offset.is_finite() && s.offset.abs() <= 360.0) {
-                return Err(ConfigError::invalid(
-                    &format!("{key}.offset"),
-                    format!("{} is outside [-360, 360]", s.offset),
-                ));
-            }
+            check_f64(&format!("{key}.offset"), s.offset, -360.0, 360.0, false)?;
         }
         self.controller
             .validate()
-            .map_err(|e| ConfigError::invalid("controller", e.to_string()))?;
+            .map_err(|e| e.within("controller"))?;
         // The valve command frame carries at most the DBC's signal range.
         let bus_max_ma = crate::can::spec::valve_cmd::BOOM_CURRENT.max;
         let v = &self.controller.valves;
         for (key, valve) in [("boom", &v.boom), ("arm", &v.arm), ("tilt", &v.tilt)] {
             if valve.limit_ma > bus_max_ma {
-                return Err(ConfigError::invalid(
-                    &format!("controller.valves.{key}.limit_ma"),
-                    format!(
-                        "{} mA exceeds the valve command's range of ±{bus_max_ma} mA (dbc/sheetpiler.dbc)",
-                        valve.limit_ma
+                return Err(Refused::OutOfRange {
+                    key: format!("controller.valves.{key}.limit_ma"),
+                    value: valve.limit_ma,
+                    allowed: format!(
+                        "at most the valve command's range of ±{bus_max_ma} mA (dbc/sheetpiler.dbc)"
                     ),
-                ));
+                }
+                .into());
             }
         }
         self.supervisor
             .validate()
-            .map_err(|e| ConfigError::invalid("supervisor", e.to_string()))?;
+            .map_err(|e| e.within("supervisor"))?;
         Ok(())
     }
 }

@@ -127,18 +127,10 @@ impl DaemonNode {
     /// # Errors
     /// The control core's or the supervisor's own validation error.
     pub fn new(config: DaemonConfig) -> Result<Self, super::config::ConfigError> {
-        let controller = Controller::new(config.controller.clone()).map_err(|e| {
-            super::config::ConfigError::Invalid {
-                key: "controller".into(),
-                message: e.to_string(),
-            }
-        })?;
-        let supervisor = Supervisor::new(config.supervisor.clone()).map_err(|e| {
-            super::config::ConfigError::Invalid {
-                key: "supervisor".into(),
-                message: e.to_string(),
-            }
-        })?;
+        let controller =
+            Controller::new(config.controller.clone()).map_err(|e| e.within("controller"))?;
+        let supervisor =
+            Supervisor::new(config.supervisor.clone()).map_err(|e| e.within("supervisor"))?;
         Ok(Self {
             config,
             controller,
@@ -544,42 +536,6 @@ impl DaemonNode {
         }
     }
 
-    /// |relative joint angle from the inclinometers − from the stroke sensor| per joint; NaN
-    /// when either side is unusable (the supervisor treats NaN as a fault).
-    fn plausibility(&self, m: &Measurement) -> PerJoint<f64> {
-        // Until every sensor has reported once there is nothing to compare; a sensor that
-        // never reports is the supervisor's timeout, not an implausible value.
-        if self.inputs.incl.iter().any(Option::is_none)
-            || self.inputs.stroke.iter().any(Option::is_none)
-        {
-            return PerJoint::splat(0.0);
-        }
-        let from_stroke = |joint: control::Joint, z: f64| {
-            self.controller
-                .joint(joint)
-                .angle_rad(z)
-                .unwrap_or(f64::NAN)
-        };
-        let phi1_incl = m.boom_angle_rad;
-        let phi2_incl = m.arm_angle_rad - m.boom_angle_rad;
-        let phi3_incl = m.piler_angle_rad - m.arm_angle_rad;
-        let diff = |a: f64, b: f64| control::geometry::wrap_angle_rad(a - b).abs();
-        PerJoint {
-            boom: diff(
-                phi1_incl,
-                from_stroke(control::Joint::Boom, m.cylinder_length_m[0]),
-            ),
-            arm: diff(
-                phi2_incl,
-                from_stroke(control::Joint::Arm, m.cylinder_length_m[1]),
-            ),
-            piler: diff(
-                phi3_incl,
-                from_stroke(control::Joint::Tilt, m.cylinder_length_m[2]),
-            ),
-        }
-    }
-
     fn supervisor_input(&mut self, now_us: u64, m: &Measurement) -> SupervisorInput {
         let incl = |i: usize, value: f64| -> SensorInput {
             match self.inputs.incl.get(i).copied().flatten() {
@@ -682,7 +638,12 @@ impl DaemonNode {
                 piler: stroke(2, m.cylinder_length_m[2]),
             },
             valve_driver,
-            plausibility_rad: self.plausibility(m),
+            plausibility_rad: supervisor::detect::plausibility_rad(
+                |j| self.controller.joint(j),
+                m,
+                self.inputs.incl.iter().all(Option::is_some)
+                    && self.inputs.stroke.iter().all(Option::is_some),
+            ),
             controller: report,
             bus: BusInput {
                 up: self.bus_up,

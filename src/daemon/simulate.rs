@@ -359,10 +359,13 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
     config.controller.feed_forward.enabled = options.feed_forward;
     let mut params = match &options.plant_config {
         Some(path) => PlantParams::load(path).map_err(|e| {
-            DaemonError::Config(super::config::ConfigError::Invalid {
-                key: format!("plant config {}", path.display()),
-                message: e.to_string(),
-            })
+            DaemonError::Config(
+                crate::core::validate::ConfigError::Inconsistent {
+                    key: format!("plant config {}", path.display()),
+                    reason: e.to_string(),
+                }
+                .into(),
+            )
         })?,
         None => PlantParams::default(),
     };

@@ -11,28 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::joint::{CylinderJoint, JointTransform, PinSide};
 
-/// An invalid configuration value; the message names the key path and the allowed range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ConfigError {
-    /// A number lies outside its allowed range (or is not finite).
-    #[error("{key} = {value} is out of range; allowed {allowed}")]
-    OutOfRange {
-        /// Key path, e.g. `joints.boom.phi_max_deg`.
-        key: String,
-        /// The value found.
-        value: f64,
-        /// The allowed range, in words.
-        allowed: String,
-    },
-    /// Values that are each valid but do not fit together (geometry, ordering).
-    #[error("{key}: {reason}")]
-    Inconsistent {
-        /// Key path of the section or value at fault.
-        key: String,
-        /// What does not fit.
-        reason: String,
-    },
-}
+pub use crate::validate::ConfigError;
 
 /// The whole core configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -430,20 +409,7 @@ impl Default for AlignmentConfig {
     }
 }
 
-/// Checks that `value` is finite and inside [lo, hi] (or (lo, hi] with `lo_open`).
-fn check(key: &str, value: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
-    let above = if lo_open { value > lo } else { value >= lo };
-    if value.is_finite() && above && value <= hi {
-        Ok(())
-    } else {
-        let open = if lo_open { "(" } else { "[" };
-        Err(ConfigError::OutOfRange {
-            key: key.to_owned(),
-            value,
-            allowed: format!("{open}{lo}, {hi}]"),
-        })
-    }
-}
+use crate::validate::check_f64 as check;
 
 impl JointConfig {
     /// Builds the joint transform; `key` is the config path of this joint.

@@ -17,6 +17,8 @@
 //!   actuator space: SemiAuto), feed-forward and output limiting.
 //! - [`fault`]: the fault catalogue (codes, J1939 SPN/FMI, severity) and the `FaultSet` bitset.
 //! - [`supervisor`]: the safety supervisor state machine.
+//! - [`validate`]: the one configuration error type ([`validate::ConfigError`], naming the key
+//!   path, the value and the allowed range) and its range checks, used by every config.
 //!
 //! Conventions and corrections follow the project's kinematics notes: world frame at the
 //! boom-foot pin, angles CCW from +x, θ2 = −(φ1 + φ2) clockwise for the angular-space law.
@@ -30,6 +32,7 @@ pub mod joint;
 pub mod pid;
 pub mod reach;
 pub mod supervisor;
+pub mod validate;
 
 pub use config::{ConfigError, ControllerConfig};
 pub use controller::{ControlInput, ControlOutput, Controller, Measurement, Mode, Setpoints};

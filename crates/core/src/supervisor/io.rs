@@ -1,0 +1,319 @@
+//! The supervisor's inputs and outputs for one cycle: plain values, no behaviour beyond
+//! small accessors.
+
+use serde::{Deserialize, Serialize};
+
+use crate::fault::{Fault, FaultSet};
+
+/// The mode the control law runs in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Idle, zero current; waiting for an engagement.
+    Standby,
+    /// The controller brings the pile orientation θ to θd while the grip point P holds still.
+    Align,
+    /// Assisted piling: the operator's feed lever sets the feed rate ḋ along the pile line.
+    Feed,
+    /// Semi-automatic: the operator drives the boom by hand, the servos drive arm and piler
+    /// (the paper's actuator-space mode).
+    SemiAuto,
+    /// Paused after a release of enable or an operator override: zero current, pile line kept.
+    Hold,
+    /// A fault was detected: zero current, latched until enable is released and faults clear.
+    Fault,
+}
+
+impl Mode {
+    /// Whether the control law drives the valves in this mode.
+    #[must_use]
+    pub const fn valves_enabled(self) -> bool {
+        matches!(self, Self::Align | Self::Feed | Self::SemiAuto)
+    }
+
+    /// Short name for logs and systemd `STATUS=`.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Standby => "standby",
+            Self::Align => "align",
+            Self::Feed => "feed",
+            Self::SemiAuto => "semi-auto",
+            Self::Hold => "hold",
+            Self::Fault => "fault",
+        }
+    }
+}
+
+impl core::fmt::Display for Mode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Which operating mode an engagement leads to after alignment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EngageMode {
+    /// Assisted: the operator sets only the feed rate ([`Mode::Feed`]).
+    #[default]
+    Assisted,
+    /// Semi-automatic: the operator drives the boom ([`Mode::SemiAuto`]).
+    SemiAuto,
+}
+
+/// A J1939 two-bit discrete parameter as the joystick reports a button.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ButtonState {
+    /// Not pressed (0b00).
+    #[default]
+    Released,
+    /// Pressed (0b01).
+    Pressed,
+    /// Error indicator (0b10).
+    Error,
+    /// Not available (0b11).
+    NotAvailable,
+}
+
+/// One joystick axis as decoded from the joystick frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LeverInput {
+    /// Position normalised to −1..1 (values outside are clamped).
+    pub position: f64,
+    /// The joystick's own neutral-position status bit. The supervisor counts a lever as
+    /// neutral only when this bit is set *and* |position| is within the dead zone.
+    pub neutral: bool,
+}
+
+/// The operator joystick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JoystickInput {
+    /// Receive time of the latest joystick frame (µs, daemon monotonic clock); `None` before
+    /// the first frame.
+    pub last_rx_us: Option<u64>,
+    /// The hold-to-run enable button.
+    pub enable: ButtonState,
+    /// The feed lever (assisted mode: ḋ).
+    pub feed: LeverInput,
+    /// The boom lever (semi-auto: manual boom command; assisted: an override).
+    pub boom: LeverInput,
+}
+
+/// A sensor's freshness, status and value.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorInput {
+    /// Receive time of the latest frame (µs, daemon monotonic clock); `None` before the first.
+    pub last_rx_us: Option<u64>,
+    /// The latest frame's own status is good: no error code, figure of merit usable.
+    pub status_ok: bool,
+    /// The decoded value of the latest frame (rad or m); checked for NaN/inf once a frame has
+    /// been received.
+    pub value: f64,
+}
+
+/// A cylinder stroke sensor: a [`SensorInput`] plus its rolling-counter check.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StrokeInput {
+    /// Freshness, status and value.
+    pub sensor: SensorInput,
+    /// The latest frame's rolling counter differs from the frame before it. Evaluated only
+    /// when `sensor.last_rx_us` changed since the previous cycle (a new frame arrived).
+    pub counter_advanced: bool,
+}
+
+/// One value per joint: boom, arm, piler (the piler joint is driven by the tilt cylinder).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PerJoint<T> {
+    /// Boom (joint 1).
+    pub boom: T,
+    /// Arm (joint 2).
+    pub arm: T,
+    /// Piler tilt (joint 3).
+    pub piler: T,
+}
+
+impl<T> PerJoint<T> {
+    /// The same value for all joints.
+    pub const fn splat(v: T) -> Self
+    where
+        T: Copy,
+    {
+        Self {
+            boom: v,
+            arm: v,
+            piler: v,
+        }
+    }
+
+    /// The three values in joint order.
+    pub const fn as_array(&self) -> [&T; 3] {
+        [&self.boom, &self.arm, &self.piler]
+    }
+
+    /// The three values in joint order, mutable.
+    pub fn each_mut(&mut self) -> [&mut T; 3] {
+        [&mut self.boom, &mut self.arm, &mut self.piler]
+    }
+}
+
+/// The valve driver's status frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ValveDriverInput {
+    /// Receive time of the latest status frame (µs); `None` before the first.
+    pub last_rx_us: Option<u64>,
+    /// The driver reports a fault state.
+    pub faulted: bool,
+    /// The driver's exit/reason code (AVnC style: 1 operator presence, 3 override, 5 command
+    /// timeout, 7 not calibrated, 9 function fault). Carried for logs; `faulted` decides.
+    pub reason_code: u8,
+}
+
+/// Servo-loop tracking errors |e| as the control law measures them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoopErrors {
+    /// Joint-angle loops (assisted mode), rad.
+    AngularRad(PerJoint<f64>),
+    /// Cylinder-length loops (actuator space, semi-auto), m.
+    ActuatorM(PerJoint<f64>),
+}
+
+impl Default for LoopErrors {
+    fn default() -> Self {
+        Self::AngularRad(PerJoint::splat(0.0))
+    }
+}
+
+/// What the controller reported in the previous cycle. The reach flags count only when the
+/// supervisor's previous output let the controller drive (Align, Feed, SemiAuto: the report
+/// then describes commanded motion); the tracking and orientation bounds only in Feed and
+/// SemiAuto, since removing the orientation error is what Align is for. Non-finite numbers
+/// are a fault in every mode.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerReport {
+    /// θ reached θd within the controller's alignment tolerance.
+    pub aligned: bool,
+    /// The target is outside the reachable workspace.
+    pub unreachable: bool,
+    /// A branch point of the inverse kinematics is ahead.
+    pub branch_ahead: bool,
+    /// A cylinder is near its end stop.
+    pub near_end_stop: bool,
+    /// Tracking errors of the servo loops.
+    pub loop_errors: LoopErrors,
+    /// Pile orientation error θd − θ, rad.
+    pub orientation_error_rad: f64,
+}
+
+/// CAN interface health, as counted by the daemon's bus adapter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct BusInput {
+    /// The interface is up (not down, not bus-off).
+    pub up: bool,
+    /// Number of down (or bus-off) events since the daemon started; an increase between two
+    /// cycles catches a down-and-back-up the cycle did not see.
+    pub down_events_total: u64,
+    /// CAN error frames received since start.
+    pub error_frames_total: u64,
+    /// Received frames that failed decoding (length, checksum, range) since start.
+    pub decode_errors_total: u64,
+}
+
+/// Everything the supervisor looks at in one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SupervisorInput {
+    /// The cycle's time, µs on the daemon's monotonic clock.
+    pub now_us: u64,
+    /// The operator joystick.
+    pub joystick: JoystickInput,
+    /// Mode requested by the operator panel; `None` uses the configured default.
+    pub mode_request: Option<EngageMode>,
+    /// Joint inclinometers (boom, arm, piler).
+    pub inclinometers: PerJoint<SensorInput>,
+    /// Cylinder stroke sensors (boom, arm, tilt).
+    pub strokes: PerJoint<StrokeInput>,
+    /// Valve driver status.
+    pub valve_driver: ValveDriverInput,
+    /// |angle from inclinometer − angle from stroke| per joint, rad (computed by the daemon).
+    pub plausibility_rad: PerJoint<f64>,
+    /// The controller's report of the previous cycle.
+    pub controller: ControllerReport,
+    /// Bus health.
+    pub bus: BusInput,
+    /// Control-cycle deadline overruns since start.
+    pub cycle_overruns_total: u64,
+}
+
+/// Why the mode changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Cause {
+    /// Enable pressed with levers neutral and no fault.
+    Engaged,
+    /// The controller reported θ aligned.
+    Aligned,
+    /// Enable released (or no longer valid).
+    EnableReleased,
+    /// A lever the running mode does not use moved out of neutral.
+    ManualOverride,
+    /// The mode request changed.
+    ModeRequestChanged,
+    /// A fault became active; the most severe of those raised this cycle.
+    FaultDetected(Fault),
+    /// Enable released and no fault active any more.
+    FaultsCleared,
+}
+
+impl Cause {
+    /// Short description for logs.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Engaged => "engaged",
+            Self::Aligned => "aligned",
+            Self::EnableReleased => "enable released",
+            Self::ManualOverride => "manual override",
+            Self::ModeRequestChanged => "mode request changed",
+            Self::FaultDetected(f) => f.name(),
+            Self::FaultsCleared => "faults cleared",
+        }
+    }
+}
+
+/// A mode transition, reported in the one cycle it happens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ModeChange {
+    /// Mode before.
+    pub from: Mode,
+    /// Mode after.
+    pub to: Mode,
+    /// Why.
+    pub cause: Cause,
+}
+
+/// The supervisor's decision for one cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisorOutput {
+    /// Mode for the control law.
+    pub mode: Mode,
+    /// The mode the current or next engagement leads to after alignment.
+    pub target: EngageMode,
+    /// `false` ⇒ the daemon must write zero currents this cycle.
+    pub valves_enabled: bool,
+    /// Allowed feed rate ḋ, m/s, within the configured limits; 0 unless in [`Mode::Feed`].
+    pub feed_rate_m_per_s: f64,
+    /// Allowed manual boom command, −1..1 after the dead zone; 0 unless in
+    /// [`Mode::SemiAuto`].
+    pub boom_command: f64,
+    /// An enable press would be accepted as an engagement (enable seen released since the
+    /// last engagement). For the operator status line.
+    pub armed: bool,
+    /// Active faults.
+    pub faults: FaultSet,
+    /// The most severe active fault: the DTC DM1 reports.
+    pub dm1: Option<Fault>,
+    /// The mode change of this cycle, if any.
+    pub mode_change: Option<ModeChange>,
+    /// Faults that became active this cycle.
+    pub faults_raised: FaultSet,
+    /// Faults that stopped being active this cycle.
+    pub faults_cleared: FaultSet,
+}

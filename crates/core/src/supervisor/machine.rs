@@ -1,0 +1,340 @@
+//! The [`Supervisor`] state machine: detection of this cycle's conditions, latching,
+//! and the mode transitions of the module's rules.
+
+use crate::fault::{Fault, FaultSet};
+
+use super::config::SupervisorConfig;
+use super::detect::{
+    Debounce, FreezeTracker, INCLINOMETER_FAULTS, LeakyBucket, PLAUSIBILITY_FAULTS, STROKE_FAULTS,
+    lever_unit, timeout_us,
+};
+use super::io::*;
+use crate::validate::ConfigError;
+
+/// The safety supervisor. Create with [`Supervisor::new`], call [`Supervisor::step`] once per
+/// cycle.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    config: SupervisorConfig,
+    mode: Mode,
+    target: EngageMode,
+    armed: bool,
+    start_us: Option<u64>,
+    last_now_us: Option<u64>,
+    active: FaultSet,
+    latched: FaultSet,
+    align_start_us: u64,
+    freeze: PerJoint<FreezeTracker>,
+    plausibility: PerJoint<Debounce>,
+    bus_down_events: u64,
+    bus_errors: LeakyBucket,
+    decode_errors: LeakyBucket,
+    overruns: LeakyBucket,
+}
+
+impl Supervisor {
+    /// A supervisor in [`Mode::Standby`], not armed (enable must be seen released first).
+    pub fn new(config: SupervisorConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        Ok(Self {
+            target: config.default_mode,
+            config,
+            mode: Mode::Standby,
+            armed: false,
+            start_us: None,
+            last_now_us: None,
+            active: FaultSet::EMPTY,
+            latched: FaultSet::EMPTY,
+            align_start_us: 0,
+            freeze: PerJoint::default(),
+            plausibility: PerJoint::default(),
+            bus_down_events: 0,
+            bus_errors: LeakyBucket::default(),
+            decode_errors: LeakyBucket::default(),
+            overruns: LeakyBucket::default(),
+        })
+    }
+
+    /// The current mode (the last output's).
+    #[must_use]
+    pub const fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The configuration in use.
+    #[must_use]
+    pub const fn config(&self) -> &SupervisorConfig {
+        &self.config
+    }
+
+    /// Conditions present in this cycle's input (everything but the engagement check).
+    fn detect(&mut self, input: &SupervisorInput) -> FaultSet {
+        let c = &self.config;
+        let now = input.now_us;
+        let dt_s = self
+            .last_now_us
+            .map_or(0.0, |t| now.saturating_sub(t) as f64 * 1e-6);
+        let mut f = FaultSet::EMPTY;
+        let mut invalid = false;
+
+        // Sensors. Before its first frame a sensor counts as last heard at the supervisor's
+        // start, so it has one timeout to appear.
+        let start_us = self.start_us;
+        let age_us = move |rx: Option<u64>| now.saturating_sub(rx.or(start_us).unwrap_or(now));
+        let incl_to = timeout_us(c.inclinometer_period_ms, c.sensor_timeout_periods);
+        for (s, (timeout, error)) in input
+            .inclinometers
+            .as_array()
+            .into_iter()
+            .zip(INCLINOMETER_FAULTS)
+        {
+            f.set_if(timeout, age_us(s.last_rx_us) > incl_to);
+            if s.last_rx_us.is_some() {
+                f.set_if(error, !s.status_ok);
+                invalid |= !s.value.is_finite();
+            }
+        }
+        let stroke_to = timeout_us(c.stroke_period_ms, c.sensor_timeout_periods);
+        for ((s, tracker), (timeout, error, frozen)) in input
+            .strokes
+            .as_array()
+            .into_iter()
+            .zip(self.freeze.each_mut())
+            .zip(STROKE_FAULTS)
+        {
+            f.set_if(timeout, age_us(s.sensor.last_rx_us) > stroke_to);
+            f.set_if(frozen, tracker.update(s, c.stroke_freeze_cycles));
+            if s.sensor.last_rx_us.is_some() {
+                f.set_if(error, !s.sensor.status_ok);
+                invalid |= !s.sensor.value.is_finite();
+            }
+        }
+
+        // Joystick.
+        let js = &input.joystick;
+        let js_to = timeout_us(c.joystick_period_ms, c.joystick_timeout_periods);
+        f.set_if(Fault::JoystickTimeout, age_us(js.last_rx_us) > js_to);
+        if js.last_rx_us.is_some() {
+            f.set_if(
+                Fault::JoystickInvalid,
+                matches!(js.enable, ButtonState::Error | ButtonState::NotAvailable),
+            );
+            invalid |= !js.feed.position.is_finite() || !js.boom.position.is_finite();
+        }
+
+        // Valve driver.
+        let vd = &input.valve_driver;
+        let vd_to = timeout_us(c.valve_status_period_ms, c.sensor_timeout_periods);
+        f.set_if(Fault::ValveDriverTimeout, age_us(vd.last_rx_us) > vd_to);
+        if vd.last_rx_us.is_some() {
+            f.set_if(Fault::ValveDriverFault, vd.faulted);
+        }
+
+        // Plausibility, debounced both ways; NaN is invalid at once.
+        let tol = c.plausibility_tolerance_rad;
+        let n = c.plausibility_persistence_cycles;
+        for ((d, deb), fault) in input
+            .plausibility_rad
+            .as_array()
+            .into_iter()
+            .zip(self.plausibility.each_mut())
+            .zip(PLAUSIBILITY_FAULTS)
+        {
+            invalid |= !d.is_finite();
+            // A NaN counts as beyond tolerance so the debounce never reads it as good.
+            let bad = d.is_nan() || d.abs() > tol;
+            f.set_if(fault, deb.update(bad, n));
+        }
+
+        // Controller report: NaN is always invalid; the flags count only when the previous
+        // cycle let the controller drive, the tracking bounds only once aligned.
+        let r = &input.controller;
+        let (loop_errs, loop_max) = match r.loop_errors {
+            LoopErrors::AngularRad(e) => (e, c.joint_error_max_rad),
+            LoopErrors::ActuatorM(e) => (e, c.cylinder_error_max_m),
+        };
+        let loops = loop_errs.as_array();
+        invalid |= !r.orientation_error_rad.is_finite() || loops.iter().any(|e| !e.is_finite());
+        if self.mode.valves_enabled() {
+            f.set_if(Fault::TargetUnreachable, r.unreachable);
+            f.set_if(Fault::BranchPointAhead, r.branch_ahead);
+            f.set_if(Fault::NearEndStop, r.near_end_stop);
+        }
+        if matches!(self.mode, Mode::Feed | Mode::SemiAuto) {
+            f.set_if(
+                Fault::TrackingError,
+                loops.iter().any(|e| e.abs() > loop_max),
+            );
+            f.set_if(
+                Fault::OrientationError,
+                r.orientation_error_rad.abs() > c.orientation_error_max_rad,
+            );
+        }
+        if self.mode == Mode::Align {
+            let align_us = now.saturating_sub(self.align_start_us) as f64 * 1e-6;
+            f.set_if(Fault::AlignTimeout, align_us > c.align_timeout_s);
+        }
+
+        // Bus and cycle health.
+        let b = &input.bus;
+        let went_down = b.down_events_total > self.bus_down_events;
+        self.bus_down_events = b.down_events_total;
+        f.set_if(Fault::BusDown, !b.up || went_down);
+        let bus_err = self.bus_errors.update(
+            b.error_frames_total,
+            dt_s,
+            c.bus_errors_max_per_s,
+            c.bus_errors_burst,
+        );
+        f.set_if(Fault::BusErrorRate, bus_err);
+        let dec_err = self.decode_errors.update(
+            b.decode_errors_total,
+            dt_s,
+            c.decode_errors_max_per_s,
+            c.decode_errors_burst,
+        );
+        f.set_if(Fault::DecodeErrorRate, dec_err);
+        let overrun = self.overruns.update(
+            input.cycle_overruns_total,
+            dt_s,
+            c.cycle_overruns_max_per_s,
+            c.cycle_overruns_burst,
+        );
+        f.set_if(Fault::CycleOverrun, overrun);
+
+        f.set_if(Fault::InvalidMeasurement, invalid);
+        f
+    }
+
+    /// Runs one supervision cycle. Call once per control cycle, before the control law.
+    pub fn step(&mut self, input: &SupervisorInput) -> SupervisorOutput {
+        if self.start_us.is_none() {
+            self.start_us = Some(input.now_us);
+        }
+        let mut present = self.detect(input);
+        self.last_now_us = Some(input.now_us);
+
+        let c = &self.config;
+        let js = &input.joystick;
+        let js_fresh = !present.contains(Fault::JoystickTimeout) && js.last_rx_us.is_some();
+        let pressed = js_fresh && js.enable == ButtonState::Pressed;
+        let released = js_fresh && js.enable == ButtonState::Released;
+        let dz = c.lever_dead_zone;
+        let is_neutral = |l: &LeverInput| l.neutral && l.position.abs() <= dz;
+        let feed_neutral = is_neutral(&js.feed);
+        let boom_neutral = is_neutral(&js.boom);
+        let request = input.mode_request.unwrap_or(c.default_mode);
+
+        // Engagement check: a press with a lever out of neutral is a (latching) fault.
+        let idle = matches!(self.mode, Mode::Standby | Mode::Hold);
+        let press_edge = pressed && self.armed;
+        if idle && press_edge && !(feed_neutral && boom_neutral) {
+            present.insert(Fault::NotNeutralAtEngagement);
+            self.armed = false;
+        }
+
+        // Latching faults stay until their condition is gone and enable is released.
+        self.latched = self
+            .latched
+            .union(present.intersection(FaultSet::latching()));
+        if released {
+            self.latched = self.latched.intersection(present);
+        }
+        let prev_active = self.active;
+        self.active = present.union(self.latched);
+        let raised = self.active.difference(prev_active);
+        let cleared = prev_active.difference(self.active);
+
+        if released {
+            self.armed = true;
+        }
+
+        // The lever the running mode does not use.
+        let foreign_lever_neutral = match self.target {
+            EngageMode::Assisted => boom_neutral,
+            EngageMode::SemiAuto => feed_neutral,
+        };
+
+        let from = self.mode;
+        let next: Option<(Mode, Cause)> = if let Some(worst) = self.active.most_severe() {
+            let cause = Cause::FaultDetected(raised.most_severe().unwrap_or(worst));
+            (from != Mode::Fault).then_some((Mode::Fault, cause))
+        } else {
+            match from {
+                Mode::Fault => released.then_some((Mode::Standby, Cause::FaultsCleared)),
+                // A different mode is a fresh start, not a resumption of the held pile line.
+                Mode::Hold if request != self.target => {
+                    Some((Mode::Standby, Cause::ModeRequestChanged))
+                }
+                // Levers are neutral here: otherwise a fault was raised above.
+                Mode::Standby | Mode::Hold => {
+                    (self.armed && pressed).then_some((Mode::Align, Cause::Engaged))
+                }
+                Mode::Align | Mode::Feed | Mode::SemiAuto => {
+                    if !pressed {
+                        Some((Mode::Hold, Cause::EnableReleased))
+                    } else if request != self.target {
+                        Some((Mode::Hold, Cause::ModeRequestChanged))
+                    } else if !foreign_lever_neutral {
+                        Some((Mode::Hold, Cause::ManualOverride))
+                    } else if from == Mode::Align && input.controller.aligned {
+                        let to = match self.target {
+                            EngageMode::Assisted => Mode::Feed,
+                            EngageMode::SemiAuto => Mode::SemiAuto,
+                        };
+                        Some((to, Cause::Aligned))
+                    } else {
+                        None
+                    }
+                }
+            }
+        };
+
+        let mut mode_change = None;
+        if let Some((to, cause)) = next {
+            if to == Mode::Align {
+                self.armed = false;
+                self.align_start_us = input.now_us;
+                self.target = request;
+            }
+            self.mode = to;
+            mode_change = Some(ModeChange { from, to, cause });
+        }
+        if matches!(self.mode, Mode::Standby | Mode::Fault) {
+            // Idle: the next engagement takes whatever is requested then.
+            self.target = request;
+        }
+
+        let c = &self.config;
+        let feed_rate_m_per_s = if self.mode == Mode::Feed {
+            let u = lever_unit(js.feed.position, c.lever_dead_zone);
+            let v = if u >= 0.0 {
+                u * c.feed_rate_max_m_per_s
+            } else {
+                -u * c.feed_rate_min_m_per_s
+            };
+            v.clamp(c.feed_rate_min_m_per_s, c.feed_rate_max_m_per_s)
+        } else {
+            0.0
+        };
+        let boom_command = if self.mode == Mode::SemiAuto {
+            lever_unit(js.boom.position, c.lever_dead_zone)
+        } else {
+            0.0
+        };
+
+        SupervisorOutput {
+            mode: self.mode,
+            target: self.target,
+            valves_enabled: self.mode.valves_enabled(),
+            feed_rate_m_per_s,
+            boom_command,
+            armed: self.armed,
+            faults: self.active,
+            dm1: self.active.most_severe(),
+            mode_change,
+            faults_raised: raised,
+            faults_cleared: cleared,
+        }
+    }
+}
