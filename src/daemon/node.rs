@@ -20,9 +20,7 @@ use crate::core::supervisor::{
     self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint, SensorInput,
     StrokeInput, Supervisor, SupervisorInput, SupervisorOutput, ValveDriverInput,
 };
-use crate::core::{
-    self as control, ControlInput, ControlOutput, Controller, Measurement, Reachability, Setpoints,
-};
+use crate::core::{ControlInput, ControlOutput, Controller, Measurement, Reachability, Setpoints};
 
 use super::config::{DaemonConfig, SensorCal};
 
@@ -301,13 +299,7 @@ impl DaemonNode {
         let sup_input = self.supervisor_input(now_us, &measurement);
         let sup = self.supervisor.step(&sup_input);
 
-        let mode = match sup.mode {
-            supervisor::Mode::Standby => control::Mode::Standby,
-            supervisor::Mode::Hold | supervisor::Mode::Fault => control::Mode::Hold,
-            supervisor::Mode::Align => control::Mode::Align,
-            supervisor::Mode::Feed => control::Mode::Feed,
-            supervisor::Mode::SemiAuto => control::Mode::SemiAuto,
-        };
+        let mode = sup.mode.control_mode();
         let depth = (self.last_control.d_m - self.last_control.d_i_m).max(0.0);
         let control_input = ControlInput {
             mode,

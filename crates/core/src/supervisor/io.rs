@@ -30,6 +30,21 @@ impl Mode {
         matches!(self, Self::Align | Self::Feed | Self::SemiAuto)
     }
 
+    /// The mode the control law runs in for this supervisor mode: the one mapping between
+    /// the supervisor's and the controller's modes (Fault runs the law's Hold, at zero
+    /// current). The daemon's DBC `DaemonMode` is the supervisor's mode one to one.
+    #[must_use]
+    pub const fn control_mode(self) -> crate::controller::Mode {
+        use crate::controller::Mode as Law;
+        match self {
+            Self::Standby => Law::Standby,
+            Self::Hold | Self::Fault => Law::Hold,
+            Self::Align => Law::Align,
+            Self::Feed => Law::Feed,
+            Self::SemiAuto => Law::SemiAuto,
+        }
+    }
+
     /// Short name for logs and systemd `STATUS=`.
     #[must_use]
     pub const fn name(self) -> &'static str {
