@@ -33,6 +33,7 @@ struct Machine {
     counters: [u8; 4],
     joystick: JoystickState,
     silent: Option<usize>,
+    valve_state: DriverState,
 }
 
 impl Machine {
@@ -65,6 +66,7 @@ impl Machine {
                 enable: Button::Released,
             },
             silent: None,
+            valve_state: DriverState::Active,
         }
     }
 
@@ -110,7 +112,7 @@ impl Machine {
         self.counters[3] = (self.counters[3] + 1) % 16;
         messages.push(Message::ValveStatus(ValveStatus {
             measured_ma: [0.0; 3],
-            state: DriverState::Active,
+            state: self.valve_state,
             reason: ReasonCode::None,
             counter: self.counters[3],
         }));
@@ -355,6 +357,168 @@ fn a_repeated_stroke_counter_is_a_frozen_sensor() {
     assert!(
         faulted,
         "a stroke sensor with a stuck counter must stop the machine"
+    );
+}
+
+/// Engaged rig whose valves are driving, for the fault cases below.
+fn driving_rig() -> Rig {
+    let mut rig = Rig::new();
+    rig.engage();
+    let r = rig.steps(3);
+    assert!(r.supervisor.valves_enabled);
+    rig
+}
+
+#[test]
+fn bus_off_and_error_passive_error_frames_zero_the_current_and_latch() {
+    use sheetpiler::bus::error_frame::*;
+    use sheetpiler::core::fault::Fault;
+    for (fault, can_id, ctrl) in [
+        (Fault::BusOff, CAN_ERR_FLAG | CAN_ERR_BUSOFF, 0),
+        (
+            Fault::BusErrorPassive,
+            CAN_ERR_FLAG | CAN_ERR_CRTL | CAN_ERR_CNT,
+            CAN_ERR_CRTL_TX_PASSIVE,
+        ),
+    ] {
+        let mut rig = driving_rig();
+        // The kernel's layout, as a SocketCAN socket with the error mask receives it.
+        let mut data = [0u8; 8];
+        data[1] = ctrl;
+        let error = ErrorFrame::from_kernel(can_id, &data).unwrap();
+        rig.node.on_error_frame(&error);
+        let r = rig.step();
+        assert!(is_zero(&valve_command(&r)), "{fault:?}");
+        assert!(r.supervisor.faults.contains(fault), "{fault:?}");
+        assert_eq!(rig.node.rx_stats().error_frames.total, 1);
+        // The controller recovers (restart / active again), but the fault is latched until
+        // enable is released.
+        let active = ErrorFrame::from_kernel(CAN_ERR_FLAG | CAN_ERR_RESTARTED, &[0; 8]).unwrap();
+        rig.node.on_error_frame(&active);
+        let r = rig.steps(5);
+        assert!(is_zero(&valve_command(&r)));
+        assert!(r.supervisor.faults.contains(fault), "{fault:?} must latch");
+        rig.machine.joystick.enable = Button::Released;
+        let r = rig.step();
+        assert!(
+            !r.supervisor.faults.contains(fault),
+            "{fault:?} clears on release"
+        );
+    }
+}
+
+#[test]
+fn protocol_error_frames_feed_the_bus_error_rate() {
+    use sheetpiler::bus::error_frame::*;
+    use sheetpiler::core::fault::Fault;
+    let mut rig = driving_rig();
+    let prot =
+        ErrorFrame::from_kernel(CAN_ERR_FLAG | CAN_ERR_PROT | CAN_ERR_BUSERROR, &[0; 8]).unwrap();
+    let mut faulted = false;
+    for _ in 0..20 {
+        rig.node.on_error_frame(&prot);
+        let r = rig.step();
+        if r.supervisor.faults.contains(Fault::BusErrorRate) {
+            assert!(is_zero(&valve_command(&r)));
+            faulted = true;
+            break;
+        }
+    }
+    assert!(faulted, "error frames must reach bus_error_rate");
+    assert_eq!(rig.node.rx_stats().error_frames.protocol, 11);
+}
+
+#[test]
+fn a_finite_but_impossible_reading_zeroes_the_current_in_that_cycle() {
+    use sheetpiler::core::fault::Fault;
+    // An inclinometer reading 200° (inside the DBC's range, outside any boom posture), and a
+    // stroke reading far beyond the cylinder's stroke.
+    for case in 0..2 {
+        let mut rig = driving_rig();
+        rig.now_us += PERIOD_US;
+        let mut frames = rig.machine.frames();
+        let msg = if case == 0 {
+            Message::Inclination(
+                Link::Boom,
+                Inclination {
+                    pitch_deg: 200.0,
+                    roll_deg: 0.0,
+                    pitch_compensation: 1,
+                    pitch_fom: FigureOfMerit::FullyFunctional,
+                    roll_fom: FigureOfMerit::FullyFunctional,
+                    latency_ms: 1.0,
+                },
+            )
+        } else {
+            Message::Stroke(
+                Cylinder::Arm,
+                Stroke {
+                    position_mm: 1999.0,
+                    speed_mm_per_s: 0.0,
+                    status: StrokeStatus::Ok,
+                    error_code: 0,
+                    counter: (rig.machine.counters[1] + 1) % 16,
+                },
+            )
+        };
+        rig.machine.counters[1] = (rig.machine.counters[1] + 1) % 16;
+        frames.push(can::encode(&msg, &rig.machine.addrs).unwrap());
+        for f in &frames {
+            rig.node.on_frame(f, rig.now_us);
+        }
+        let r = rig.node.cycle(rig.now_us, 0);
+        assert!(
+            is_zero(&valve_command(&r)),
+            "case {case}: {:?}",
+            valve_command(&r)
+        );
+        assert!(
+            r.supervisor.faults.contains(Fault::InvalidMeasurement),
+            "case {case}: {:?}",
+            r.supervisor.faults
+        );
+    }
+}
+
+#[test]
+fn a_valve_driver_reporting_timeout_is_a_fault() {
+    use sheetpiler::core::fault::Fault;
+    let mut rig = driving_rig();
+    rig.machine.valve_state = DriverState::Timeout;
+    let r = rig.step();
+    assert!(is_zero(&valve_command(&r)));
+    assert!(r.supervisor.faults.contains(Fault::ValveDriverFault));
+}
+
+#[test]
+fn a_frozen_stroke_counter_is_the_frozen_fault_not_a_decode_error() {
+    use sheetpiler::core::fault::Fault;
+    let mut rig = driving_rig();
+    // 3 s of frozen frames: the frozen fault, never decode_error_rate.
+    for i in 0..300 {
+        rig.machine.counters[0] = rig.machine.counters[0].wrapping_sub(1) % 16;
+        let r = rig.step();
+        assert!(
+            !r.supervisor.faults.contains(Fault::DecodeErrorRate),
+            "cycle {i}: {:?}",
+            r.supervisor.faults
+        );
+        if i >= 3 {
+            assert_eq!(r.supervisor.dm1, Some(Fault::BoomStrokeFrozen), "cycle {i}");
+        }
+    }
+    assert_eq!(rig.node.rx_stats().decode_errors, 0);
+    // The counter resumes: after a release the fault is gone and a new engagement drives.
+    rig.steps(5);
+    rig.machine.joystick.enable = Button::Released;
+    let r = rig.steps(5);
+    assert!(r.supervisor.faults.is_empty(), "{:?}", r.supervisor.faults);
+    rig.machine.joystick.enable = Button::Pressed;
+    let r = rig.steps(3);
+    assert!(
+        r.supervisor.valves_enabled,
+        "re-engagement refused: {:?}",
+        r.supervisor.faults
     );
 }
 

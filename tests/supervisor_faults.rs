@@ -102,6 +102,17 @@ fn injections() -> Vec<(Fault, Inject)> {
         (Fault::BusDown, |i| i.bus.up = false),
         (Fault::BusDown, |i| i.bus.down_events_total = 1),
         (Fault::BusErrorRate, |i| i.bus.error_frames_total = 11),
+        (Fault::BusOff, |i| i.bus.bus_off = true),
+        (Fault::BusErrorPassive, |i| i.bus.error_passive = true),
+        (Fault::ValveCommandNotEncoded, |i| {
+            i.valve_command_not_encoded = true;
+        }),
+        (Fault::InvalidMeasurement, |i| {
+            i.measurement_out_of_range = true
+        }),
+        (Fault::InvalidMeasurement, |i| {
+            i.controller.non_finite = true
+        }),
         (Fault::DecodeErrorRate, |i| i.bus.decode_errors_total = 11),
         (Fault::CycleOverrun, |i| i.cycle_overruns_total = 4),
         (Fault::InvalidMeasurement, |i| {

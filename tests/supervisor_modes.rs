@@ -376,16 +376,35 @@ fn invalid_config_is_refused_with_its_key() {
 }
 
 #[test]
-fn config_round_trips_through_toml_and_rejects_unknown_keys() {
+fn config_round_trips_through_toml_and_rejects_unknown_and_missing_keys() {
     let cfg = SupervisorConfig::default();
     cfg.validate().unwrap();
     let text = toml::to_string(&cfg).unwrap();
     let back: SupervisorConfig = toml::from_str(&text).unwrap();
     assert_eq!(back, cfg);
-    let partial: SupervisorConfig = toml::from_str("joystick_period_ms = 50").unwrap();
-    assert_eq!(partial.joystick_period_ms, 50);
-    assert_eq!(partial.stroke_period_ms, cfg.stroke_period_ms);
-    assert!(toml::from_str::<SupervisorConfig>("joystick_perod_ms = 50").is_err());
-    let mode: SupervisorConfig = toml::from_str("default_mode = \"semi_auto\"").unwrap();
+    // Every safety key is required: a file that omits one is refused, naming it.
+    let partial = toml::from_str::<SupervisorConfig>("joystick_period_ms = 50").unwrap_err();
+    assert!(partial.to_string().contains("missing field"), "{partial}");
+    for line in text.lines() {
+        let key = line.split(" =").next().unwrap();
+        let without: String = text
+            .lines()
+            .filter(|l| !l.starts_with(&format!("{key} =")))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let e = toml::from_str::<SupervisorConfig>(&without).unwrap_err();
+        assert!(e.to_string().contains(key), "omitting {key}: {e}");
+    }
+    assert!(
+        toml::from_str::<SupervisorConfig>(
+            &text.replace("joystick_period_ms", "joystick_perod_ms")
+        )
+        .is_err()
+    );
+    let mode: SupervisorConfig = toml::from_str(&text.replace(
+        "default_mode = \"assisted\"",
+        "default_mode = \"semi_auto\"",
+    ))
+    .unwrap();
     assert_eq!(mode.default_mode, EngageMode::SemiAuto);
 }

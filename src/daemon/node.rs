@@ -51,12 +51,19 @@ pub struct RxStats {
     /// Frames with an identifier outside the contract (filtered out by the kernel on
     /// SocketCAN; seen on the in-memory bus).
     pub foreign: u64,
-    /// Frames rejected because their rolling counter repeated or went backwards.
+    /// Frames rejected because their rolling counter went backwards or jumped.
     pub counter_errors: u64,
+    /// Stroke frames whose rolling counter repeated: a frozen sensor, judged by the
+    /// supervisor's freeze detection (not counted as decode errors).
+    pub counter_repeats: u64,
     /// Frames lost in transit, from gaps in rolling counters.
     pub counter_gaps: u64,
     /// Link-down events (reads or writes failing because the interface went down).
     pub bus_down_events: u64,
+    /// CAN error frames received, per class.
+    pub error_frames: ErrorCounts,
+    /// The CAN controller's state as its error frames last reported it.
+    pub can_state: CanState,
 }
 
 /// One cycle's result for the runtime.
@@ -110,8 +117,10 @@ pub struct DaemonNode {
     last_supervisor_enabled: bool,
     dm1_occurrences: u8,
     last_dm1: Option<supervisor_fault::Fault>,
+    valve_command_not_encoded: bool,
 }
 
+use crate::bus::{CanState, ErrorCounts, ErrorFrame};
 use crate::core::fault as supervisor_fault;
 
 /// The cycle runs the valve command and status every cycle, setpoints every second cycle and
@@ -144,6 +153,7 @@ impl DaemonNode {
             last_supervisor_enabled: false,
             dm1_occurrences: 0,
             last_dm1: None,
+            valve_command_not_encoded: false,
         })
     }
 
@@ -228,8 +238,9 @@ impl DaemonNode {
                     }
                     Err(can::CounterError::Repeated { .. }) => {
                         // A frozen sensor: the frame is fresh but says nothing new. Keep its
-                        // arrival (the sensor is alive) and let the supervisor judge the freeze.
-                        self.rx.counter_errors += 1;
+                        // arrival (the sensor is alive) and let the supervisor judge the freeze;
+                        // it is the frozen fault, not a decoding error.
+                        self.rx.counter_repeats += 1;
                         *advanced = false;
                         *slot = Some(Sample {
                             value,
@@ -277,6 +288,25 @@ impl DaemonNode {
         event
     }
 
+    /// Counts one CAN error frame per class and follows the controller state it reports
+    /// (bus-off and error-passive are faults in the next cycle; see [`RxStats::can_state`]).
+    pub fn on_error_frame(&mut self, error: &ErrorFrame) {
+        self.rx.error_frames.count(error);
+        if let Some(state) = error.state()
+            && state != self.rx.can_state
+        {
+            tracing::warn!(
+                from = self.rx.can_state.name(),
+                to = state.name(),
+                tx_errors = error.tx_errors,
+                rx_errors = error.rx_errors,
+                "CAN controller state changed"
+            );
+            self.rx.can_state = state;
+        }
+        tracing::debug!(class_bits = format_args!("{:#05X}", error.class_bits), counts = ?self.rx.error_frames, "CAN error frame");
+    }
+
     /// Records that the bus failed (the interface went down); the next cycle holds.
     pub fn on_bus_error(&mut self, error: &crate::bus::BusError) {
         if self.bus_up {
@@ -314,11 +344,13 @@ impl DaemonNode {
         self.last_control = control;
         self.last_supervisor_enabled = sup.valves_enabled;
 
-        let enabled = sup.valves_enabled && control.valve_ma.iter().all(|i| i.is_finite());
+        let enabled = sup.valves_enabled
+            && !control.non_finite
+            && control.valve_ma.iter().all(|i| i.is_finite());
         let commanded_ma = if enabled { control.valve_ma } else { [0.0; 3] };
 
         let mut frames = Vec::with_capacity(5);
-        frames.push(self.valve_frame(commanded_ma, enabled));
+        frames.extend(self.valve_frame(commanded_ma, enabled));
         self.log_events(&sup);
         frames.extend(self.status_frames(&sup, &control, enabled));
         if self.cycles.is_multiple_of(SETPOINTS_EVERY) {
@@ -349,30 +381,37 @@ impl DaemonNode {
     /// The frames that put the machine in its safe state: a zero-current, all-disabled valve
     /// command with the rolling counter advanced (so the driver accepts it).
     pub fn safe_state_frames(&mut self) -> Vec<Frame> {
-        vec![self.valve_frame([0.0; 3], false)]
+        self.valve_frame([0.0; 3], false).into_iter().collect()
     }
 
-    fn valve_frame(&mut self, current_ma: [f64; 3], enabled: bool) -> Frame {
+    /// The valve command frame. If it cannot be encoded, a zero-current command is sent
+    /// instead; if even that fails, nothing (the driver's command timeout zeroes its outputs).
+    /// Either way `valve_command_not_encoded` is raised in the next cycle: no path puts an
+    /// identifier on the bus that the DBC does not define.
+    fn valve_frame(&mut self, current_ma: [f64; 3], enabled: bool) -> Option<Frame> {
         let command = ValveCommand {
             current_ma,
             enabled: [enabled; 3],
             counter: self.valve_counter.next(),
         };
+        self.valve_command_not_encoded = false;
         match can::encode(&Message::ValveCommand(command), &self.config.addresses) {
-            Ok(frame) => frame,
+            Ok(frame) => Some(frame),
             Err(error) => {
-                // Only a current outside the DBC range could fail; send zero instead.
+                self.valve_command_not_encoded = true;
                 tracing::error!(%error, "valve command encoding failed; sending zero current");
                 let zero = ValveCommand {
                     current_ma: [0.0; 3],
                     enabled: [false; 3],
                     counter: command.counter,
                 };
-                can::encode(&Message::ValveCommand(zero), &self.config.addresses).unwrap_or(Frame {
-                    id: 0,
-                    len: 0,
-                    data: [0; 8],
-                })
+                match can::encode(&Message::ValveCommand(zero), &self.config.addresses) {
+                    Ok(frame) => Some(frame),
+                    Err(error) => {
+                        tracing::error!(%error, "zero valve command not encoded; sending nothing");
+                        None
+                    }
+                }
             }
         }
     }
@@ -583,11 +622,14 @@ impl DaemonNode {
                 last_rx_us: Some(s.at_us),
                 // A driver that dropped a bad command frame (checksum, counter) protects
                 // itself and says so; only its own fault state and coil faults stop us.
-                faulted: matches!(s.value.state, can::DriverState::Fault)
-                    || matches!(
-                        s.value.reason,
-                        can::ReasonCode::CoilOpen | can::ReasonCode::CoilShort
-                    ),
+                // A command timeout zeroed its outputs: the driver is not following us.
+                faulted: matches!(
+                    s.value.state,
+                    can::DriverState::Fault | can::DriverState::Timeout
+                ) || matches!(
+                    s.value.reason,
+                    can::ReasonCode::CoilOpen | can::ReasonCode::CoilShort
+                ),
                 reason_code: s.value.reason.raw(),
             },
             None => ValveDriverInput::default(),
@@ -614,6 +656,7 @@ impl DaemonNode {
                 }),
             },
             orientation_error_rad: c.errors[2].abs(),
+            non_finite: c.non_finite,
         };
         SupervisorInput {
             now_us,
@@ -640,10 +683,19 @@ impl DaemonNode {
             bus: BusInput {
                 up: self.bus_up,
                 down_events_total: self.rx.bus_down_events,
-                error_frames_total: 0,
+                error_frames_total: self.rx.error_frames.total,
+                bus_off: self.rx.can_state == CanState::BusOff,
+                error_passive: self.rx.can_state == CanState::ErrorPassive,
                 decode_errors_total: self.rx.decode_errors + self.rx.counter_errors,
             },
             cycle_overruns_total: self.overruns_total,
+            measurement_out_of_range: !supervisor::detect::measurement_in_range(
+                &self.config.controller,
+                m,
+                self.config.supervisor.range_margin_rad,
+                self.config.supervisor.range_margin_m,
+            ) && measurement_is_finite(m),
+            valve_command_not_encoded: self.valve_command_not_encoded,
         }
     }
 }

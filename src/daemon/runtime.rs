@@ -16,7 +16,7 @@ use tokio::time::{Instant, MissedTickBehavior};
 use super::config::CycleTrigger;
 use super::node::{DaemonNode, FrameEvent};
 use super::service::Notifier;
-use crate::bus::{Bus, BusError};
+use crate::bus::{Bus, BusError, Received};
 
 /// Why the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,8 +89,12 @@ pub async fn run<B: Bus>(
                 let now = Instant::now();
                 Some((now, now.saturating_duration_since(scheduled)))
             }
-            received = bus.recv() => match received {
-                Ok(frame) => {
+            received = bus.recv_any() => match received {
+                Ok(Received::Error(error)) => {
+                    node.on_error_frame(&error);
+                    None
+                }
+                Ok(Received::Frame(frame)) => {
                     // In lock-step the clock is the plant's: a frame belongs to the cycle the
                     // next SimSync closes, one period after the last one.
                     let stamp_us = match trigger {

@@ -53,6 +53,8 @@ pub fn healthy(now_us: u64) -> SupervisorInput {
             ..BusInput::default()
         },
         cycle_overruns_total: 0,
+        measurement_out_of_range: false,
+        valve_command_not_encoded: false,
     }
 }
 

@@ -3,10 +3,15 @@
 //! Everything above [`Bus`] is identical whether frames travel over SocketCAN
 //! ([`socketcan::SocketCanBus`]) or over the in-memory bus ([`memory::MemoryBus`]) that the
 //! in-process tests and the simulation mode share with the plant model. So what the in-process
-//! tests prove about the cycle holds on the real bus.
+//! tests prove about the cycle holds on the real bus. Besides data frames a bus delivers
+//! the controller's error frames ([`error_frame`], the kernel's layout) as
+//! [`Received::Error`], so bus-off and error-passive reach the daemon on both adapters.
 
+pub mod error_frame;
 pub mod memory;
 pub mod socketcan;
+
+pub use error_frame::{CanState, ErrorCounts, ErrorFrame};
 
 use sheetpiler_can::Frame;
 
@@ -54,14 +59,32 @@ const ENXIO: i32 = 6;
 const ENODEV: i32 = 19;
 const ENETDOWN: i32 = 100;
 
+/// What a bus endpoint received: a data frame of the contract, or a CAN error frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Received {
+    /// A 29-bit data frame.
+    Frame(Frame),
+    /// A CAN error frame (bus-off, error-passive, protocol errors, ...).
+    Error(ErrorFrame),
+}
+
 /// A CAN bus endpoint: receive any frame that passes the endpoint's filter, send frames.
 ///
 /// Implementations keep their own receive queue so that a reader that is briefly slow loses
 /// nothing; frames lost anyway show up as gaps in the senders' rolling counters.
 #[allow(async_fn_in_trait)]
 pub trait Bus {
-    /// Waits for the next received frame.
-    async fn recv(&mut self) -> Result<Frame, BusError>;
+    /// Waits for the next received data frame or error frame.
+    async fn recv_any(&mut self) -> Result<Received, BusError>;
+    /// Waits for the next received data frame, skipping error frames (for nodes that do not
+    /// judge the bus, such as the plant model).
+    async fn recv(&mut self) -> Result<Frame, BusError> {
+        loop {
+            if let Received::Frame(frame) = self.recv_any().await? {
+                return Ok(frame);
+            }
+        }
+    }
     /// Sends one frame (waits for room in the transmit queue, never drops silently).
     async fn send(&mut self, frame: &Frame) -> Result<(), BusError>;
 }

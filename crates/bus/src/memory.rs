@@ -21,11 +21,11 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use tokio::sync::mpsc;
 
-use super::{Bus, BusError};
+use super::{Bus, BusError, ErrorFrame, Received};
 use sheetpiler_can::Frame;
 
 /// The receive queues of the attached endpoints, each with its endpoint number.
-type Taps = Vec<(usize, mpsc::UnboundedSender<Frame>)>;
+type Taps = Vec<(usize, mpsc::UnboundedSender<Received>)>;
 
 /// The shared medium; create endpoints from it.
 #[derive(Clone, Default)]
@@ -54,10 +54,20 @@ impl MemoryBus {
         }
     }
 
+    /// Delivers a CAN error frame to every endpoint, as a controller reports a bus problem
+    /// to every socket with an error mask (tests inject bus-off, error-passive, ...).
+    pub fn inject_error(&self, error: &ErrorFrame) {
+        self.deliver(None, Received::Error(*error));
+    }
+
     fn broadcast(&self, from: usize, frame: &Frame) {
+        self.deliver(Some(from), Received::Frame(*frame));
+    }
+
+    fn deliver(&self, from: Option<usize>, item: Received) {
         let mut taps = self.taps.lock().unwrap_or_else(PoisonError::into_inner);
         // Endpoints that were dropped are forgotten, like a node unplugged from the bus.
-        taps.retain(|(id, tx)| *id == from || tx.send(*frame).is_ok());
+        taps.retain(|(id, tx)| Some(*id) == from || tx.send(item).is_ok());
     }
 }
 
@@ -65,13 +75,19 @@ impl MemoryBus {
 pub struct MemoryEndpoint {
     id: usize,
     bus: MemoryBus,
-    rx: mpsc::UnboundedReceiver<Frame>,
+    rx: mpsc::UnboundedReceiver<Received>,
 }
 
 impl MemoryEndpoint {
-    /// Returns a received frame if one is queued, without waiting.
+    /// Returns a received data frame if one is queued, without waiting (error frames
+    /// queued before it are skipped).
     pub fn try_recv(&mut self) -> Option<Frame> {
-        self.rx.try_recv().ok()
+        loop {
+            match self.rx.try_recv().ok()? {
+                Received::Frame(frame) => return Some(frame),
+                Received::Error(_) => {}
+            }
+        }
     }
 
     /// Sends without waiting (the in-memory bus never blocks).
@@ -81,7 +97,7 @@ impl MemoryEndpoint {
 }
 
 impl Bus for MemoryEndpoint {
-    async fn recv(&mut self) -> Result<Frame, BusError> {
+    async fn recv_any(&mut self) -> Result<Received, BusError> {
         self.rx.recv().await.ok_or(BusError::Closed)
     }
 

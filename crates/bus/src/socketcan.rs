@@ -3,12 +3,14 @@
 //! The socket is opened with kernel filters for exactly the identifiers the node consumes, so
 //! foreign traffic (a flood on a shared bus) never reaches user space, and with a large receive
 //! buffer so a briefly descheduled reader loses nothing. Frames the kernel drops anyway show
-//! up as gaps in the senders' rolling counters, which the daemon counts.
+//! up as gaps in the senders' rolling counters, which the daemon counts. The error mask is
+//! open for every class, so the controller's error frames (bus-off, error-passive, warning,
+//! protocol, ACK, lost arbitration, overflow, restarted) arrive as [`Received::Error`].
 
 use embedded_can::ExtendedId;
 use socketcan::{CanFilter, CanFrame, EmbeddedFrame, Frame as _, SocketOptions};
 
-use super::{Bus, BusError};
+use super::{Bus, BusError, ErrorFrame, Received, error_frame};
 use sheetpiler_can::Frame;
 
 /// Bits of `can_id` in the kernel's representation.
@@ -50,8 +52,10 @@ impl SocketCanBus {
                 .collect();
             socket.set_filters(&filters).map_err(open_err)?;
         }
-        // Error frames are not consumed by the cycle; link loss shows as an I/O error.
-        socket.set_error_filter_drop_all().map_err(open_err)?;
+        // Every error class: the daemon counts them and faults on bus-off and error-passive.
+        socket
+            .set_error_filter(error_frame::CAN_ERR_MASK)
+            .map_err(open_err)?;
         let rcvbuf = i32::try_from(rx_buffer_bytes).unwrap_or(i32::MAX);
         socket
             .set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUF, rcvbuf)
@@ -70,12 +74,18 @@ impl SocketCanBus {
     }
 }
 
-/// Converts a kernel frame to the plain frame type; remote, error and 11-bit frames are not
-/// part of the contract and give `None`.
-fn from_kernel(frame: &CanFrame) -> Option<Frame> {
+/// Converts a kernel frame to what the bus received; remote and 11-bit frames are not part
+/// of the contract and give `None`.
+fn from_kernel(frame: &CanFrame) -> Option<Received> {
     match frame {
         CanFrame::Data(data) if data.is_extended() => {
-            Frame::new(data.raw_id() & CAN_EFF_MASK, data.data()).ok()
+            Frame::new(data.raw_id() & CAN_EFF_MASK, data.data())
+                .ok()
+                .map(Received::Frame)
+        }
+        CanFrame::Error(error) => {
+            ErrorFrame::from_kernel(error.error_bits() | error_frame::CAN_ERR_FLAG, error.data())
+                .map(Received::Error)
         }
         _ => None,
     }
@@ -87,11 +97,11 @@ fn to_kernel(frame: &Frame) -> Option<CanFrame> {
 }
 
 impl Bus for SocketCanBus {
-    async fn recv(&mut self) -> Result<Frame, BusError> {
+    async fn recv_any(&mut self) -> Result<Received, BusError> {
         loop {
             let kernel = self.socket.read_frame().await.map_err(|e| self.io_err(e))?;
-            if let Some(frame) = from_kernel(&kernel) {
-                return Ok(frame);
+            if let Some(received) = from_kernel(&kernel) {
+                return Ok(received);
             }
         }
     }

@@ -158,6 +158,9 @@ pub struct ControlOutput {
     pub reach: Reachability,
     /// Feed-forward share of each channel's command, spool fraction in joint sense.
     pub feed_forward: [f64; 3],
+    /// A computed value was NaN or infinite and was replaced by zero above: the cycle's
+    /// output must not drive the valves, and the supervisor treats it as a fault.
+    pub non_finite: bool,
 }
 
 /// The line of a running stroke.
@@ -396,8 +399,33 @@ impl Controller {
         self.actuator.iter_mut().for_each(Pid::reset);
     }
 
-    /// Makes every output finite and every current within its limit.
+    /// Makes every output finite and every current within its limit; a non-finite value is
+    /// not hidden: [`ControlOutput::non_finite`] says one was replaced, so the daemon sends
+    /// zero current and the supervisor faults.
     fn sanitize(&self, out: &mut ControlOutput) {
+        let setpoints = match out.setpoints {
+            Setpoints::None => [0.0; 3],
+            Setpoints::Angular {
+                theta1_rad,
+                theta2_rad,
+                theta_rad,
+            } => [theta1_rad, theta2_rad, theta_rad],
+            Setpoints::Actuator { z_m, .. } => z_m,
+        };
+        out.non_finite = !out
+            .valve_ma
+            .iter()
+            .chain(&out.errors)
+            .chain(&out.feed_forward)
+            .chain(&setpoints)
+            .chain(&[
+                out.d_m,
+                out.d_dot_m_per_s,
+                out.s_i_m,
+                out.d_i_m,
+                out.lateral_m,
+            ])
+            .all(|x| x.is_finite());
         for (ma, valve) in out.valve_ma.iter_mut().zip(self.valves.iter()) {
             *ma = finite(*ma).clamp(-valve.limit_ma(), valve.limit_ma());
         }

@@ -117,6 +117,12 @@ pub enum Fault {
     AlignTimeout = 33,
     /// Enable was pressed while a lever was out of neutral.
     NotNeutralAtEngagement = 34,
+    /// The CAN controller reported bus-off (kernel error frame or CAN state).
+    BusOff = 35,
+    /// The CAN controller reported error-passive (kernel error frame or CAN state).
+    BusErrorPassive = 36,
+    /// The valve command could not be encoded; nothing or a zero command was sent.
+    ValveCommandNotEncoded = 37,
 }
 
 /// One row of the fault catalogue.
@@ -143,7 +149,7 @@ pub struct FaultInfo {
 
 impl Fault {
     /// Number of faults in the catalogue.
-    pub const COUNT: usize = 34;
+    pub const COUNT: usize = 37;
 
     /// The fault catalogue, in code order.
     pub const ALL: [FaultInfo; Self::COUNT] = [
@@ -181,6 +187,9 @@ impl Fault {
         Self::NearEndStop.info(),
         Self::AlignTimeout.info(),
         Self::NotNeutralAtEngagement.info(),
+        Self::BusOff.info(),
+        Self::BusErrorPassive.info(),
+        Self::ValveCommandNotEncoded.info(),
     ];
 
     /// The fault's catalogue row.
@@ -428,6 +437,27 @@ impl Fault {
                 "not_neutral_at_engagement",
                 "enable pressed with a lever out of neutral: release enable, centre the levers",
             ),
+            Self::BusOff => (
+                Fmi::NetworkDataError,
+                37,
+                true,
+                "bus_off",
+                "the CAN controller went bus-off",
+            ),
+            Self::BusErrorPassive => (
+                Fmi::NetworkDataError,
+                36,
+                true,
+                "bus_error_passive",
+                "the CAN controller went error-passive",
+            ),
+            Self::ValveCommandNotEncoded => (
+                Fmi::Erratic,
+                35,
+                true,
+                "valve_command_not_encoded",
+                "the valve command could not be encoded; a zero command or none was sent",
+            ),
         };
         let code = self as u8;
         FaultInfo {
@@ -626,7 +656,7 @@ mod tests {
             assert_eq!(Fault::from_code(info.code), Some(info.fault));
         }
         assert_eq!(Fault::from_code(0), None);
-        assert_eq!(Fault::from_code(35), None);
+        assert_eq!(Fault::from_code(Fault::COUNT as u8 + 1), None);
     }
 
     #[test]

@@ -7,7 +7,8 @@ use crate::validate::{ConfigError, check_f64, check_u32};
 
 /// Supervisor configuration (`[supervisor]` in the daemon config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// Every key is required: a file that omits a safety key is refused, never given a default.
+#[serde(deny_unknown_fields)]
 pub struct SupervisorConfig {
     /// Nominal transmit period of each inclinometer, ms.
     pub inclinometer_period_ms: u32,
@@ -29,6 +30,12 @@ pub struct SupervisorConfig {
     pub plausibility_tolerance_rad: f64,
     /// Consecutive cycles beyond (to raise) or within (to clear) the tolerance.
     pub plausibility_persistence_cycles: u32,
+    /// Margin around each joint's working range (`controller.joints.*.phi_*_deg`) outside
+    /// which an angle measurement is physically impossible: `invalid_measurement` at once, rad.
+    pub range_margin_rad: f64,
+    /// Margin around each cylinder's retracted..extended length outside which a stroke
+    /// measurement is physically impossible: `invalid_measurement` at once, m.
+    pub range_margin_m: f64,
     /// Largest allowed joint-angle loop error in assisted mode, rad.
     pub joint_error_max_rad: f64,
     /// Largest allowed cylinder-length loop error in semi-auto mode, m.
@@ -73,6 +80,10 @@ impl Default for SupervisorConfig {
             // stroke-to-angle transform.
             plausibility_tolerance_rad: 0.035,
             plausibility_persistence_cycles: 5,
+            // 10° and 5 cm: beyond sensor noise and a plant that differs from the config, far
+            // inside what a wrapped or corrupt reading gives.
+            range_margin_rad: 0.175,
+            range_margin_m: 0.05,
             joint_error_max_rad: 0.05,
             cylinder_error_max_m: 0.03,
             // A little above the 1 % verticality tolerance of EN 12063 (0.01 rad).
@@ -139,6 +150,8 @@ impl SupervisorConfig {
             0.5,
             true,
         )?;
+        check_f64("range_margin_rad", self.range_margin_rad, 0.0, 0.5, false)?;
+        check_f64("range_margin_m", self.range_margin_m, 0.0, 0.5, false)?;
         check_f64(
             "joint_error_max_rad",
             self.joint_error_max_rad,

@@ -151,10 +151,46 @@ pub fn plausibility_rad<'a>(
     }
 }
 
+/// Whether every measurement lies in its physical range: each relative joint angle from the
+/// inclinometers within the joint's working range widened by `margin_rad`, each cylinder
+/// length within retracted..retracted+stroke widened by `margin_m`. NaN is out of range. A
+/// finite but impossible value (a wrapped ±1e300, a negative length) never reaches the law.
+#[must_use]
+pub fn measurement_in_range(
+    cfg: &crate::ControllerConfig,
+    m: &crate::Measurement,
+    margin_rad: f64,
+    margin_m: f64,
+) -> bool {
+    let j = &cfg.joints;
+    let joints = [&j.boom, &j.arm, &j.tilt];
+    let relative = [
+        m.boom_angle_rad,
+        m.arm_angle_rad - m.boom_angle_rad,
+        m.piler_angle_rad - m.arm_angle_rad,
+    ];
+    joints
+        .iter()
+        .zip(relative)
+        .zip(m.cylinder_length_m)
+        .all(|((joint, phi_rad), z_m)| {
+            // Relative angles compare modulo a turn: the working range is given in one turn.
+            let phi = crate::geometry::wrap_angle_rad(phi_rad);
+            let lo = joint.phi_min_deg.to_radians() - margin_rad;
+            let hi = joint.phi_max_deg.to_radians() + margin_rad;
+            let c = &joint.cylinder;
+            let angle_ok = phi_rad.abs() < 100.0 && (lo..=hi).contains(&phi);
+            let length_ok =
+                (c.retracted_m - margin_m..=c.retracted_m + c.stroke_m + margin_m).contains(&z_m);
+            angle_ok && length_ok
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::supervisor::SensorInput;
+    use crate::{Controller, Joint};
 
     #[test]
     fn debounce_needs_n_consecutive_cycles_each_way() {
@@ -234,5 +270,30 @@ mod tests {
         assert_eq!(timeout_us(10, 3), 30_000);
         assert_eq!(timeout_us(20, 3), 60_000);
         assert_eq!(timeout_us(10_000, 100), 1_000_000_000);
+    }
+
+    #[test]
+    fn impossible_measurements_are_out_of_range() {
+        let cfg = crate::ControllerConfig::default();
+        let c = Controller::new(cfg.clone()).unwrap();
+        let phi: [f64; 3] = [35f64.to_radians(), -100f64.to_radians(), 66f64.to_radians()];
+        let z = [Joint::Boom, Joint::Arm, Joint::Tilt]
+            .map(|j| c.joint(j).length_m(phi[j.index()]).unwrap());
+        let good = crate::Measurement {
+            boom_angle_rad: phi[0],
+            arm_angle_rad: phi[0] + phi[1],
+            piler_angle_rad: phi[0] + phi[1] + phi[2],
+            cylinder_length_m: z,
+        };
+        assert!(measurement_in_range(&cfg, &good, 0.175, 0.05));
+        let mut huge = good;
+        huge.boom_angle_rad = 1e300;
+        assert!(!measurement_in_range(&cfg, &huge, 0.175, 0.05));
+        let mut negative = good;
+        negative.cylinder_length_m[1] = -0.5;
+        assert!(!measurement_in_range(&cfg, &negative, 0.175, 0.05));
+        let mut nan = good;
+        nan.piler_angle_rad = f64::NAN;
+        assert!(!measurement_in_range(&cfg, &nan, 0.175, 0.05));
     }
 }

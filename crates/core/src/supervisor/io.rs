@@ -217,6 +217,9 @@ pub struct ControllerReport {
     pub loop_errors: LoopErrors,
     /// Pile orientation error θd − θ, rad.
     pub orientation_error_rad: f64,
+    /// The controller computed a non-finite value (replaced by zero in its output): counts
+    /// as `invalid_measurement` when the previous cycle let the controller drive.
+    pub non_finite: bool,
 }
 
 /// CAN interface health, as counted by the daemon's bus adapter.
@@ -229,6 +232,10 @@ pub struct BusInput {
     pub down_events_total: u64,
     /// CAN error frames received since start.
     pub error_frames_total: u64,
+    /// The CAN controller's error frames last reported bus-off.
+    pub bus_off: bool,
+    /// The CAN controller's error frames last reported error-passive.
+    pub error_passive: bool,
     /// Received frames that failed decoding (length, checksum, range) since start.
     pub decode_errors_total: u64,
 }
@@ -256,6 +263,11 @@ pub struct SupervisorInput {
     pub bus: BusInput,
     /// Control-cycle deadline overruns since start.
     pub cycle_overruns_total: u64,
+    /// A measurement is finite but outside its physical range (see
+    /// [`super::detect::measurement_in_range`]): `invalid_measurement` in this cycle.
+    pub measurement_out_of_range: bool,
+    /// The previous cycle's valve command could not be encoded.
+    pub valve_command_not_encoded: bool,
 }
 
 /// Why the mode changed.

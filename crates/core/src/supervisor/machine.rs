@@ -156,6 +156,7 @@ impl Supervisor {
         let loops = loop_errs.as_array();
         invalid |= !r.orientation_error_rad.is_finite() || loops.iter().any(|e| !e.is_finite());
         if self.mode.valves_enabled() {
+            invalid |= r.non_finite;
             f.set_if(Fault::TargetUnreachable, r.unreachable);
             f.set_if(Fault::BranchPointAhead, r.branch_ahead);
             f.set_if(Fault::NearEndStop, r.near_end_stop);
@@ -180,6 +181,8 @@ impl Supervisor {
         let went_down = b.down_events_total > self.bus_down_events;
         self.bus_down_events = b.down_events_total;
         f.set_if(Fault::BusDown, !b.up || went_down);
+        f.set_if(Fault::BusOff, b.bus_off);
+        f.set_if(Fault::BusErrorPassive, b.error_passive);
         let bus_err = self.bus_errors.update(
             b.error_frames_total,
             dt_s,
@@ -202,7 +205,12 @@ impl Supervisor {
         );
         f.set_if(Fault::CycleOverrun, overrun);
 
+        invalid |= input.measurement_out_of_range;
         f.set_if(Fault::InvalidMeasurement, invalid);
+        f.set_if(
+            Fault::ValveCommandNotEncoded,
+            input.valve_command_not_encoded,
+        );
         f
     }
 
