@@ -57,11 +57,14 @@ pub enum Fault {
     DecodeErrorRate = 3,
     /// The control cycle overran its period more often than the configured rate.
     CycleOverrun = 4,
-    /// The valve driver reports a fault (its reason code is in its status frame).
+    /// The valve driver reports a fault or a command timeout (its reason code is in its
+    /// status frame).
     ValveDriverFault = 5,
     /// No valve driver status within its timeout.
     ValveDriverTimeout = 6,
-    /// A decoded input is NaN or infinite.
+    /// A decoded input is NaN, infinite or outside its physical range (joint working range,
+    /// cylinder length, plus the configured margins), or the controller computed a non-finite
+    /// value.
     InvalidMeasurement = 7,
     /// No boom inclinometer frame within its timeout.
     BoomInclinometerTimeout = 8,
@@ -204,7 +207,7 @@ impl Fault {
                 34,
                 false,
                 "invalid_measurement",
-                "a decoded input is NaN or infinite",
+                "an input is NaN, infinite or outside its physical range, or the controller computed a non-finite value",
             ),
             Self::BusDown => (
                 Fmi::ConditionExists,
@@ -218,7 +221,7 @@ impl Fault {
                 32,
                 false,
                 "valve_driver_fault",
-                "valve driver reports a fault (see its reason code)",
+                "valve driver reports a fault or a command timeout (see its reason code)",
             ),
             Self::ValveDriverTimeout => (
                 Fmi::AbnormalUpdateRate,
