@@ -193,3 +193,36 @@ fn check_config_accepts_the_default() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn rust_defaults_the_shipped_toml_and_the_dbc_agree_on_timing() {
+    use sheetpiler::core::supervisor::SupervisorConfig;
+    let shipped = DaemonConfig::embedded_default().unwrap();
+    assert_eq!(
+        shipped.supervisor,
+        SupervisorConfig::default(),
+        "config/sheetpilerd.toml [supervisor] and SupervisorConfig::default() disagree"
+    );
+    // The default passed the DBC check in embedded_default(); a period other than the DBC's
+    // cycle time, or a timeout looser than its SpRxTimeoutMs, is refused naming the key.
+    for (path, value) in [
+        ("supervisor.valve_status_period_ms", 100),
+        ("supervisor.inclinometer_period_ms", 20),
+        ("supervisor.sensor_timeout_periods", 4),
+        ("supervisor.joystick_timeout_periods", 4),
+    ] {
+        let e = DaemonConfig::from_toml(&with(path, toml::Value::Integer(value))).unwrap_err();
+        let key = if path.ends_with("timeout_periods") {
+            "supervisor."
+        } else {
+            path
+        };
+        assert!(e.to_string().contains(key), "{path} = {value}: {e}");
+    }
+    // Tightening is allowed.
+    DaemonConfig::from_toml(&with(
+        "supervisor.sensor_timeout_periods",
+        toml::Value::Integer(2),
+    ))
+    .unwrap();
+}

@@ -21,7 +21,7 @@ type Inject = fn(&mut SupervisorInput);
 /// Default timeouts, µs, as the config documents them (period × periods).
 const SENSOR_TIMEOUT_US: u64 = 3 * 10_000;
 const JOYSTICK_TIMEOUT_US: u64 = 3 * 20_000;
-const VALVE_TIMEOUT_US: u64 = 3 * 100_000;
+const VALVE_TIMEOUT_US: u64 = 3 * 10_000;
 
 fn ago(i: &SupervisorInput, us: u64) -> Option<u64> {
     Some(i.now_us - us)

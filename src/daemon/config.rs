@@ -266,6 +266,56 @@ impl DaemonConfig {
         self.supervisor
             .validate()
             .map_err(|e| e.within("supervisor"))?;
+        self.check_timing_against_the_dbc()?;
+        Ok(())
+    }
+
+    /// The DBC's `GenMsgCycleTime` and `SpRxTimeoutMs` are the one source of timing: each
+    /// input's configured period must be its DBC cycle time, and period × timeout periods
+    /// may only tighten the DBC's receive timeout.
+    fn check_timing_against_the_dbc(&self) -> Result<(), ConfigError> {
+        use crate::can::{self as c, spec};
+        use crate::core::validate::{ConfigError as Refused, check_u32};
+        let s = &self.supervisor;
+        for (key, period_ms, periods, msg) in [
+            (
+                "inclinometer_period_ms",
+                s.inclinometer_period_ms,
+                s.sensor_timeout_periods,
+                c::codec::incl_spec(c::Link::Boom),
+            ),
+            (
+                "stroke_period_ms",
+                s.stroke_period_ms,
+                s.sensor_timeout_periods,
+                c::codec::stroke_spec(c::Cylinder::Boom),
+            ),
+            (
+                "joystick_period_ms",
+                s.joystick_period_ms,
+                s.joystick_timeout_periods,
+                &spec::joystick::MESSAGE,
+            ),
+            (
+                "valve_status_period_ms",
+                s.valve_status_period_ms,
+                s.sensor_timeout_periods,
+                &spec::valve_status::MESSAGE,
+            ),
+        ] {
+            let key = format!("supervisor.{key}");
+            check_u32(&key, period_ms, msg.cycle_time_ms, msg.cycle_time_ms)?;
+            if msg.timeout_ms > 0 && period_ms.saturating_mul(periods) > msg.timeout_ms {
+                return Err(Refused::Inconsistent {
+                    key,
+                    reason: format!(
+                        "{period_ms} ms × {periods} timeout periods exceeds {}'s SpRxTimeoutMs of {} ms (dbc/sheetpiler.dbc); the config may only tighten it",
+                        msg.name, msg.timeout_ms
+                    ),
+                }
+                .into());
+            }
+        }
         Ok(())
     }
 }

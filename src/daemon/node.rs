@@ -123,10 +123,11 @@ pub struct DaemonNode {
 use crate::bus::{CanState, ErrorCounts, ErrorFrame};
 use crate::core::fault as supervisor_fault;
 
-/// The cycle runs the valve command and status every cycle, setpoints every second cycle and
-/// DM1 every hundredth (10 ms → 20 ms → 1 s, the DBC's GenMsgCycleTime).
-const SETPOINTS_EVERY: u64 = 2;
-const DM1_EVERY: u64 = 100;
+/// Every how many cycles a diagnostic message goes out: its DBC `GenMsgCycleTime` over the
+/// configured cycle period (at least every cycle), so the cadences follow the period.
+fn cycles_per_message(spec: &can::spec::MessageSpec, period_ms: u32) -> u64 {
+    u64::from((spec.cycle_time_ms / period_ms.max(1)).max(1))
+}
 
 impl DaemonNode {
     /// Builds the node from a validated configuration.
@@ -353,10 +354,17 @@ impl DaemonNode {
         frames.extend(self.valve_frame(commanded_ma, enabled));
         self.log_events(&sup);
         frames.extend(self.status_frames(&sup, &control, enabled));
-        if self.cycles.is_multiple_of(SETPOINTS_EVERY) {
+        let period_ms = self.config.cycle.period_ms;
+        if self.cycles.is_multiple_of(cycles_per_message(
+            &can::spec::daemon_setpoints::MESSAGE,
+            period_ms,
+        )) {
             frames.extend(self.setpoints_frame(&control));
         }
-        if self.cycles.is_multiple_of(DM1_EVERY) {
+        if self
+            .cycles
+            .is_multiple_of(cycles_per_message(&can::spec::dm1::MESSAGE, period_ms))
+        {
             frames.extend(self.dm1_frame(&sup));
         }
         self.cycles += 1;
@@ -753,5 +761,21 @@ fn reach_status(reach: &Reachability) -> ReachStatus {
         }
         Reachability::NearEndStop { .. } => ReachStatus::NearEndStop,
         Reachability::BranchPointAhead { .. } => ReachStatus::BranchPointAhead,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn diagnostic_cadences_follow_the_cycle_period() {
+        let setpoints = &can::spec::daemon_setpoints::MESSAGE;
+        let dm1 = &can::spec::dm1::MESSAGE;
+        assert_eq!(cycles_per_message(setpoints, 10), 2);
+        assert_eq!(cycles_per_message(dm1, 10), 100);
+        assert_eq!(cycles_per_message(setpoints, 20), 1);
+        assert_eq!(cycles_per_message(dm1, 20), 50);
+        assert_eq!(cycles_per_message(setpoints, 100), 1);
     }
 }

@@ -659,7 +659,7 @@ mod tests {
             assert_eq!(Fault::from_code(info.code), Some(info.fault));
         }
         assert_eq!(Fault::from_code(0), None);
-        assert_eq!(Fault::from_code(Fault::COUNT as u8 + 1), None);
+        assert_eq!(Fault::from_code(u8::try_from(Fault::COUNT + 1).unwrap()), None);
     }
 
     #[test]

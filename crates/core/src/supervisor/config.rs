@@ -44,7 +44,8 @@ pub struct SupervisorConfig {
     pub orientation_error_max_rad: f64,
     /// Longest allowed alignment, s.
     pub align_timeout_s: f64,
-    /// Feed rate at full forward lever, m/s (> 0).
+    /// Feed rate at full forward lever, m/s (> 0). Linear in the travel beyond the dead zone:
+    /// half the rate at `lever_dead_zone + (1 − lever_dead_zone) / 2` deflection.
     pub feed_rate_max_m_per_s: f64,
     /// Feed rate at full backward lever, m/s (≤ 0; 0 forbids backing out).
     pub feed_rate_min_m_per_s: f64,
@@ -72,7 +73,7 @@ impl Default for SupervisorConfig {
             inclinometer_period_ms: 10,
             stroke_period_ms: 10,
             joystick_period_ms: 20,
-            valve_status_period_ms: 100,
+            valve_status_period_ms: 10,
             sensor_timeout_periods: 3,
             joystick_timeout_periods: 3,
             stroke_freeze_cycles: 3,
