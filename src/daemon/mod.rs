@@ -146,7 +146,12 @@ async fn run_socketcan_loop(mut node: DaemonNode, options: RunOptions) -> Result
         frames_accepted = rx.accepted,
         decode_errors = rx.decode_errors,
         counter_errors = rx.counter_errors,
+        counter_repeats = rx.counter_repeats,
         counter_gaps = rx.counter_gaps,
+        error_frames = rx.error_frames.total,
+        bus_off = rx.error_frames.bus_off,
+        error_passive = rx.error_frames.error_passive,
+        can_state = rx.can_state.name(),
         "stopped; valves commanded to zero"
     );
     Ok(())

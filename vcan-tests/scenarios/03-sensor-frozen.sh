@@ -6,12 +6,15 @@
 # can see this fault: it must end in BoomPlausibility (code 25) in DaemonStatus and DM1, and
 # zero current. How long it takes depends on how fast the boom moves away from the frozen
 # angle (supervisor.plausibility_tolerance_rad, _persistence_cycles): the delay in cycles is
-# reported in fault.txt, and the stroke must not end before it (the full 51 s are run).
+# reported in fault.txt and bounded by MAX_DETECT_CYCLES (2.5 s: the reference run took 176
+# cycles; the bound leaves room for seed-to-seed boom speed), and the stroke must not end
+# before it (the full 51 s are run).
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
 
 FAULT_AT_S=20
 BOOM_PLAUSIBILITY=25
+MAX_DETECT_CYCLES=250
 
 make_daemon_config
 start_bus_log bus
@@ -23,6 +26,7 @@ stop_daemon
 stop_candump bus
 
 assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
-analyze fault "$(candump_log bus)" --from-cycle $((FAULT_AT_S * 100)) --code "$BOOM_PLAUSIBILITY" |
+analyze fault "$(candump_log bus)" --from-cycle $((FAULT_AT_S * 100)) --code "$BOOM_PLAUSIBILITY" \
+    --max-cycles "$MAX_DETECT_CYCLES" |
     tee "$SCENARIO_DIR/fault.txt" ||
     fail "the frozen boom inclinometer was not caught as BoomPlausibility with zero current (fault.txt)"

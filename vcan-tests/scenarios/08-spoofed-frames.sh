@@ -5,14 +5,15 @@
 # fault of its own, not the subject here):
 #   - an ArmStroke frame one byte short (wrong length)            -> decode error, ignored
 #   - an ArmStroke frame from source address 0x55 (wrong sender)  -> not for the daemon
-#   - the last ArmStroke frame seen, sent again (repeated counter) -> counter error, ignored
+#   - the last ArmStroke frame seen, sent again (repeated counter) -> counter repeat (what a
+#     frozen sensor looks like; not a decode error), ignored
 #   - the last ValveCmd seen with its checksum nibble changed     -> the plant's valve
 #     driver refuses it and reports ReasonCode ChecksumFault in ValveStatus; the daemon
 #     does not fault on that by design
 # None may be acted on: every cycle answered by one ValveCmd, and the ValveCmd frames
 # byte-identical to the nominal run (`sheetpilerd simulate`, same seed), and the plant's
 # driver obeyed exactly one command per cycle. The daemon's exit line must count them
-# (decode_errors, counter_errors).
+# (decode_errors, counter_repeats).
 #
 # Logs: raw-bus.log holds everything (not read by the DBC check); candump-contract.log is
 # raw-bus.log without exactly the injected frames that are outside the contract (the short
@@ -113,10 +114,10 @@ else
     check fail "ValveCmd frames differ from the nominal run: a spoofed frame was acted on (diff: < simulate, > vcan)"
 fi
 decode_errors="$(daemon_counter decode_errors)"
-counter_errors="$(daemon_counter counter_errors)"
-log "daemon exit line: decode_errors $decode_errors, counter_errors $counter_errors, counter_gaps $(daemon_counter counter_gaps), frames_accepted $(daemon_counter frames_accepted)"
+counter_repeats="$(daemon_counter counter_repeats)"
+log "daemon exit line: decode_errors $decode_errors, counter_repeats $counter_repeats, counter_gaps $(daemon_counter counter_gaps), frames_accepted $(daemon_counter frames_accepted)"
 check assert_ge "daemon decode errors (wrong-length frames sent: 2)" "$decode_errors" 2
-check assert_ge "daemon counter errors (replays sent: $replays)" "$counter_errors" "$replays"
+check assert_ge "daemon counter repeats (replays sent: $replays)" "$counter_repeats" "$replays"
 refused="$(sed -n 's/.*commands_refused: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
 check assert_ge "ValveCmd frames the plant's driver refused (bad checksum sent: ${#bad_checksum[@]})" "${refused:-0}" "${#bad_checksum[@]}"
 ((failures == 0)) || fail "$failures checks failed (see above)"
