@@ -10,11 +10,12 @@
 //!   [`joint::JointTransform`] type.
 //! - [`hydraulics`]: cylinder end stops and areas; the valve flow law (eqs 3, 4) inverted at
 //!   a nominal pressure drop and the coil current map (dead band, saturation, polarity).
+//! - [`per_joint`]: [`per_joint::PerJoint`], the one per-joint container.
 //! - [`pid`]: the discrete PID of eq 2 (filtered derivative, saturation, anti-windup,
 //!   bumpless engagement) and the depth gain schedule.
 //! - [`reach`]: the typed cycle status [`Reachability`] and the joint/sensor/command names.
-//! - [`controller`]: [`Controller::step`], both assisted laws (angular space: Align, Feed;
-//!   actuator space: SemiAuto), feed-forward and output limiting.
+//! - [`controller`]: [`Controller::step`]; `controller/` holds the angular-space law (Align,
+//!   Feed), the actuator-space law (SemiAuto), the feed-forward and the output guard.
 //! - [`fault`]: the fault catalogue (codes, J1939 SPN/FMI, severity) and the `FaultSet` bitset.
 //! - [`supervisor`]: the safety supervisor state machine.
 //!
@@ -27,6 +28,7 @@ pub mod fault;
 pub mod geometry;
 pub mod hydraulics;
 pub mod joint;
+pub mod per_joint;
 pub mod pid;
 pub mod reach;
 pub mod supervisor;

@@ -149,40 +149,7 @@ pub struct StrokeInput {
     pub counter_advanced: bool,
 }
 
-/// One value per joint: boom, arm, piler (the piler joint is driven by the tilt cylinder).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PerJoint<T> {
-    /// Boom (joint 1).
-    pub boom: T,
-    /// Arm (joint 2).
-    pub arm: T,
-    /// Piler tilt (joint 3).
-    pub piler: T,
-}
-
-impl<T> PerJoint<T> {
-    /// The same value for all joints.
-    pub const fn splat(v: T) -> Self
-    where
-        T: Copy,
-    {
-        Self {
-            boom: v,
-            arm: v,
-            piler: v,
-        }
-    }
-
-    /// The three values in joint order.
-    pub const fn as_array(&self) -> [&T; 3] {
-        [&self.boom, &self.arm, &self.piler]
-    }
-
-    /// The three values in joint order, mutable.
-    pub fn each_mut(&mut self) -> [&mut T; 3] {
-        [&mut self.boom, &mut self.arm, &mut self.piler]
-    }
-}
+pub use crate::per_joint::PerJoint;
 
 /// The valve driver's status frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -45,6 +45,11 @@
 //! `step` does not allocate; every output is finite and within the configured limits, and
 //! invalid inputs give zero currents with a typed [`Reachability`] finding.
 
+mod actuator;
+mod angular;
+mod feed_forward;
+mod guard;
+
 use nalgebra::Vector2;
 
 use crate::config::{ConfigError, ControllerConfig, GainPoint};
@@ -53,8 +58,8 @@ use crate::geometry::{
 };
 use crate::hydraulics::{Cylinder, Valve};
 use crate::joint::JointTransform;
-use crate::pid::{Pid, depth_gain_scale};
-use crate::reach::{Command, Joint, Reachability, Sensor, UnreachableReason};
+use crate::pid::Pid;
+use crate::reach::{Command, Joint, Reachability, UnreachableReason};
 
 /// What the controller is asked to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -221,11 +226,6 @@ pub struct Controller {
     align_settle_s: f64,
     max_dt_s: f64,
     state: State,
-}
-
-/// NaN/inf → 0.0, so no non-finite value leaves the core.
-fn finite(x: f64) -> f64 {
-    if x.is_finite() { x } else { 0.0 }
 }
 
 impl Controller {
@@ -396,41 +396,6 @@ impl Controller {
         self.actuator.iter_mut().for_each(Pid::reset);
     }
 
-    /// Makes every output finite and every current within its limit.
-    fn sanitize(&self, out: &mut ControlOutput) {
-        for (ma, valve) in out.valve_ma.iter_mut().zip(self.valves.iter()) {
-            *ma = finite(*ma).clamp(-valve.limit_ma(), valve.limit_ma());
-        }
-        for x in [
-            &mut out.d_m,
-            &mut out.d_dot_m_per_s,
-            &mut out.s_i_m,
-            &mut out.d_i_m,
-            &mut out.lateral_m,
-        ] {
-            *x = finite(*x);
-        }
-        out.errors = out.errors.map(finite);
-        out.feed_forward = out.feed_forward.map(finite);
-        out.setpoints = match out.setpoints {
-            Setpoints::None => Setpoints::None,
-            Setpoints::Angular {
-                theta1_rad,
-                theta2_rad,
-                theta_rad,
-            } => Setpoints::Angular {
-                theta1_rad: finite(theta1_rad),
-                theta2_rad: finite(theta2_rad),
-                theta_rad: finite(theta_rad),
-            },
-            Setpoints::Actuator { z_m, phi_rad } => Setpoints::Actuator {
-                z_m: z_m.map(finite),
-                phi_rad: phi_rad.map(finite),
-            },
-        };
-        out.reach = sanitize_reach(out.reach);
-    }
-
     /// Relative setpoint angles (φ1^d, φ2^d, φ3^d) of an angular-space target.
     fn relative_setpoints(a: AbsAngles, theta_d_rad: f64) -> [f64; 3] {
         let (phi1, phi2) = a.to_relative();
@@ -498,71 +463,6 @@ impl Controller {
         Ok((sol, reach))
     }
 
-    /// Feed-forward spool fractions (joint sense) for a target velocity along the line.
-    fn feed_forward(
-        &self,
-        sol: &LineSolution,
-        theta_d_rad: f64,
-        v_m_per_s: Vector2<f64>,
-    ) -> [f64; 3] {
-        let Ok((w1, w2)) = self.linkage.abs_rates_rad_per_s(sol.angles, v_m_per_s) else {
-            return [0.0; 3];
-        };
-        // θ1 = φ1, θ2 = −(φ1 + φ2), θ = φ1 + φ2 + φ3 held constant.
-        let phi_dot = [w1, -w2 - w1, w2];
-        let phi = Self::relative_setpoints(sol.angles, theta_d_rad);
-        let mut ff = [0.0; 3];
-        for (k, slot) in ff.iter_mut().enumerate() {
-            if let (Some(t), Some(c), Some(v), Some(&w), Some(&p)) = (
-                self.joints.get(k),
-                self.cylinders.get(k),
-                self.valves.get(k),
-                phi_dot.get(k),
-                phi.get(k),
-            ) {
-                let z_dot = t.dz_dphi_m_per_rad(p) * w;
-                let q = c.meter_in_flow_m3_per_s(z_dot);
-                *slot = finite(w.signum() * v.fraction_for_flow(q));
-            }
-        }
-        ff
-    }
-
-    /// Feed-forward of the actuator-space followers: the boom rate the operator's spool
-    /// command gives (valve flow law at the nominal drop, cylinder area, ∂z/∂φ1), carried to
-    /// the arm by dφ2^d/dφ1 (eq 7 differentiated) and to the tilt by eq 8 (θ constant), then
-    /// to cylinder speeds and spool fractions. Returns the arm and tilt shares in cylinder
-    /// (extend-positive) sense.
-    fn follower_feed_forward(
-        &self,
-        u_boom: f64,
-        phi1_rad: f64,
-        dphi2_dphi1: f64,
-        phi_d_rad: [f64; 2],
-    ) -> [f64; 2] {
-        let [j1, j2, j3] = &self.joints;
-        let [c1, c2, c3] = &self.cylinders;
-        let [v1, v2, v3] = &self.valves;
-        let extend = u_boom * j1.extend_sign() > 0.0;
-        let z1_dot = c1.speed_for_flow_m_per_s(v1.flow_for_fraction_m3_per_s(u_boom), extend);
-        let dz1 = j1.dz_dphi_m_per_rad(phi1_rad);
-        if dz1.abs() < f64::EPSILON {
-            return [0.0; 2];
-        }
-        let phi1_dot = z1_dot / dz1;
-        let phi2_dot = dphi2_dphi1 * phi1_dot;
-        let phi3_dot = -phi1_dot - phi2_dot;
-        let [phi2_d, phi3_d] = phi_d_rad;
-        let share = |t: &JointTransform, c: &Cylinder, v: &Valve, phi: f64, w: f64| {
-            let z_dot = t.dz_dphi_m_per_rad(phi) * w;
-            finite(z_dot.signum() * v.fraction_for_flow(c.meter_in_flow_m3_per_s(z_dot)))
-        };
-        [
-            share(j2, c2, v2, phi2_d, phi2_dot),
-            share(j3, c3, v3, phi3_d, phi3_dot),
-        ]
-    }
-
     /// Alignment with hysteresis and settling: θ must stay within the tolerance for
     /// `settle_s` before it counts as aligned (an overshooting tilt has not arrived), and
     /// stays aligned until it leaves the wider hold tolerance. Returns (aligned, time within).
@@ -578,357 +478,12 @@ impl Controller {
             (false, 0.0)
         }
     }
-
-    fn step_angular(&mut self, input: &ControlInput, out: &mut ControlOutput) {
-        let m = &input.measurement;
-        for (value, which) in [
-            (m.boom_angle_rad, Sensor::BoomAngle),
-            (m.arm_angle_rad, Sensor::ArmAngle),
-            (m.piler_angle_rad, Sensor::PilerAngle),
-        ] {
-            if !value.is_finite() {
-                out.reach = Reachability::InvalidMeasurement { which };
-                return;
-            }
-        }
-        let measured = AbsAngles {
-            theta1_rad: wrap_angle_rad(m.boom_angle_rad),
-            theta2_rad: wrap_angle_rad(-m.arm_angle_rad),
-        };
-        let theta = wrap_angle_rad(m.piler_angle_rad);
-        let p_meas = self.linkage.boom_end_abs_m(measured);
-
-        let mut st = match self.state {
-            State::Angular(st) => st,
-            State::Idle | State::Actuator(_) => {
-                self.angular.iter_mut().for_each(Pid::reset);
-                self.actuator.iter_mut().for_each(Pid::reset);
-                AngularState {
-                    hold_p_m: p_meas,
-                    line: None,
-                    aligned: false,
-                    align_within_s: 0.0,
-                }
-            }
-        };
-
-        // The reference: the held point (Align) or the latched line (Feed).
-        if input.mode == Mode::Align
-            && let Some(line) = st.line.take()
-        {
-            st.hold_p_m = line.frame.point_m(line.s_i_m, line.d_m);
-        }
-        let mut line = match (input.mode, st.line) {
-            (Mode::Feed, Some(line)) => line,
-            _ => {
-                let frame = LineFrame::new(input.theta_d_rad);
-                let d = frame.d_m(st.hold_p_m);
-                Line {
-                    frame,
-                    s_i_m: frame.s_m(st.hold_p_m),
-                    d_i_m: d,
-                    d_m: d,
-                    moving: false,
-                }
-            }
-        };
-        let theta_d = line.frame.theta_d_rad();
-        let e3 = wrap_angle_rad(theta_d - theta);
-        (st.aligned, st.align_within_s) =
-            self.update_aligned(st.aligned, st.align_within_s, e3, input.dt_s);
-
-        let mut reach = Reachability::Ok;
-        let mut d_dot_applied = 0.0;
-        if input.mode == Mode::Feed {
-            let cmd = if input.d_dot_m_per_s.is_finite() {
-                input
-                    .d_dot_m_per_s
-                    .clamp(self.d_dot_min_m_per_s, self.d_dot_max_m_per_s)
-            } else {
-                reach = Reachability::InvalidCommand {
-                    which: Command::FeedRate,
-                };
-                0.0
-            };
-            // A stroke starts only with θ within the alignment tolerance; once under way it
-            // goes on while θ stays within the wider hold tolerance (hysteresis).
-            let may_feed = st.aligned && (line.moving || e3.abs() <= self.align_tol_rad);
-            let cmd = if may_feed { cmd } else { 0.0 };
-            let d_new =
-                (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
-            let step_m = d_new - line.d_m;
-            if step_m.abs() > 0.0 {
-                let forward = step_m > 0.0;
-                // A rejected step reports why, so the caller sees what stopped the feed.
-                let accept = match self.target(&line.frame, line.s_i_m, d_new) {
-                    Ok((_, r)) if forward && r.blocks_feed() => {
-                        reach = reach.worst(r);
-                        false
-                    }
-                    Ok(_) => true,
-                    Err(e) => {
-                        reach = reach.worst(Reachability::Unreachable {
-                            reason: UnreachableReason::from_kinematics(e),
-                        });
-                        false
-                    }
-                };
-                if accept {
-                    d_dot_applied = step_m / input.dt_s;
-                    line.d_m = d_new;
-                }
-            }
-            line.moving = d_dot_applied != 0.0;
-            st.line = Some(line);
-        }
-
-        let (sol, target_reach) = match self.target(&line.frame, line.s_i_m, line.d_m) {
-            Ok(t) => t,
-            Err(e) => {
-                // The captured point is not solvable (rounding at the annulus edge): no
-                // setpoint, no current.
-                self.state = State::Angular(st);
-                out.reach = reach.worst(Reachability::Unreachable {
-                    reason: UnreachableReason::from_kinematics(e),
-                });
-                return;
-            }
-        };
-        reach = reach.worst(target_reach);
-        if reach.is_ok() {
-            // Look ahead along the feed (or, in Align, along the stroke about to start) for
-            // the arm-perpendicular branch point.
-            let dir = if input.d_dot_m_per_s < 0.0 { -1.0 } else { 1.0 };
-            let d_look = (line.d_m + dir * self.branch_lookahead_m)
-                .clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
-            if let Ok(ahead) = self.linkage.line_target(&line.frame, line.s_i_m, d_look)
-                && ahead.arm_along_line_m.signum() != sol.arm_along_line_m.signum()
-            {
-                reach = Reachability::BranchPointAhead {
-                    arm_along_line_m: sol.arm_along_line_m,
-                };
-            }
-        }
-
-        let e1 = wrap_angle_rad(sol.angles.theta1_rad - measured.theta1_rad);
-        let e2 = wrap_angle_rad(sol.angles.theta2_rad - measured.theta2_rad);
-        let ff = if self.ff_enabled && d_dot_applied != 0.0 {
-            self.feed_forward(&sol, theta_d, line.frame.e_d() * d_dot_applied)
-        } else {
-            [0.0; 3]
-        };
-        let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
-        let dt = input.dt_s;
-        let [pid1, pid2, pid3] = &mut self.angular;
-        let [ff1, ff2, ff3] = ff;
-        // Joint-sense commands: θ1 = φ1; θ2 runs against φ2; θ follows φ3.
-        let u = [
-            pid1.update(e1, dt, scale, ff1),
-            -pid2.update(e2, dt, scale, -ff2),
-            pid3.update(e3, dt, scale, ff3),
-        ];
-        let [v1, v2, v3] = &self.valves;
-        out.valve_ma = [
-            v1.current_ma(u[0]),
-            v2.current_ma(u[1]),
-            v3.current_ma(u[2]),
-        ];
-        out.d_m = line.d_m;
-        out.d_i_m = line.d_i_m;
-        out.s_i_m = line.s_i_m;
-        out.d_dot_m_per_s = d_dot_applied;
-        out.setpoints = Setpoints::Angular {
-            theta1_rad: sol.angles.theta1_rad,
-            theta2_rad: sol.angles.theta2_rad,
-            theta_rad: theta_d,
-        };
-        out.errors = [e1, e2, e3];
-        out.lateral_m = line.frame.s_m(p_meas) - line.s_i_m;
-        out.aligned = st.aligned;
-        out.reach = reach;
-        out.feed_forward = ff;
-        self.state = State::Angular(st);
-    }
-
-    fn step_actuator(&mut self, input: &ControlInput, out: &mut ControlOutput) {
-        let z = input.measurement.cylinder_length_m;
-        let mut phi = [0.0; 3];
-        for ((joint, slot), (transform, &z_j)) in Joint::ALL
-            .iter()
-            .zip(phi.iter_mut())
-            .zip(self.joints.iter().zip(z.iter()))
-        {
-            match transform.angle_rad(z_j) {
-                Ok(p) => *slot = p,
-                Err(_) => {
-                    out.reach = Reachability::InvalidMeasurement {
-                        which: Sensor::CylinderLength(*joint),
-                    };
-                    return;
-                }
-            }
-        }
-        let [phi1, phi2, phi3] = phi;
-        let p_meas = self.linkage.boom_end_m(phi1, phi2);
-        let mut st = match self.state {
-            State::Actuator(st) => st,
-            State::Idle | State::Angular(_) => {
-                self.angular.iter_mut().for_each(Pid::reset);
-                self.actuator.iter_mut().for_each(Pid::reset);
-                let frame = LineFrame::new(input.theta_d_rad);
-                let d = frame.d_m(p_meas);
-                ActuatorState {
-                    frame,
-                    s_i_m: frame.s_m(p_meas),
-                    d_i_m: d,
-                    d_prev_m: d,
-                    phi2_d_rad: phi2,
-                    aligned: false,
-                    align_within_s: 0.0,
-                }
-            }
-        };
-        let theta_d = st.frame.theta_d_rad();
-        let mut reach = Reachability::Ok;
-        let lever = if input.boom_lever.is_finite() {
-            input.boom_lever.clamp(-1.0, 1.0)
-        } else {
-            reach = Reachability::InvalidCommand {
-                which: Command::BoomLever,
-            };
-            0.0
-        };
-
-        // Eq 7 follower on the measured boom angle; hold the last setpoint if it fails.
-        let mut slope = None;
-        match self.linkage.follower_phi2_rad(phi1, &st.frame, st.s_i_m) {
-            Ok(f) => {
-                st.phi2_d_rad = f.phi2_rad;
-                slope = f
-                    .dphi2_dphi1
-                    .filter(|_| f.arm_along_line_m >= self.branch_margin_m);
-                if f.arm_along_line_m < self.branch_margin_m {
-                    reach = reach.worst(Reachability::BranchPointAhead {
-                        arm_along_line_m: f.arm_along_line_m,
-                    });
-                }
-            }
-            Err(e) => {
-                reach = reach.worst(Reachability::Unreachable {
-                    reason: UnreachableReason::from_kinematics(e),
-                });
-            }
-        }
-        // Eq 8 with the measured φ2, so θ reaches θd even while the arm lags.
-        let phi3_d = wrap_angle_rad(theta_d - phi1 - phi2);
-        let phi_d = [phi1, st.phi2_d_rad, phi3_d];
-        reach = reach.worst(self.check_joints(phi_d));
-
-        let [_, j2, j3] = &self.joints;
-        let [_, c2, c3] = &self.cylinders;
-        let [z1, z2, z3] = z;
-        // Setpoints clamped into the usable stroke; the finding above reports it.
-        let z2_d = c2.clamp_m(j2.length_m(st.phi2_d_rad).unwrap_or(z2));
-        let z3_d = c3.clamp_m(j3.length_m(phi3_d).unwrap_or(z3));
-        let e2 = z2_d - z2;
-        let e3 = z3_d - z3;
-        let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
-        let dt = input.dt_s;
-        let u_boom = lever * self.boom_lever_gain;
-        let ff = match slope {
-            Some(slope) if self.ff_enabled => {
-                self.follower_feed_forward(u_boom, phi1, slope, [st.phi2_d_rad, phi3_d])
-            }
-            _ => [0.0; 2],
-        };
-        let [pid2, pid3] = &mut self.actuator;
-        let u = [
-            u_boom,
-            j2.extend_sign() * pid2.update(e2, dt, scale, ff[0]),
-            j3.extend_sign() * pid3.update(e3, dt, scale, ff[1]),
-        ];
-        let [v1, v2, v3] = &self.valves;
-        out.valve_ma = [
-            v1.current_ma(u[0]),
-            v2.current_ma(u[1]),
-            v3.current_ma(u[2]),
-        ];
-
-        let theta = wrap_angle_rad(phi1 + phi2 + phi3);
-        (st.aligned, st.align_within_s) = self.update_aligned(
-            st.aligned,
-            st.align_within_s,
-            wrap_angle_rad(theta_d - theta),
-            dt,
-        );
-        let d = st.frame.d_m(p_meas);
-        out.d_m = d;
-        out.d_dot_m_per_s = (d - st.d_prev_m) / dt;
-        out.s_i_m = st.s_i_m;
-        out.d_i_m = st.d_i_m;
-        out.setpoints = Setpoints::Actuator {
-            z_m: [z1, z2_d, z3_d],
-            phi_rad: phi_d,
-        };
-        out.errors = [0.0, e2, e3];
-        out.feed_forward = [0.0, j2.extend_sign() * ff[0], j3.extend_sign() * ff[1]];
-        out.lateral_m = st.frame.s_m(p_meas) - st.s_i_m;
-        out.aligned = st.aligned;
-        out.reach = reach;
-        st.d_prev_m = d;
-        self.state = State::Actuator(st);
-    }
-}
-
-/// Replaces any non-finite diagnostic inside a finding by 0.0.
-fn sanitize_reach(r: Reachability) -> Reachability {
-    match r {
-        Reachability::Unreachable { reason } => Reachability::Unreachable {
-            reason: match reason {
-                UnreachableReason::OutsideAnnulus {
-                    distance_m,
-                    min_m,
-                    max_m,
-                } => UnreachableReason::OutsideAnnulus {
-                    distance_m: finite(distance_m),
-                    min_m: finite(min_m),
-                    max_m: finite(max_m),
-                },
-                UnreachableReason::StretchMargin { stretch } => UnreachableReason::StretchMargin {
-                    stretch: finite(stretch),
-                },
-                UnreachableReason::ArmMissesLine { offset_m, l2_m } => {
-                    UnreachableReason::ArmMissesLine {
-                        offset_m: finite(offset_m),
-                        l2_m: finite(l2_m),
-                    }
-                }
-                UnreachableReason::Singular => UnreachableReason::Singular,
-            },
-        },
-        Reachability::OutsideWorkingRange { joint, phi_rad } => Reachability::OutsideWorkingRange {
-            joint,
-            phi_rad: finite(phi_rad),
-        },
-        Reachability::NearEndStop {
-            joint,
-            length_m,
-            stop_m,
-        } => Reachability::NearEndStop {
-            joint,
-            length_m: finite(length_m),
-            stop_m: finite(stop_m),
-        },
-        Reachability::BranchPointAhead { arm_along_line_m } => Reachability::BranchPointAhead {
-            arm_along_line_m: finite(arm_along_line_m),
-        },
-        other => other,
-    }
 }
 
 #[cfg(test)]
 #[allow(clippy::float_cmp)] // exact zeros are the point of these checks
 mod tests {
+    use super::guard::sanitize_reach;
     use super::*;
 
     fn controller() -> Controller {

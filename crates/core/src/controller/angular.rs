@@ -1,0 +1,181 @@
+//! The angular-space law (Align, Feed): eqs 11, 12, the corrected eq 13, errors eqs 14, 15,
+//! the feed integration with its reachability checks and the branch-point look-ahead.
+
+use crate::geometry::{AbsAngles, LineFrame, wrap_angle_rad};
+use crate::pid::{Pid, depth_gain_scale};
+use crate::reach::{Command, Reachability, Sensor, UnreachableReason};
+
+use super::{AngularState, ControlInput, ControlOutput, Controller, Line, Mode, Setpoints, State};
+
+impl Controller {
+    pub(super) fn step_angular(&mut self, input: &ControlInput, out: &mut ControlOutput) {
+        let m = &input.measurement;
+        for (value, which) in [
+            (m.boom_angle_rad, Sensor::BoomAngle),
+            (m.arm_angle_rad, Sensor::ArmAngle),
+            (m.piler_angle_rad, Sensor::PilerAngle),
+        ] {
+            if !value.is_finite() {
+                out.reach = Reachability::InvalidMeasurement { which };
+                return;
+            }
+        }
+        let measured = AbsAngles {
+            theta1_rad: wrap_angle_rad(m.boom_angle_rad),
+            theta2_rad: wrap_angle_rad(-m.arm_angle_rad),
+        };
+        let theta = wrap_angle_rad(m.piler_angle_rad);
+        let p_meas = self.linkage.boom_end_abs_m(measured);
+
+        let mut st = match self.state {
+            State::Angular(st) => st,
+            State::Idle | State::Actuator(_) => {
+                self.angular.iter_mut().for_each(Pid::reset);
+                self.actuator.iter_mut().for_each(Pid::reset);
+                AngularState {
+                    hold_p_m: p_meas,
+                    line: None,
+                    aligned: false,
+                    align_within_s: 0.0,
+                }
+            }
+        };
+
+        // The reference: the held point (Align) or the latched line (Feed).
+        if input.mode == Mode::Align
+            && let Some(line) = st.line.take()
+        {
+            st.hold_p_m = line.frame.point_m(line.s_i_m, line.d_m);
+        }
+        let mut line = match (input.mode, st.line) {
+            (Mode::Feed, Some(line)) => line,
+            _ => {
+                let frame = LineFrame::new(input.theta_d_rad);
+                let d = frame.d_m(st.hold_p_m);
+                Line {
+                    frame,
+                    s_i_m: frame.s_m(st.hold_p_m),
+                    d_i_m: d,
+                    d_m: d,
+                    moving: false,
+                }
+            }
+        };
+        let theta_d = line.frame.theta_d_rad();
+        let e3 = wrap_angle_rad(theta_d - theta);
+        (st.aligned, st.align_within_s) =
+            self.update_aligned(st.aligned, st.align_within_s, e3, input.dt_s);
+
+        let mut reach = Reachability::Ok;
+        let mut d_dot_applied = 0.0;
+        if input.mode == Mode::Feed {
+            let cmd = if input.d_dot_m_per_s.is_finite() {
+                input
+                    .d_dot_m_per_s
+                    .clamp(self.d_dot_min_m_per_s, self.d_dot_max_m_per_s)
+            } else {
+                reach = Reachability::InvalidCommand {
+                    which: Command::FeedRate,
+                };
+                0.0
+            };
+            // A stroke starts only with θ within the alignment tolerance; once under way it
+            // goes on while θ stays within the wider hold tolerance (hysteresis).
+            let may_feed = st.aligned && (line.moving || e3.abs() <= self.align_tol_rad);
+            let cmd = if may_feed { cmd } else { 0.0 };
+            let d_new =
+                (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
+            let step_m = d_new - line.d_m;
+            if step_m.abs() > 0.0 {
+                let forward = step_m > 0.0;
+                // A rejected step reports why, so the caller sees what stopped the feed.
+                let accept = match self.target(&line.frame, line.s_i_m, d_new) {
+                    Ok((_, r)) if forward && r.blocks_feed() => {
+                        reach = reach.worst(r);
+                        false
+                    }
+                    Ok(_) => true,
+                    Err(e) => {
+                        reach = reach.worst(Reachability::Unreachable {
+                            reason: UnreachableReason::from_kinematics(e),
+                        });
+                        false
+                    }
+                };
+                if accept {
+                    d_dot_applied = step_m / input.dt_s;
+                    line.d_m = d_new;
+                }
+            }
+            line.moving = d_dot_applied != 0.0;
+            st.line = Some(line);
+        }
+
+        let (sol, target_reach) = match self.target(&line.frame, line.s_i_m, line.d_m) {
+            Ok(t) => t,
+            Err(e) => {
+                // The captured point is not solvable (rounding at the annulus edge): no
+                // setpoint, no current.
+                self.state = State::Angular(st);
+                out.reach = reach.worst(Reachability::Unreachable {
+                    reason: UnreachableReason::from_kinematics(e),
+                });
+                return;
+            }
+        };
+        reach = reach.worst(target_reach);
+        if reach.is_ok() {
+            // Look ahead along the feed (or, in Align, along the stroke about to start) for
+            // the arm-perpendicular branch point.
+            let dir = if input.d_dot_m_per_s < 0.0 { -1.0 } else { 1.0 };
+            let d_look = (line.d_m + dir * self.branch_lookahead_m)
+                .clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
+            if let Ok(ahead) = self.linkage.line_target(&line.frame, line.s_i_m, d_look)
+                && ahead.arm_along_line_m.signum() != sol.arm_along_line_m.signum()
+            {
+                reach = Reachability::BranchPointAhead {
+                    arm_along_line_m: sol.arm_along_line_m,
+                };
+            }
+        }
+
+        let e1 = wrap_angle_rad(sol.angles.theta1_rad - measured.theta1_rad);
+        let e2 = wrap_angle_rad(sol.angles.theta2_rad - measured.theta2_rad);
+        let ff = if self.ff_enabled && d_dot_applied != 0.0 {
+            self.feed_forward(&sol, theta_d, line.frame.e_d() * d_dot_applied)
+        } else {
+            [0.0; 3]
+        };
+        let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
+        let dt = input.dt_s;
+        let [pid1, pid2, pid3] = &mut self.angular;
+        let [ff1, ff2, ff3] = ff;
+        // Joint-sense commands: θ1 = φ1; θ2 runs against φ2; θ follows φ3.
+        let u = [
+            pid1.update(e1, dt, scale, ff1),
+            -pid2.update(e2, dt, scale, -ff2),
+            pid3.update(e3, dt, scale, ff3),
+        ];
+        let [v1, v2, v3] = &self.valves;
+        out.valve_ma = [
+            v1.current_ma(u[0]),
+            v2.current_ma(u[1]),
+            v3.current_ma(u[2]),
+        ];
+        out.d_m = line.d_m;
+        out.d_i_m = line.d_i_m;
+        out.s_i_m = line.s_i_m;
+        out.d_dot_m_per_s = d_dot_applied;
+        out.setpoints = Setpoints::Angular {
+            theta1_rad: sol.angles.theta1_rad,
+            theta2_rad: sol.angles.theta2_rad,
+            theta_rad: theta_d,
+        };
+        out.errors = [e1, e2, e3];
+        out.lateral_m = line.frame.s_m(p_meas) - line.s_i_m;
+        out.aligned = st.aligned;
+        out.reach = reach;
+        out.feed_forward = ff;
+        self.state = State::Angular(st);
+    }
+}
