@@ -4,11 +4,14 @@
 //! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
 //! - [`runtime`]: the async loop around the node: bus, cycle clock, shutdown, systemd.
 //! - [`service`]: logging set-up and the systemd notification protocol.
+//! - [`plot`] (feature `sim`): the tracking plot `tracking.svg`.
 //! - [`simulate`] (feature `sim`): the simulation mode: the daemon against the in-process
 //!   plant.
 
 pub mod config;
 pub mod node;
+#[cfg(feature = "sim")]
+pub mod plot;
 pub mod runtime;
 pub mod service;
 #[cfg(feature = "sim")]

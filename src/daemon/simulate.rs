@@ -284,13 +284,9 @@ fn summarize(
             0
         }
     };
-    let (e_d, d_d) = (
-        (theta_d_rad.sin(), -theta_d_rad.cos()),
-        (theta_d_rad.cos(), theta_d_rad.sin()),
-    );
     let mut summary = TrackingSummary::default();
     let mut g0: Option<[f64; 2]> = None;
-    let (mut n, mut lat_sq, mut ori_sq) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let mut metrics = crate::core::metrics::TrackingMetrics::new();
     let mut first_engaged: Option<f64> = None;
     let mut feed_start: Option<f64> = None;
     let mut last_feed = 0.0;
@@ -310,27 +306,19 @@ fn summarize(
         let in_stroke =
             matches!((stroke_start, stroke_end), (Some(a), Some(b)) if (a..=b).contains(&t_us(r)));
         if in_stroke {
-            let g = r.grip_m;
-            let g_0 = *g0.get_or_insert(g);
+            let g_0 = *g0.get_or_insert(r.grip_m);
             feed_start.get_or_insert(r.time_s);
             last_feed = r.time_s;
-            let dx = [g[0] - g_0[0], g[1] - g_0[1]];
-            let lateral = dx[0] * d_d.0 + dx[1] * d_d.1;
-            let along = dx[0] * e_d.0 + dx[1] * e_d.1;
-            let ori = crate::core::geometry::wrap_angle_rad(r.theta_rad - theta_d_rad);
-            summary.lateral_max_m = summary.lateral_max_m.max(lateral.abs());
-            summary.orientation_max_rad = summary.orientation_max_rad.max(ori.abs());
-            summary.fed_m = summary.fed_m.max(along);
-            lat_sq += lateral * lateral;
-            ori_sq += ori * ori;
-            n += 1.0;
+            metrics.push_point(theta_d_rad, g_0, r.grip_m, r.theta_rad);
         }
         summary.final_depth_m = r.depth_m;
     }
-    if n > 0.0 {
-        summary.lateral_rms_m = (lat_sq / n).sqrt();
-        summary.orientation_rms_rad = (ori_sq / n).sqrt();
-    }
+    let figures = metrics.figures();
+    summary.lateral_max_m = figures.lateral_max_m;
+    summary.lateral_rms_m = figures.lateral_rms_m;
+    summary.orientation_max_rad = figures.orientation_max_rad;
+    summary.orientation_rms_rad = figures.orientation_rms_rad;
+    summary.fed_m = figures.fed_m;
     if let (Some(e), Some(f)) = (first_engaged, feed_start) {
         summary.align_s = f - e;
         summary.feed_s = last_feed - f;
@@ -482,70 +470,5 @@ pub fn write_outputs(dir: &Path, result: &SimulationResult) -> Result<(), Daemon
     std::fs::write(&frames_path, log).map_err(|e| output_err(&frames_path, e))?;
 
     let svg_path = dir.join("tracking.svg");
-    plot(&svg_path, result).map_err(|e| output_err(&svg_path, e))
-}
-
-fn plot(path: &Path, result: &SimulationResult) -> Result<(), Box<dyn std::error::Error>> {
-    use plotters::prelude::*;
-    let root = SVGBackend::new(path, (1000, 750)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let panels = root.split_evenly((3, 1));
-    let t: Vec<f64> = result.trace.iter().map(|r| r.time_s).collect();
-    let t_max = t.last().copied().unwrap_or(1.0).max(1.0);
-    let first = result.trace.first().map_or([0.0, 0.0], |r| r.grip_m);
-    let series: [(&str, &str, Vec<f64>); 3] = [
-        (
-            "grip point x − x0 (lateral, mm)",
-            "mm",
-            result
-                .trace
-                .iter()
-                .map(|r| (r.grip_m[0] - first[0]) * 1e3)
-                .collect(),
-        ),
-        (
-            "pile orientation θ (deg)",
-            "deg",
-            result
-                .trace
-                .iter()
-                .map(|r| r.theta_rad.to_degrees())
-                .collect(),
-        ),
-        (
-            "pile depth (m)",
-            "m",
-            result.trace.iter().map(|r| r.depth_m).collect(),
-        ),
-    ];
-    for (panel, (title, unit, values)) in panels.iter().zip(series.iter()) {
-        let (lo, hi) = values
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                (lo.min(*v), hi.max(*v))
-            });
-        let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo {
-            (lo, hi)
-        } else {
-            (-1.0, 1.0)
-        };
-        let pad = (hi - lo) * 0.1;
-        let mut chart = ChartBuilder::on(panel)
-            .caption(*title, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc(*unit)
-            .draw()?;
-        chart.draw_series(LineSeries::new(
-            t.iter().copied().zip(values.iter().copied()),
-            &BLUE,
-        ))?;
-    }
-    root.present()?;
-    Ok(())
+    super::plot::tracking_svg(&svg_path, result).map_err(|e| output_err(&svg_path, e))
 }

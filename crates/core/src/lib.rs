@@ -15,6 +15,8 @@
 //! - [`reach`]: the typed cycle status [`Reachability`] and the joint/sensor/command names.
 //! - [`controller`]: [`Controller::step`], both assisted laws (angular space: Align, Feed;
 //!   actuator space: SemiAuto), feed-forward and output limiting.
+//! - [`metrics`]: the tracking figures of a stroke (max/RMS lateral deviation and orientation
+//!   error over the feed), the one implementation used by simulate, the pile log and the tests.
 //! - [`fault`]: the fault catalogue (codes, J1939 SPN/FMI, severity) and the `FaultSet` bitset.
 //! - [`supervisor`]: the safety supervisor state machine.
 //!
@@ -27,6 +29,7 @@ pub mod fault;
 pub mod geometry;
 pub mod hydraulics;
 pub mod joint;
+pub mod metrics;
 pub mod pid;
 pub mod reach;
 pub mod supervisor;
