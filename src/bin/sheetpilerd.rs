@@ -40,6 +40,15 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// Run the daemon's node on a recorded candump -L log (its timestamps, or its SimSync
+    /// frames, as the clock) and report where its valve commands differ from the logged ones.
+    Replay {
+        /// The candump -L log.
+        log: PathBuf,
+        /// Configuration file (TOML); the embedded default when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
     /// Run the daemon against the in-process plant model: engage, align, feed a 2 m stroke at
     /// 3 m/min, release; print a tracking summary and write the trace and an SVG plot.
     #[cfg(feature = "sim")]
@@ -110,6 +119,9 @@ fn main() -> ExitCode {
                 println!("configuration OK");
             })
             .map_err(daemon::DaemonError::from),
+        Command::Replay { log, config } => {
+            daemon::replay::run(&daemon::replay::ReplayOptions { log, config }).map(|_| ())
+        }
         #[cfg(feature = "sim")]
         Command::Simulate(args) => daemon::simulate::run(&SimulateOptions {
             config: args.config,

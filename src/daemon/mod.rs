@@ -1,17 +1,22 @@
 //! sheetpilerd: configuration, the control cycle and its service integration.
 //!
+//! - [`candump`]: the `candump -L` log format (read and written).
 //! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
 //! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
+//! - [`replay`]: `sheetpilerd replay`, the node run on a recorded log, its valve commands
+//!   compared with the logged ones.
 //! - [`runtime`]: the async loop around the node: bus, cycle clock, shutdown, systemd.
 //! - [`service`]: logging set-up and the systemd notification protocol.
 //! - [`plot`] (feature `sim`): the tracking plot `tracking.svg`.
 //! - [`simulate`] (feature `sim`): the simulation mode: the daemon against the in-process
 //!   plant.
 
+pub mod candump;
 pub mod config;
 pub mod node;
 #[cfg(feature = "sim")]
 pub mod plot;
+pub mod replay;
 pub mod runtime;
 pub mod service;
 #[cfg(feature = "sim")]
@@ -34,6 +39,8 @@ pub mod exit {
     pub const USAGE: u8 = 64;
     /// The CAN interface could not be opened (EX_UNAVAILABLE).
     pub const UNAVAILABLE: u8 = 69;
+    /// An input file is missing or unreadable (EX_NOINPUT).
+    pub const NO_INPUT: u8 = 66;
     /// Internal error (EX_SOFTWARE).
     pub const SOFTWARE: u8 = 70;
     /// An output file could not be written (EX_CANTCREAT).
@@ -62,6 +69,14 @@ pub enum DaemonError {
         /// What failed.
         message: String,
     },
+    /// An input file could not be read or parsed.
+    #[error("cannot read {path}: {message}")]
+    Input {
+        /// The file.
+        path: String,
+        /// What failed.
+        message: String,
+    },
     /// The simulation's tracking check failed.
     #[error("simulation check failed: {0}")]
     Check(String),
@@ -76,6 +91,7 @@ impl DaemonError {
             Self::Bus(_) => exit::UNAVAILABLE,
             Self::Runtime(_) => exit::SOFTWARE,
             Self::Output { .. } => exit::CANT_CREATE,
+            Self::Input { .. } => exit::NO_INPUT,
             Self::Check(_) => exit::CHECK_FAILED,
         }
     }

@@ -10,7 +10,6 @@
 //! `candump -L` format) and the daemon's mode, and the tracking is judged on the plant's true
 //! state, not on the sensors.
 
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -455,17 +454,8 @@ pub fn write_outputs(dir: &Path, result: &SimulationResult) -> Result<(), Daemon
     let frames_path = dir.join("frames.log");
     let mut log = String::new();
     for (t_us, frame) in &result.frames {
-        let mut hex = String::new();
-        for b in frame.payload() {
-            let _ = write!(hex, "{b:02X}");
-        }
-        let _ = writeln!(
-            log,
-            "({}.{:06}) mem0 {:08X}#{hex}",
-            t_us / 1_000_000,
-            t_us % 1_000_000,
-            frame.id
-        );
+        log.push_str(&super::candump::format_line(*t_us, "mem0", frame));
+        log.push('\n');
     }
     std::fs::write(&frames_path, log).map_err(|e| output_err(&frames_path, e))?;
 
