@@ -40,6 +40,25 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// List the pile log (one record per stroke: depth, tracking figures, faults).
+    Piles {
+        /// The pile log directory; else the config's `pile_log.dir`, else $STATE_DIRECTORY.
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// Configuration file whose `pile_log.dir` to read.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// CSV instead of a table.
+        #[arg(long)]
+        csv: bool,
+        /// Only strokes started at or after this time: Unix seconds or UTC
+        /// YYYY-MM-DD[THH:MM[:SS]][Z].
+        #[arg(long)]
+        since: Option<String>,
+        /// Test hook: append synthetic records to --dir until killed (crash test).
+        #[arg(long, hide = true)]
+        append_forever: bool,
+    },
     /// Run the daemon's node on a recorded candump -L log (its timestamps, or its SimSync
     /// frames, as the clock) and report where its valve commands differ from the logged ones.
     Replay {
@@ -119,6 +138,27 @@ fn main() -> ExitCode {
                 println!("configuration OK");
             })
             .map_err(daemon::DaemonError::from),
+        Command::Piles {
+            dir,
+            config,
+            csv,
+            since,
+            append_forever,
+        } => match (append_forever, dir) {
+            (true, Some(dir)) => daemon::pilelog::append_forever(&dir, 8192).map_err(|e| {
+                daemon::DaemonError::Output {
+                    path: dir.display().to_string(),
+                    message: e.to_string(),
+                }
+            }),
+            (_, dir) => daemon::pilelog::list(&daemon::pilelog::PilesOptions {
+                dir,
+                config,
+                csv,
+                since,
+            })
+            .map(|_| ()),
+        },
         Command::Replay { log, config } => {
             daemon::replay::run(&daemon::replay::ReplayOptions { log, config }).map(|_| ())
         }

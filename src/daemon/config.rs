@@ -67,6 +67,32 @@ pub struct DaemonConfig {
     pub controller: ControllerConfig,
     /// Timeouts and fault bounds (the supervisor's own config).
     pub supervisor: SupervisorConfig,
+    /// The pile log (as-built record, one JSON line per stroke). Optional section.
+    #[serde(default)]
+    pub pile_log: PileLogConfig,
+}
+
+/// Where and how the pile log is written (`[pile_log]`, optional).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PileLogConfig {
+    /// Directory of `piles.jsonl`; when absent, `$STATE_DIRECTORY` (systemd's
+    /// `StateDirectory=`); with neither, no pile log is written (and the log says so).
+    pub dir: Option<std::path::PathBuf>,
+    /// Rotate `piles.jsonl` to `piles.1.jsonl` (and so on) before it would exceed this size.
+    pub max_bytes: u64,
+    /// Rotated files kept (1..=100).
+    pub keep: u32,
+}
+
+impl Default for PileLogConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            max_bytes: 4 * 1024 * 1024,
+            keep: 4,
+        }
+    }
 }
 
 /// CAN interface settings.
@@ -209,6 +235,19 @@ impl DaemonConfig {
         self.addresses
             .validate()
             .map_err(|e| ConfigError::invalid("addresses", e.to_string()))?;
+        let p = &self.pile_log;
+        if !(4096..=1024 * 1024 * 1024).contains(&p.max_bytes) {
+            return Err(ConfigError::invalid(
+                "pile_log.max_bytes",
+                format!("{} is outside 4096..=1073741824", p.max_bytes),
+            ));
+        }
+        if !(1..=100).contains(&p.keep) {
+            return Err(ConfigError::invalid(
+                "pile_log.keep",
+                format!("{} is outside 1..=100", p.keep),
+            ));
+        }
         let c = &self.cycle;
         if !(2..=100).contains(&c.period_ms) {
             return Err(ConfigError::invalid(

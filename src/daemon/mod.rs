@@ -3,6 +3,8 @@
 //! - [`candump`]: the `candump -L` log format (read and written).
 //! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
 //! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
+//! - [`pilelog`]: the pile log (as-built record per stroke): the sans-I/O recorder, the
+//!   durable writer, `sheetpilerd piles`.
 //! - [`replay`]: `sheetpilerd replay`, the node run on a recorded log, its valve commands
 //!   compared with the logged ones.
 //! - [`runtime`]: the async loop around the node: bus, cycle clock, shutdown, systemd.
@@ -14,6 +16,7 @@
 pub mod candump;
 pub mod config;
 pub mod node;
+pub mod pilelog;
 #[cfg(feature = "sim")]
 pub mod plot;
 pub mod replay;

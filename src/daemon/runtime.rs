@@ -81,6 +81,7 @@ pub async fn run<B: Bus>(
     let mut sim_now_us: Option<u64> = None;
     let mut ready_sent = false;
     let mut last_status = String::new();
+    let mut pile_log = super::pilelog::PileLog::start(node.config());
     let reason = loop {
         let tick = tokio::select! {
             biased;
@@ -152,6 +153,7 @@ pub async fn run<B: Bus>(
                 break;
             }
         }
+        pile_log.on_cycle(now_us, &report);
         if report.sensors_valid && !ready_sent {
             notifier.ready();
             ready_sent = true;
@@ -175,6 +177,7 @@ pub async fn run<B: Bus>(
         }
     }
     notifier.stopping();
+    pile_log.finish();
     Ok((reason, stats))
 }
 

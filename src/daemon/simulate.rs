@@ -66,6 +66,9 @@ pub struct TrackingSummary {
     pub final_depth_m: f64,
     /// Largest |valve current| commanded while the daemon was not driving (must be 0), mA.
     pub current_outside_drive_ma: f64,
+    /// The same figures as the daemon measured them (its DaemonTracking frames over the same
+    /// feed cycles): what its pile log records, to the frames' resolution.
+    pub measured: crate::core::metrics::TrackingFigures,
 }
 
 /// Bounds of the nominal stroke (issue: 20 mm max / 5 mm RMS, 0.15° max / 0.05° RMS).
@@ -231,29 +234,51 @@ async fn run_in_process(
     let mut frames = Vec::new();
     let mut modes = Vec::new();
     let mut now_us = 0u64;
+    let mut tracking: Vec<(bool, f64, f64)> = Vec::new();
     while let Some(frame) = tap.try_recv() {
         match can::decode(&frame, &addresses) {
             Ok(Message::SimSync(sync)) => now_us = u64::from(sync.sim_time_ms) * 1000,
             Ok(Message::DaemonStatus(status)) => {
                 modes.push((now_us, status.mode, status.feed_rate_mm_per_s));
             }
+            Ok(Message::DaemonTracking(t)) => {
+                let feeding = modes
+                    .last()
+                    .is_some_and(|m| m.1 == DaemonMode::Feed && m.2 != 0.0);
+                tracking.push((feeding, t.lateral_deviation_mm, t.orientation_error_deg));
+            }
             _ => {}
         }
         frames.push((now_us, frame));
     }
-    let summary = summarize(
+    let mut summary = summarize(
         &trace_rows,
         &modes,
         &frames,
         &addresses,
         node.config().operator.line_angle_deg.to_radians(),
     );
+    summary.measured = measured_figures(&tracking);
     Ok(SimulationResult {
         trace: trace_rows,
         frames,
         modes,
         summary,
     })
+}
+
+/// The daemon's measured figures from its (feeding, lateral mm, orientation °) per cycle,
+/// over the cycles from the first to the last that feed.
+fn measured_figures(tracking: &[(bool, f64, f64)]) -> crate::core::metrics::TrackingFigures {
+    let mut metrics = crate::core::metrics::TrackingMetrics::new();
+    let first = tracking.iter().position(|t| t.0);
+    let last = tracking.iter().rposition(|t| t.0);
+    if let (Some(a), Some(b)) = (first, last) {
+        for t in tracking.get(a..=b).unwrap_or_default() {
+            metrics.push(t.1 / 1e3, t.2.to_radians());
+        }
+    }
+    metrics.figures()
 }
 
 /// Computes the tracking figures from the true trace and the daemon's modes.
@@ -413,6 +438,13 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
             "  pile orientation error:  max {:.3}°, RMS {:.3}° (bounds 0.15° / 0.05°)",
             s.orientation_max_rad.to_degrees(),
             s.orientation_rms_rad.to_degrees()
+        );
+        println!(
+            "  as the daemon measured it: off the line max {:.2} mm, RMS {:.2} mm; orientation max {:.3}°, RMS {:.3}°",
+            s.measured.lateral_max_m * 1e3,
+            s.measured.lateral_rms_m * 1e3,
+            s.measured.orientation_max_rad.to_degrees(),
+            s.measured.orientation_rms_rad.to_degrees()
         );
         println!(
             "  wrote {}/trace.csv, frames.log, tracking.svg",

@@ -96,6 +96,16 @@ impl TrackingMetrics {
         self.push(lateral, theta_rad - theta_d_rad);
     }
 
+    /// Adds every sample of `other` (as if they had been pushed here).
+    pub fn merge(&mut self, other: &Self) {
+        self.n += other.n;
+        self.lateral_max_m = self.lateral_max_m.max(other.lateral_max_m);
+        self.orientation_max_rad = self.orientation_max_rad.max(other.orientation_max_rad);
+        self.lateral_sq += other.lateral_sq;
+        self.orientation_sq += other.orientation_sq;
+        self.fed_m = self.fed_m.max(other.fed_m);
+    }
+
     /// Samples so far.
     #[must_use]
     pub fn samples(&self) -> u64 {
@@ -162,6 +172,28 @@ mod tests {
         assert!((m.figures().orientation_max_rad - 0.001).abs() < 1e-9);
         m.push(f64::NAN, 0.0);
         assert!(m.figures().lateral_max_m.is_infinite());
+    }
+
+    #[test]
+    fn merge_equals_pushing_everything_into_one() {
+        let (mut a, mut b, mut all) = (
+            TrackingMetrics::new(),
+            TrackingMetrics::new(),
+            TrackingMetrics::new(),
+        );
+        for (i, (l, o)) in [(0.001, 0.0001), (-0.003, 0.0), (0.002, -0.0004)]
+            .iter()
+            .enumerate()
+        {
+            if i == 0 {
+                a.push(*l, *o)
+            } else {
+                b.push(*l, *o)
+            }
+            all.push(*l, *o);
+        }
+        a.merge(&b);
+        assert_eq!(a.figures(), all.figures());
     }
 
     #[test]
