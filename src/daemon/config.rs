@@ -54,6 +54,32 @@ pub struct DaemonConfig {
     pub controller: ControllerConfig,
     /// Timeouts and fault bounds (the supervisor's own config).
     pub supervisor: SupervisorConfig,
+    /// The pile log (as-built record, one JSON line per stroke). Optional section.
+    #[serde(default)]
+    pub pile_log: PileLogConfig,
+}
+
+/// Where and how the pile log is written (`[pile_log]`, optional).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PileLogConfig {
+    /// Directory of `piles.jsonl`; when absent, `$STATE_DIRECTORY` (systemd's
+    /// `StateDirectory=`); with neither, no pile log is written (and the log says so).
+    pub dir: Option<std::path::PathBuf>,
+    /// Rotate `piles.jsonl` to `piles.1.jsonl` (and so on) before it would exceed this size.
+    pub max_bytes: u64,
+    /// Rotated files kept (1..=100).
+    pub keep: u32,
+}
+
+impl Default for PileLogConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            max_bytes: 4 * 1024 * 1024,
+            keep: 4,
+        }
+    }
 }
 
 /// CAN interface settings.
@@ -209,6 +235,16 @@ impl DaemonConfig {
                 reason: e.to_string(),
             }
         })?;
+        let p = &self.pile_log;
+        if !(4096..=1024 * 1024 * 1024).contains(&p.max_bytes) {
+            return Err(not_allowed(
+                "pile_log.max_bytes",
+                p.max_bytes.to_string(),
+                "4096..=1073741824",
+            )
+            .into());
+        }
+        check_u32("pile_log.keep", p.keep, 1, 100)?;
         let c = &self.cycle;
         check_u32("cycle.period_ms", c.period_ms, 2, 100)?;
         check_u32(
