@@ -11,7 +11,8 @@
 //! Map: [`params`] (all numbers), [`geometry`] (kinematics, cylinder pins), [`mechanics`]
 //! (mass model), [`hydraulics`] (chambers, reliefs, pump), [`valve`] (orifice law, spool),
 //! [`soil`] (ground reaction), [`sensors`], [`driver`] (valve driver), [`faults`] (fault
-//! injection and its text syntax), [`operator`] (scripted operator), [`trace`] (CSV truth).
+//! injection and its text syntax), [`operator`] (scripted operator), [`trace`] (CSV truth),
+//! [`variants`] (seeded plant variants and operating points for the robustness matrix).
 //!
 //! Integration: each period is split into sub-steps of at most `integration.substep_s`. In a
 //! sub-step the joint rates are updated semi-implicitly (mass matrix plus the velocity
@@ -33,9 +34,10 @@ pub mod sensors;
 pub mod soil;
 pub mod trace;
 pub mod valve;
+pub mod variants;
 
 pub use node::PlantNode;
-pub use operator::OperatorScript;
+pub use operator::{Operator, OperatorScript, StrokeOperator};
 pub use params::PlantParams;
 pub use trace::{TraceRecord, TraceWriter};
 
@@ -218,14 +220,19 @@ impl Plant {
                 ));
             }
         }
-        let valve = Valve::new(&p.valves);
+        let [t1, t2, t3] = &p.valve_trim;
+        let valves = [
+            Valve::with_trim(&p.valves, t1),
+            Valve::with_trim(&p.valves, t2),
+            Valve::with_trim(&p.valves, t3),
+        ];
         let pts = geometry::pile_points(&p.pile, &posture);
         let soil = Soil::new(&p.soil, &p.pile, &pts, ini.vibrator_on);
         let state = DynState {
             phi,
             phi_dot: Vector3::zeros(),
             cylinders,
-            valves: [valve.clone(), valve.clone(), valve],
+            valves,
             p_supply_pa: p.hydraulics.pump_compensator_pa,
         };
         let truth = Self::sensor_truth_of(&pins, &state);
@@ -295,7 +302,14 @@ impl Plant {
         }
         self.driver.update(self.time_s);
         let currents = self.driver.output_ma();
-        let targets = currents.map(|c| valve::spool_target(&self.params.valves, c));
+        let [c1, c2, c3] = currents;
+        let [t1, t2, t3] = &self.params.valve_trim;
+        let vp = &self.params.valves;
+        let targets = [
+            valve::spool_target_trimmed(vp, t1, c1),
+            valve::spool_target_trimmed(vp, t2, c2),
+            valve::spool_target_trimmed(vp, t3, c3),
+        ];
         let ratio = (dt_s / self.params.integration.substep_s).ceil();
         // ratio ≤ 1/1e-6 = 1e6 by validation, so the cast is exact.
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]

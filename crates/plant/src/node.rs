@@ -21,7 +21,7 @@ use sheetpiler_can::{
 
 use super::driver::{self, DriverStatus};
 use super::faults::{CounterMode, Fault, FaultCommand};
-use super::operator::OperatorScript;
+use super::operator::{Operator, OperatorScript};
 use super::params::PlantParams;
 use super::sensors::{SensorId, SensorReading, SensorSample};
 use super::trace::TraceRecord;
@@ -55,7 +55,7 @@ fn period_ms() -> u32 {
 #[derive(Debug, Clone)]
 pub struct PlantNode {
     plant: Plant,
-    script: OperatorScript,
+    script: Operator,
     addrs: Addresses,
     /// Cycles advanced so far: the index of the cycle the next [`PlantNode::emit`] starts.
     cycle_index: u32,
@@ -75,6 +75,16 @@ impl PlantNode {
     pub fn new(
         params: PlantParams,
         script: OperatorScript,
+        addrs: Addresses,
+    ) -> Result<Self, PlantError> {
+        Self::with_operator(params, Operator::Script(script), addrs)
+    }
+
+    /// As [`PlantNode::new`] with any [`Operator`] (e.g. one who holds the lever until the
+    /// stroke is done).
+    pub fn with_operator(
+        params: PlantParams,
+        script: Operator,
         addrs: Addresses,
     ) -> Result<Self, PlantError> {
         script.validate()?;
@@ -114,6 +124,16 @@ impl PlantNode {
     /// The true state now.
     pub fn truth(&self) -> TraceRecord {
         self.plant.truth()
+    }
+
+    /// The operator (its state: when a stroke operator centred the lever).
+    pub fn operator(&self) -> &Operator {
+        &self.script
+    }
+
+    /// Whether the operator has nothing more to do (the clock loops stop then).
+    pub fn operator_finished(&self) -> bool {
+        self.script.finished(self.time_s())
     }
 
     /// The plant model.
@@ -268,7 +288,9 @@ impl PlantNode {
         let report = self.plant.step(period_s)?;
         self.pending = report;
         self.cycle_index = self.cycle_index.saturating_add(1);
-        Ok(self.plant.truth())
+        let truth = self.plant.truth();
+        self.script.observe(truth.time_s, truth.grip_m);
+        Ok(truth)
     }
 
     /// Encodes a message, counting and logging a failure instead of sending garbage.

@@ -97,6 +97,9 @@ pub struct PlantParams {
     pub hydraulics: HydraulicParams,
     /// Proportional valve data (one per function, identical).
     pub valves: ValveParams,
+    /// Per-valve, per-direction deviations from `valves` (boom, arm, tilt): how one real
+    /// valve section differs from its data sheet. Identity by default.
+    pub valve_trim: [ValveTrim; 3],
     /// Ground model.
     pub soil: SoilParams,
     /// Sensor data-sheet figures.
@@ -267,6 +270,42 @@ pub struct ValveParams {
     pub leakage_m3_per_s_pa: f64,
 }
 
+/// How one valve section deviates from [`ValveParams`], per direction of spool travel
+/// (index 0: positive current, the cylinder extends; index 1: negative current, it retracts).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValveTrim {
+    /// Dead band of this direction as a multiple of `valves.deadband_ma`.
+    pub deadband_scale: [f64; 2],
+    /// Flow gain (orifice coefficient) of this direction as a multiple of the nominal one.
+    pub flow_scale: [f64; 2],
+    /// Spool time constant of this valve; `valves.spool_time_constant_s` when absent.
+    pub spool_time_constant_s: Option<f64>,
+}
+
+impl Default for ValveTrim {
+    fn default() -> Self {
+        Self {
+            deadband_scale: [1.0, 1.0],
+            flow_scale: [1.0, 1.0],
+            spool_time_constant_s: None,
+        }
+    }
+}
+
+/// A depth band of the ground whose stiffness and resistance differ by `factor` (layered
+/// soil; a boulder is a short band with a large factor). Depths below the ground surface.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SoilLayer {
+    /// Top of the band, m below the surface.
+    pub from_depth_m: f64,
+    /// Bottom of the band, m below the surface.
+    pub to_depth_m: f64,
+    /// Multiplier of shaft friction, toe resistance and lateral stiffness/ultimate within it.
+    pub factor: f64,
+}
+
 /// Ground model (modelling notes): vertical resistance and lateral Winkler springs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -293,6 +332,8 @@ pub struct SoilParams {
     pub lateral_damping_n_s_per_m2: f64,
     /// Number of lateral spring segments along the embedded length.
     pub lateral_segments: u32,
+    /// Bands of different soil (non-overlapping; empty = homogeneous ground).
+    pub layers: Vec<SoilLayer>,
 }
 
 /// Inclinometer data-sheet values.
@@ -307,6 +348,9 @@ pub struct InclinometerParams {
     pub noise_deg: f64,
     /// Time constant of the internal first-order filter (its latency).
     pub filter_time_constant_s: f64,
+    /// Transport delay before the filter (processing, bus queueing); 0 when absent.
+    #[serde(default)]
+    pub delay_s: f64,
 }
 
 /// Stroke (magnetostrictive position) sensor data-sheet values.
@@ -323,6 +367,9 @@ pub struct StrokeSensorParams {
     pub speed_resolution_m_per_s: f64,
     /// Time constant of the speed filter.
     pub speed_filter_time_constant_s: f64,
+    /// Transport delay of position and speed (processing, bus queueing); 0 when absent.
+    #[serde(default)]
+    pub delay_s: f64,
 }
 
 /// Sensors of the machine.
@@ -380,6 +427,11 @@ impl Default for PlantParams {
             cylinders: CylinderSet::default(),
             hydraulics: HydraulicParams::default(),
             valves: ValveParams::default(),
+            valve_trim: [
+                ValveTrim::default(),
+                ValveTrim::default(),
+                ValveTrim::default(),
+            ],
             soil: SoilParams::default(),
             sensors: SensorParams::default(),
             driver: DriverParams::default(),
@@ -535,6 +587,7 @@ impl Default for SoilParams {
             lateral_curve_factor: 0.9,
             lateral_damping_n_s_per_m2: 8.6e5,
             lateral_segments: 10,
+            layers: Vec::new(),
         }
     }
 }
@@ -547,6 +600,7 @@ impl Default for SensorParams {
                 resolution_deg: 0.01,
                 noise_deg: 0.015,
                 filter_time_constant_s: 0.010,
+                delay_s: 0.0,
             },
             stroke: StrokeSensorParams {
                 period_s: 0.010,
@@ -554,6 +608,7 @@ impl Default for SensorParams {
                 noise_m: 1.0e-5,
                 speed_resolution_m_per_s: 1.0e-4,
                 speed_filter_time_constant_s: 0.005,
+                delay_s: 0.0,
             },
         }
     }
@@ -825,6 +880,23 @@ impl PlantParams {
             0.0,
             1e-9,
         )?;
+        for t in &self.valve_trim {
+            for scale in t.deadband_scale {
+                in_range("valve_trim.deadband_scale", scale, 0.0, 10.0)?;
+                if scale * v.deadband_ma >= v.full_flow_ma {
+                    return Err(ParamError::Inconsistent {
+                        key: "valve_trim.deadband_scale",
+                        reason: "the trimmed dead band must stay below valves.full_flow_ma",
+                    });
+                }
+            }
+            for scale in t.flow_scale {
+                in_range("valve_trim.flow_scale", scale, 1e-3, 10.0)?;
+            }
+            if let Some(tau) = t.spool_time_constant_s {
+                positive("valve_trim.spool_time_constant_s", tau)?;
+            }
+        }
 
         let s = &self.soil;
         in_range("soil.ground_y_m", s.ground_y_m, -100.0, 100.0)?;
@@ -853,6 +925,28 @@ impl PlantParams {
             0.0,
             1e10,
         )?;
+        let mut layers: Vec<&SoilLayer> = s.layers.iter().collect();
+        for l in &layers {
+            in_range("soil.layers.from_depth_m", l.from_depth_m, 0.0, 1e3)?;
+            in_range("soil.layers.to_depth_m", l.to_depth_m, 0.0, 1e3)?;
+            in_range("soil.layers.factor", l.factor, 1e-3, 1e3)?;
+            if l.to_depth_m <= l.from_depth_m {
+                return Err(ParamError::Inconsistent {
+                    key: "soil.layers.to_depth_m",
+                    reason: "each layer must end below its top",
+                });
+            }
+        }
+        layers.sort_by(|a, b| a.from_depth_m.total_cmp(&b.from_depth_m));
+        if layers
+            .windows(2)
+            .any(|w| matches!(w, [a, b] if b.from_depth_m < a.to_depth_m))
+        {
+            return Err(ParamError::Inconsistent {
+                key: "soil.layers",
+                reason: "layers must not overlap",
+            });
+        }
         if s.lateral_segments == 0 || s.lateral_segments > 200 {
             return Err(ParamError::OutOfRange {
                 key: "soil.lateral_segments",
@@ -870,6 +964,7 @@ impl PlantParams {
             "sensors.inclinometer.filter_time_constant_s",
             i.filter_time_constant_s,
         )?;
+        in_range("sensors.inclinometer.delay_s", i.delay_s, 0.0, 1.0)?;
         let st = &self.sensors.stroke;
         in_range("sensors.stroke.period_s", st.period_s, 1e-3, 10.0)?;
         positive("sensors.stroke.resolution_m", st.resolution_m)?;
@@ -882,6 +977,7 @@ impl PlantParams {
             "sensors.stroke.speed_filter_time_constant_s",
             st.speed_filter_time_constant_s,
         )?;
+        in_range("sensors.stroke.delay_s", st.delay_s, 0.0, 1.0)?;
 
         let d = &self.driver;
         in_range("driver.command_timeout_s", d.command_timeout_s, 1e-3, 10.0)?;
@@ -992,6 +1088,42 @@ mod tests {
                 key: "soil.shaft_friction_pa"
             })
         ));
+    }
+
+    #[test]
+    fn trims_and_layers_are_checked() {
+        let mut p = PlantParams::default();
+        p.valve_trim[1].deadband_scale[0] = 3.5;
+        assert!(p.validate().unwrap_err().to_string().contains("valve_trim"));
+        let mut p = PlantParams::default();
+        p.soil.layers = vec![
+            SoilLayer {
+                from_depth_m: 1.0,
+                to_depth_m: 2.0,
+                factor: 2.0,
+            },
+            SoilLayer {
+                from_depth_m: 1.5,
+                to_depth_m: 1.8,
+                factor: 8.0,
+            },
+        ];
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("soil.layers")
+        );
+        p.soil.layers[1].from_depth_m = 2.0;
+        assert!(p.validate().unwrap_err().to_string().contains("end below"));
+        p.soil.layers[1].to_depth_m = 2.3;
+        assert_eq!(p.validate(), Ok(()));
+        let ok: PlantParams = toml::from_str(
+            "[[soil.layers]]\nfrom_depth_m = 0.5\nto_depth_m = 0.8\nfactor = 7.0\n[[valve_trim]]\ndeadband_scale = [0.9, 1.1]\n[[valve_trim]]\n[[valve_trim]]\nspool_time_constant_s = 0.04\n",
+        )
+        .unwrap();
+        assert_eq!(ok.validate(), Ok(()));
+        assert_eq!(ok.valve_trim[2].spool_time_constant_s, Some(0.04));
     }
 
     #[test]

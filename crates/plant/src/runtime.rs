@@ -51,7 +51,7 @@ pub struct PlantRunOptions {
 /// Why the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlantStopReason {
-    /// `duration_s` of simulated time elapsed.
+    /// `duration_s` of simulated time elapsed, or the operator finished.
     Duration,
     /// The shutdown future resolved (signal, or the caller ended the run).
     Shutdown,
@@ -135,8 +135,8 @@ pub enum PlantRunError {
     Options(&'static str),
 }
 
-/// Runs the plant on `bus` until `duration_s` of simulated time or `shutdown`, collecting the
-/// true state after every period into `trace` if given.
+/// Runs the plant on `bus` until `duration_s` of simulated time, the operator is finished or
+/// `shutdown`, collecting the true state after every period into `trace` if given.
 ///
 /// # Errors
 /// See [`PlantRunError`]; a link that goes down is survived and counted.
@@ -187,9 +187,10 @@ pub async fn run_streaming<B: Bus>(
     let mut shutdown = pin!(shutdown);
     let half_period_s = node.period_s() / 2.0;
     let done = |node: &PlantNode| {
-        options
-            .duration_s
-            .is_some_and(|d| node.time_s() + half_period_s > d)
+        node.operator_finished()
+            || options
+                .duration_s
+                .is_some_and(|d| node.time_s() + half_period_s > d)
     };
     let period = Duration::from_secs_f64(node.period_s());
     summary.stop = match options.clock {

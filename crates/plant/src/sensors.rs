@@ -6,6 +6,7 @@
 //! Every sensor draws from its own seeded ChaCha stream, and it draws the same numbers
 //! whether or not a fault is active, so a fault on one sensor never changes another's noise.
 
+use std::collections::VecDeque;
 use std::fmt;
 use std::str::FromStr;
 
@@ -172,6 +173,8 @@ struct Channel {
     counter: u8,
     last: Option<SensorReading>,
     frozen: Option<SensorReading>,
+    /// The true (value, speed) of the last periods, newest first (transport delay).
+    history: VecDeque<(f64, f64)>,
 }
 
 /// The machine's sensors.
@@ -179,6 +182,32 @@ struct Channel {
 pub struct SensorBank {
     params: SensorParams,
     channels: Vec<Channel>,
+}
+
+/// Records `now` in `history` (newest first) and returns the value `delay_s` ago, linearly
+/// interpolated between the recorded periods of `dt_s` (the oldest one before the record
+/// begins).
+fn delayed(
+    history: &mut VecDeque<(f64, f64)>,
+    now: (f64, f64),
+    delay_s: f64,
+    dt_s: f64,
+) -> (f64, f64) {
+    history.push_front(now);
+    let steps = if dt_s > 0.0 && delay_s > 0.0 {
+        (delay_s / dt_s).clamp(0.0, 1000.0)
+    } else {
+        0.0
+    };
+    let whole = steps.floor();
+    let frac = steps - whole;
+    // steps ≤ 1000, so the cast is exact.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let i = whole as usize;
+    history.truncate(i + 2);
+    let at = |k: usize| history.get(k).or(history.back()).copied().unwrap_or(now);
+    let (a, b) = (at(i), at(i + 1));
+    (a.0 + (b.0 - a.0) * frac, a.1 + (b.1 - a.1) * frac)
 }
 
 fn quantise(v: f64, step: f64) -> f64 {
@@ -211,6 +240,7 @@ impl SensorBank {
                     counter: 0,
                     last: None,
                     frozen: None,
+                    history: VecDeque::from([(value, speed)]),
                 }
             })
             .collect();
@@ -221,11 +251,17 @@ impl SensorBank {
     }
 
     /// Advances the sensors' internal filters by `dt_s` towards `truth`.
+    /// A transport delay (`delay_s`) is applied first, interpolated between periods.
     pub fn advance(&mut self, dt_s: f64, truth: &SensorTruth) {
         let ai = 1.0 - (-dt_s / self.params.inclinometer.filter_time_constant_s).exp();
         let asp = 1.0 - (-dt_s / self.params.stroke.speed_filter_time_constant_s).exp();
         for ch in &mut self.channels {
-            let (v, s) = truth.get(ch.id);
+            let delay_s = if ch.id.is_inclinometer() {
+                self.params.inclinometer.delay_s
+            } else {
+                self.params.stroke.delay_s
+            };
+            let (v, s) = delayed(&mut ch.history, truth.get(ch.id), delay_s, dt_s);
             if ch.id.is_inclinometer() {
                 ch.value += (v - ch.value) * ai;
             } else {
@@ -262,7 +298,8 @@ impl SensorBank {
                 SensorReading::Inclinometer {
                     pitch_deg: quantise(v, p.inclinometer.resolution_deg),
                     figure_of_merit: 0,
-                    latency_ms: p.inclinometer.filter_time_constant_s * 1e3,
+                    latency_ms: (p.inclinometer.filter_time_constant_s + p.inclinometer.delay_s)
+                        * 1e3,
                 }
             } else {
                 let v = ch.value + p.stroke.noise_m * n1 + f.extra_noise * n2 + f.bias;
@@ -346,6 +383,26 @@ mod tests {
         b.advance(p.inclinometer.filter_time_constant_s, &truth(10.0));
         let ch = &b.channels[0];
         assert!((ch.value - 10.0 * (1.0 - (-1.0_f64).exp())).abs() < 1e-9);
+    }
+
+    #[test]
+    fn transport_delay_shifts_the_truth() {
+        let mut p = SensorParams::default();
+        p.stroke.delay_s = 0.015;
+        let mut b = SensorBank::new(&p, 3, &truth(0.0));
+        // A ramp of the boom stroke, 1 mm per period: 15 ms late is 1.5 mm behind.
+        for k in 1..=10 {
+            let mut t = truth(0.0);
+            t.stroke_m[0] = 1.0 + f64::from(k) * 1e-3;
+            b.advance(0.01, &t);
+        }
+        assert!(
+            (b.channels[3].value - (1.0 + 8.5e-3)).abs() < 1e-12,
+            "{}",
+            b.channels[3].value
+        );
+        // The arm stroke without a ramp is unchanged.
+        assert!((b.channels[4].value - 0.5).abs() < 1e-12);
     }
 
     #[test]

@@ -105,6 +105,32 @@ impl Soil {
         self.stiffness_factor
     }
 
+    /// Multiplier of the layer at depth `z_m` (1 outside every layer).
+    pub fn layer_factor(&self, z_m: f64) -> f64 {
+        self.params
+            .layers
+            .iter()
+            .find(|l| (l.from_depth_m..l.to_depth_m).contains(&z_m))
+            .map_or(1.0, |l| l.factor)
+    }
+
+    /// Mean layer multiplier over depths 0…`depth_m` (1 for homogeneous ground).
+    pub fn mean_layer_factor(&self, depth_m: f64) -> f64 {
+        if depth_m <= 0.0 {
+            return 1.0;
+        }
+        let extra: f64 = self
+            .params
+            .layers
+            .iter()
+            .map(|l| {
+                let overlap = (l.to_depth_m.min(depth_m) - l.from_depth_m.max(0.0)).max(0.0);
+                (l.factor - 1.0) * overlap
+            })
+            .sum();
+        (depth_m + extra) / depth_m
+    }
+
     /// Hole position at depth `z_m` (linear interpolation; beyond the recorded depth the
     /// deepest entry, which the toe is about to extend).
     fn hole_x(&self, z_m: f64, tip_x_m: f64) -> f64 {
@@ -166,8 +192,14 @@ impl Soil {
         // Axial resistance at the toe (on the axis, so it creates no moment about the axis).
         let jt = posture.jacobian(Body::Piler, pts.tip_m);
         let v_ax = (jt * phi_dot).dot(&pts.axis);
-        let shaft = (1.0 - r) * f * sp.shaft_friction_pa * self.perimeter_m * embed;
-        let toe = (1.0 - r) * f * sp.toe_resistance_pa * self.toe_area_m2;
+        let shaft = (1.0 - r)
+            * f
+            * self.mean_layer_factor(depth)
+            * sp.shaft_friction_pa
+            * self.perimeter_m
+            * embed;
+        let toe =
+            (1.0 - r) * f * self.layer_factor(depth) * sp.toe_resistance_pa * self.toe_area_m2;
         let eps = sp.friction_velocity_m_per_s;
         let t = (v_ax / eps).tanh();
         let sech2 = 1.0 - t * t;
@@ -192,7 +224,8 @@ impl Soil {
             let y = point.x - self.hole_x(z, pts.tip_m.x);
             let jp = posture.jacobian(Body::Piler, point);
             let xdot = (jp * phi_dot).x;
-            let p = lateral_pressure(sp, f, z, y) + sp.lateral_damping_n_s_per_m2 * xdot;
+            let p = lateral_pressure(sp, f * self.layer_factor(z), z, y)
+                + sp.lateral_damping_n_s_per_m2 * xdot;
             let force = -p * dz;
             out.force += jp.transpose() * (force * ex);
             out.damping += jp.transpose() * (sp.lateral_damping_n_s_per_m2 * dz * ex_outer) * jp;
@@ -215,9 +248,9 @@ impl Soil {
             let point = pts.tip_m - s * pts.axis;
             let z = (depth - s * cos_t).max(0.0);
             let y = point.x - self.hole_x(z, pts.tip_m.x);
-            let pu =
-                sp.lateral_curve_factor * sp.lateral_ultimate_n_per_m2 * self.stiffness_factor * z;
-            let kz = sp.lateral_modulus_n_per_m3 * self.stiffness_factor * z;
+            let f = self.stiffness_factor * self.layer_factor(z);
+            let pu = sp.lateral_curve_factor * sp.lateral_ultimate_n_per_m2 * f * z;
+            let kz = sp.lateral_modulus_n_per_m3 * f * z;
             if pu > 0.0 && kz > 0.0 {
                 // ∫ pu·tanh(kz·y/pu) dy = pu²/kz · ln cosh(kz·y/pu)
                 e += dz * pu * pu / kz * ln_cosh(kz * y / pu);
@@ -298,6 +331,53 @@ mod tests {
         assert!((k2 / k1 - 4.0).abs() < 1e-3, "{}", k2 / k1);
         let expect = SoilParams::default().lateral_modulus_n_per_m3 * 2.0 * 2.0 / 2.0;
         assert!((k2 / expect - 1.0).abs() < 1e-3, "{k2} vs {expect}");
+    }
+
+    #[allow(clippy::float_cmp)] // factors outside and inside a band are exact
+    /// A boulder band multiplies the toe resistance while the toe is inside it, the shaft
+    /// friction by its share of the embedded depth, and the lateral springs within it.
+    #[test]
+    fn layers_scale_resistance_where_they_are() {
+        use crate::params::SoilLayer;
+        let sp = SoilParams {
+            layers: vec![SoilLayer {
+                from_depth_m: 1.0,
+                to_depth_m: 1.3,
+                factor: 8.0,
+            }],
+            ..SoilParams::default()
+        };
+        let p = crate::params::PlantParams::default();
+        let posture = Posture::new(&p.geometry, Vector3::new(0.92, -1.70, 0.78));
+        let pts = crate::geometry::pile_points(&p.pile, &posture);
+        let soil = Soil::new(&sp, &p.pile, &pts, false);
+        assert_eq!(soil.layer_factor(0.5), 1.0);
+        assert_eq!(soil.layer_factor(1.1), 8.0);
+        assert_eq!(soil.layer_factor(1.3), 1.0);
+        assert!((soil.mean_layer_factor(2.0) - (2.0 + 7.0 * 0.3) / 2.0).abs() < 1e-12);
+        assert!((soil.mean_layer_factor(1.15) - (1.15 + 7.0 * 0.15) / 1.15).abs() < 1e-12);
+        assert_eq!(soil.mean_layer_factor(0.9), 1.0);
+        // Axial resistance at a pushing speed: toe inside the band vs just above it.
+        let axial = |toe_depth: f64| {
+            let mut sp2 = sp.clone();
+            sp2.ground_y_m = pts.tip_m.y + toe_depth;
+            let s2 = Soil::new(&sp2, &p.pile, &pts, false);
+            let mut sp3 = sp2.clone();
+            sp3.layers.clear();
+            let s3 = Soil::new(&sp3, &p.pile, &pts, false);
+            let jt = posture.jacobian(Body::Piler, pts.tip_m);
+            // Joint rates that push the toe along the axis (least squares).
+            let j = jt.transpose() * pts.axis;
+            let w = j / j.norm_squared() * 0.05;
+            (
+                s2.load(&posture, &pts, &w).axial_n,
+                s3.load(&posture, &pts, &w).axial_n,
+            )
+        };
+        let (inside, plain) = axial(1.1);
+        assert!(inside > 4.0 * plain, "{inside} vs {plain}");
+        let (above, plain) = axial(0.9);
+        assert!((above - plain).abs() < 1e-9 * plain, "{above} vs {plain}");
     }
 
     #[test]

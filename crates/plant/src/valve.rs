@@ -6,7 +6,7 @@
 //! supply feeds chamber p (cap side, the cylinder extends) and chamber m (rod side) drains to
 //! tank; for x < 0 the other way round. Each edge also leaks laminarly (closed-centre spool).
 
-use super::params::ValveParams;
+use super::params::{ValveParams, ValveTrim};
 
 /// Flow through one orifice with the smooth law q = k·Δp/(Δp² + Δp_l²)^¼: turbulent
 /// (k·sgn(Δp)·√|Δp|) for |Δp| ≫ Δp_l, laminar and finite-slope near zero. Returns the flow and
@@ -24,14 +24,26 @@ pub fn orifice(k: f64, dp_pa: f64, laminar_pa: f64) -> (f64, f64) {
 /// Spool target for a coil current: 0 inside the dead band, linear up to full flow, saturating.
 /// Positive current opens towards "extend".
 pub fn spool_target(p: &ValveParams, current_ma: f64) -> f64 {
+    spool_target_trimmed(p, &ValveTrim::default(), current_ma)
+}
+
+/// [`spool_target`] of one valve section whose dead band differs per direction by `trim`
+/// (the full-flow current stays the data sheet's).
+pub fn spool_target_trimmed(p: &ValveParams, trim: &ValveTrim, current_ma: f64) -> f64 {
     if !current_ma.is_finite() {
         return 0.0;
     }
+    let scale = if current_ma >= 0.0 {
+        trim.deadband_scale[0]
+    } else {
+        trim.deadband_scale[1]
+    };
+    let deadband = p.deadband_ma * scale;
     let mag = current_ma.abs();
-    if mag <= p.deadband_ma {
+    if mag <= deadband {
         return 0.0;
     }
-    let x = ((mag - p.deadband_ma) / (p.full_flow_ma - p.deadband_ma)).min(1.0);
+    let x = ((mag - deadband) / (p.full_flow_ma - deadband)).min(1.0);
     x.copysign(current_ma)
 }
 
@@ -56,8 +68,8 @@ pub struct ValveFlows {
 /// One proportional valve section: data plus the spool state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Valve {
-    /// Orifice coefficient c·u_max (flow per √Pa at full spool).
-    c_full: f64,
+    /// Orifice coefficient c·u_max (flow per √Pa at full spool) for x ≥ 0 and x < 0.
+    c_full: [f64; 2],
     laminar_pa: f64,
     leak: f64,
     tau_s: f64,
@@ -68,11 +80,20 @@ pub struct Valve {
 impl Valve {
     /// A closed valve with coefficient c = q_nom/(u_max·√ΔP_nom) (u_max = 1, normalised).
     pub fn new(p: &ValveParams) -> Self {
+        Self::with_trim(p, &ValveTrim::default())
+    }
+
+    /// A closed valve section that deviates from the data sheet by `trim` (flow gain per
+    /// direction, its own spool time constant).
+    pub fn with_trim(p: &ValveParams, trim: &ValveTrim) -> Self {
+        let c = p.nominal_flow_m3_per_s / p.nominal_pressure_drop_pa.sqrt();
         Self {
-            c_full: p.nominal_flow_m3_per_s / p.nominal_pressure_drop_pa.sqrt(),
+            c_full: trim.flow_scale.map(|f| c * f),
             laminar_pa: p.laminar_pressure_pa,
             leak: p.leakage_m3_per_s_pa,
-            tau_s: p.spool_time_constant_s,
+            tau_s: trim
+                .spool_time_constant_s
+                .unwrap_or(p.spool_time_constant_s),
             spool: 0.0,
         }
     }
@@ -96,7 +117,11 @@ impl Valve {
     /// Edge flows for supply `ps`, tank `pt` and chamber pressures `pa` (cap), `pb` (rod).
     pub fn flows(&self, ps: f64, pt: f64, pa: f64, pb: f64) -> ValveFlows {
         let x = self.spool;
-        let k = self.c_full * x.abs();
+        let k = if x >= 0.0 {
+            self.c_full[0]
+        } else {
+            self.c_full[1]
+        } * x.abs();
         let lam = self.laminar_pa;
         let mut f = ValveFlows::default();
         if x >= 0.0 {
@@ -174,6 +199,35 @@ mod tests {
         assert!((spool_target(&p, -800.0) + 0.5).abs() < 1e-12);
         assert_eq!(spool_target(&p, 5000.0), 1.0);
         assert_eq!(spool_target(&p, f64::NAN), 0.0);
+    }
+
+    #[test]
+    fn trim_changes_dead_band_and_gain_per_direction() {
+        let p = ValveParams::default();
+        let trim = ValveTrim {
+            deadband_scale: [0.85, 1.15],
+            flow_scale: [1.2, 0.8],
+            spool_time_constant_s: Some(0.05),
+        };
+        // 0.85 × 400 = 340 mA opens the extend side; 1.15 × 400 = 460 mA the retract side.
+        assert!(spool_target_trimmed(&p, &trim, 350.0) > 0.0);
+        assert_eq!(spool_target_trimmed(&p, &trim, -450.0), 0.0);
+        assert!(spool_target_trimmed(&p, &trim, -470.0) < 0.0);
+        assert_eq!(spool_target_trimmed(&p, &trim, 1200.0), 1.0);
+        let mut v = Valve::with_trim(&p, &trim);
+        let nominal = Valve::new(&p);
+        v.spool = 0.5;
+        let mut n = nominal.clone();
+        n.spool = 0.5;
+        let ratio = |a: &Valve, b: &Valve| {
+            a.flows(20e6, 0.0, 10e6, 5e6).q_supply_m3_per_s
+                / b.flows(20e6, 0.0, 10e6, 5e6).q_supply_m3_per_s
+        };
+        assert!((ratio(&v, &n) - 1.2).abs() < 3e-3, "{}", ratio(&v, &n));
+        v.spool = -0.5;
+        n.spool = -0.5;
+        assert!((ratio(&v, &n) - 0.8).abs() < 3e-3, "{}", ratio(&v, &n));
+        assert!((v.tau_s - 0.05).abs() < 1e-15);
     }
 
     #[test]
