@@ -7,8 +7,12 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 #[cfg(feature = "sim")]
+use sheetpiler::daemon::matrix::{self, Law, MatrixOptions, ScenarioFlags};
+#[cfg(feature = "sim")]
 use sheetpiler::daemon::simulate::SimulateOptions;
 use sheetpiler::daemon::{self, exit, runtime::RunOptions};
+#[cfg(feature = "sim")]
+use sheetpiler::plant::variants::{SoilPreset, StrokeStart};
 
 #[derive(Parser)]
 #[command(
@@ -44,6 +48,40 @@ enum Command {
     /// 3 m/min, release; print a tracking summary and write the trace and an SVG plot.
     #[cfg(feature = "sim")]
     Simulate(SimulateArgs),
+    /// The robustness matrix: N seeded plant variants (or N seeds of the nominal stroke) for
+    /// each law, on all cores; prints percentiles, pass rates and the worst cases with the
+    /// flags that rerun each, writes matrix.csv and matrix.svg (CDFs per law).
+    #[cfg(feature = "sim")]
+    Matrix(MatrixArgs),
+}
+
+#[cfg(feature = "sim")]
+#[derive(clap::Args)]
+struct MatrixArgs {
+    /// Daemon configuration (TOML); the embedded default when omitted.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Number of variants (or of noise seeds with --nominal).
+    #[arg(long, default_value_t = 100)]
+    variants: u64,
+    /// First seed (seeds run from S to S + N − 1).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Laws to run (repeat or comma-separate): ours, pid, semiauto, manual.
+    #[arg(long, value_delimiter = ',', default_value = "ours")]
+    law: Vec<Law>,
+    /// The README's stroke on the twin plant, varying only the noise seed.
+    #[arg(long)]
+    nominal: bool,
+    /// Output folder for matrix.csv and matrix.svg.
+    #[arg(long, default_value = "results/matrix")]
+    out: PathBuf,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Worst cases printed per law.
+    #[arg(long, default_value_t = 5)]
+    worst: usize,
 }
 
 #[cfg(feature = "sim")]
@@ -71,6 +109,37 @@ struct SimulateArgs {
     /// Use the paper's PID-only law (feed-forward off) as a baseline.
     #[arg(long)]
     no_feed_forward: bool,
+    /// Scenario: the law (ours, pid, semiauto, manual); with any scenario flag the run uses
+    /// the matrix's stroke operator (lever held until the stroke is done).
+    #[arg(long)]
+    law: Option<Law>,
+    /// Scenario: draw the machine and ground from this plant-variant seed (the matrix's).
+    #[arg(long)]
+    variant_seed: Option<u64>,
+    /// Scenario: feed rate, m/min (1–6).
+    #[arg(long)]
+    feed_rate_m_per_min: Option<f64>,
+    /// Scenario: line angle θd, degrees.
+    #[arg(long, allow_hyphen_values = true)]
+    theta_d_deg: Option<f64>,
+    /// Scenario: stroke start (A, A1 = A′, A2 = A″, B).
+    #[arg(long)]
+    start: Option<StrokeStart>,
+    /// Scenario: stroke length, m.
+    #[arg(long)]
+    stroke_m: Option<f64>,
+    /// Scenario: pile toe embedment at the start, m (negative: above the ground).
+    #[arg(long, allow_hyphen_values = true)]
+    toe_embed_m: Option<f64>,
+    /// Scenario: soil preset (nominal, soft, stiff, layered, variant).
+    #[arg(long)]
+    soil: Option<SoilPreset>,
+    /// Scenario: boulder (stiffness × factor over 0.3 m) with its top at this depth, m.
+    #[arg(long)]
+    boulder_depth_m: Option<f64>,
+    /// Scenario: boulder stiffness factor (default 7.5).
+    #[arg(long)]
+    boulder_factor: Option<f64>,
 }
 
 fn main() -> ExitCode {
@@ -85,7 +154,14 @@ fn main() -> ExitCode {
             });
         }
     };
-    daemon::service::init_logging();
+    // The matrix runs hundreds of daemons: their logs would drown the report.
+    #[cfg(feature = "sim")]
+    let quiet = matches!(cli.command, Command::Matrix(_));
+    #[cfg(not(feature = "sim"))]
+    let quiet = false;
+    if !quiet {
+        daemon::service::init_logging();
+    }
     let result = match cli.command {
         Command::Run {
             config,
@@ -111,6 +187,32 @@ fn main() -> ExitCode {
             })
             .map_err(daemon::DaemonError::from),
         #[cfg(feature = "sim")]
+        Command::Matrix(args) => matrix::run(&MatrixOptions {
+            config: args.config,
+            variants: args.variants,
+            seed: args.seed,
+            laws: args.law,
+            out_dir: args.out,
+            nominal: args.nominal,
+            threads: args.threads,
+            worst: args.worst,
+        })
+        .map(|_| ()),
+        #[cfg(feature = "sim")]
+        Command::Simulate(args) if args.law.is_some() || scenario(&args).any() => {
+            let law = args.law.unwrap_or(if args.no_feed_forward {
+                Law::Pid
+            } else {
+                Law::Ours
+            });
+            let case = matrix::Case {
+                variant: scenario(&args).variant(),
+                law,
+                noise_seed: args.seed,
+            };
+            matrix::simulate_case(&case, args.config.as_deref(), &args.out).map(|_| ())
+        }
+        #[cfg(feature = "sim")]
         Command::Simulate(args) => daemon::simulate::run(&SimulateOptions {
             config: args.config,
             plant_config: args.plant_config,
@@ -130,6 +232,21 @@ fn main() -> ExitCode {
             eprintln!("sheetpilerd: {error}");
             ExitCode::from(error.exit_code())
         }
+    }
+}
+
+#[cfg(feature = "sim")]
+fn scenario(args: &SimulateArgs) -> ScenarioFlags {
+    ScenarioFlags {
+        variant_seed: args.variant_seed,
+        feed_rate_m_per_min: args.feed_rate_m_per_min,
+        theta_d_deg: args.theta_d_deg,
+        start: args.start,
+        stroke_m: args.stroke_m,
+        toe_embed_m: args.toe_embed_m,
+        soil: args.soil,
+        boulder_depth_m: args.boulder_depth_m,
+        boulder_factor: args.boulder_factor,
     }
 }
 

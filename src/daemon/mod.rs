@@ -6,8 +6,12 @@
 //! - [`service`]: logging set-up and the systemd notification protocol.
 //! - [`simulate`] (feature `sim`): the simulation mode: the daemon against the in-process
 //!   plant.
+//! - [`matrix`] (feature `sim`): the robustness matrix: the daemon and the baselines on many
+//!   seeded plant variants, with percentiles, pass rates, a CSV and CDF plots.
 
 pub mod config;
+#[cfg(feature = "sim")]
+pub mod matrix;
 pub mod node;
 pub mod runtime;
 pub mod service;

@@ -23,7 +23,7 @@ use super::service::Notifier;
 use crate::bus::memory::MemoryBus;
 use crate::can::{self, DaemonMode, Frame, Message};
 use crate::plant::runtime::{Clock, PlantRunOptions};
-use crate::plant::{OperatorScript, PlantNode, PlantParams, TraceRecord};
+use crate::plant::{Operator, OperatorScript, PlantNode, PlantParams, TraceRecord};
 
 /// Options of `sheetpilerd simulate`.
 #[derive(Debug, Clone)]
@@ -154,9 +154,23 @@ impl SimulationResult {
 /// # Errors
 /// Configuration errors, or a plant/bus failure.
 pub fn run_lockstep(
-    mut config: DaemonConfig,
+    config: DaemonConfig,
     params: PlantParams,
     script: OperatorScript,
+    duration_s: f64,
+) -> Result<SimulationResult, DaemonError> {
+    run_lockstep_with(config, params, Operator::Script(script), duration_s)
+}
+
+/// As [`run_lockstep`] with any [`Operator`]; the run ends after `duration_s` or when the
+/// operator is finished, whichever comes first (the robustness matrix).
+///
+/// # Errors
+/// Configuration errors, or a plant/bus failure.
+pub fn run_lockstep_with(
+    mut config: DaemonConfig,
+    params: PlantParams,
+    script: Operator,
     duration_s: f64,
 ) -> Result<SimulationResult, DaemonError> {
     config.cycle.trigger = CycleTrigger::SimSync;
@@ -181,7 +195,7 @@ pub fn run_lockstep(
 async fn run_in_process(
     config: DaemonConfig,
     params: PlantParams,
-    script: OperatorScript,
+    script: Operator,
     duration_s: f64,
     clock: Clock,
     daemon_options: RunOptions,
@@ -192,7 +206,7 @@ async fn run_in_process(
     let mut plant_ep = bus.endpoint();
     let mut tap = bus.endpoint();
     let mut node = DaemonNode::new(config)?;
-    let mut plant = PlantNode::new(params, script, addresses)
+    let mut plant = PlantNode::with_operator(params, script, addresses)
         .map_err(|e| DaemonError::Check(format!("plant: {e}")))?;
     let mut notifier = Notifier::from_env();
     let (plant_done_tx, plant_done_rx) = tokio::sync::oneshot::channel::<()>();
@@ -399,7 +413,7 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
         runtime.block_on(run_in_process(
             config,
             params,
-            script,
+            Operator::Script(script),
             duration_s,
             Clock::RealTime,
             RunOptions {

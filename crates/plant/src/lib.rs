@@ -12,7 +12,8 @@
 //! (mass model), [`hydraulics`] (chambers, reliefs, pump), [`valve`] (orifice law, spool),
 //! [`soil`] (ground reaction), [`sensors`], [`driver`] (valve driver), [`faults`] (fault
 //! injection and its text syntax), [`operator`] (scripted operator), [`trace`] (CSV truth),
-//! [`variants`] (seeded plant variants and operating points for the robustness matrix).
+//! [`variants`] (seeded plant variants and operating points for the robustness matrix),
+//! [`human`] (a manual operator driving the three levers by eye, the baseline).
 //!
 //! Integration: each period is split into sub-steps of at most `integration.substep_s`. In a
 //! sub-step the joint rates are updated semi-implicitly (mass matrix plus the velocity
@@ -24,6 +25,7 @@
 pub mod driver;
 pub mod faults;
 pub mod geometry;
+pub mod human;
 pub mod hydraulics;
 pub mod mechanics;
 pub mod node;

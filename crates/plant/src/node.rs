@@ -261,6 +261,14 @@ impl PlantNode {
                 }
                 Err(reason) => PlantFrameEvent::Rejected(reason),
             },
+            // The operator watches the cab display: a stroke operator gives up on a fault.
+            Ok(Message::DaemonStatus(status)) => {
+                if status.mode == can::DaemonMode::Fault {
+                    let t = self.time_s();
+                    self.script.notice_fault(t);
+                }
+                PlantFrameEvent::Ignored
+            }
             Err(e)
                 if (is(&spec::valve_cmd::MESSAGE) || is(&spec::sim_fault_cmd::MESSAGE))
                     && !matches!(e, DecodeError::WrongSourceAddress { .. }) =>

@@ -362,7 +362,15 @@ impl StrokeOperator {
         }
     }
 
-    /// When the lever was centred (stroke done or time up), if it was.
+    /// The cab display shows a fault: the operator gives up on the stroke (centres the lever
+    /// now, releases enable a linger later).
+    pub fn notice_fault(&mut self, t_s: f64) {
+        if t_s >= self.push_at_s && self.lever_off_s.is_none() {
+            self.lever_off_s = Some(t_s);
+        }
+    }
+
+    /// When the lever was centred (stroke done, time up or a fault), if it was.
     pub fn lever_off_s(&self) -> Option<f64> {
         self.lever_off_s
     }
@@ -423,6 +431,13 @@ impl Operator {
     pub fn observe(&mut self, t_s: f64, grip_m: [f64; 2]) {
         if let Self::Stroke(s) = self {
             s.observe(t_s, grip_m);
+        }
+    }
+
+    /// The daemon reports a fault (the stroke operator gives up; a script plays on).
+    pub fn notice_fault(&mut self, t_s: f64) {
+        if let Self::Stroke(s) = self {
+            s.notice_fault(t_s);
         }
     }
 

@@ -503,7 +503,7 @@ impl Variant {
     pub fn flags(&self) -> String {
         let pt = &self.point;
         let mut f = format!(
-            "--feed-rate-m-per-min {:.3} --theta-d-deg {:.3} --start {} --stroke-m {} --toe-embed-m {:.3} --soil {}",
+            "--feed-rate-m-per-min {:.3} --theta-d-deg={:.3} --start {} --stroke-m {} --toe-embed-m={:.3} --soil {}",
             pt.feed_rate_m_per_min,
             pt.theta_d_deg,
             pt.start.name(),
@@ -570,6 +570,22 @@ fn initial_tip_y_m(p: &PlantParams) -> Result<f64, VariantError> {
     let theta = ini.theta_deg.to_radians();
     let posture = Posture::new(&p.geometry, Vector3::new(phi1, phi2, theta - phi1 - phi2));
     Ok(geometry::pile_points(&p.pile, &posture).tip_m.y)
+}
+
+/// At the start of `point`'s stroke on the machine `p`: the boom angle's and the boom
+/// cylinder's rate of change per metre fed along the line, (dφ1/dd rad/m, dz1/dd m/m);
+/// `None` out of reach. (What an operator driving the boom by hand has to know.)
+#[must_use]
+pub fn boom_rates_per_feed(p: &PlantParams, point: &OperatingPoint) -> Option<(f64, f64)> {
+    let theta = point.theta_d_deg.to_radians();
+    let e_d = Vector2::new(theta.sin(), -theta.cos());
+    let p0 = Vector2::from(point.start.boom_end_m());
+    let h = 1e-3;
+    let (a, _) = geometry::boom_arm_inverse(&p.geometry, p0)?;
+    let (b, _) = geometry::boom_arm_inverse(&p.geometry, p0 + e_d * h)?;
+    let pins = CylinderPins::from_params(&p.cylinders.boom);
+    let dz = pins.kinematics(b).length_m - pins.kinematics(a).length_m;
+    Some(((b - a) / h, dz / h))
 }
 
 /// Margin every cylinder keeps from its end stops along a reachable stroke, m.
