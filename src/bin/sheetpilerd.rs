@@ -40,6 +40,23 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// A live terminal view of the bus (never sends): mode, why the feed is withheld,
+    /// verticality, lateral deviation, valves, faults, message rates, bus load.
+    #[cfg(feature = "monitor")]
+    Monitor {
+        /// A SocketCAN interface to watch, e.g. can0.
+        #[arg(long, conflicts_with = "log", required_unless_present = "log")]
+        interface: Option<String>,
+        /// A candump -L log to play back instead.
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Playback speed of --log (1 = real time).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Configuration file (addresses, bounds); the embedded default when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
     /// List the pile log (one record per stroke: depth, tracking figures, faults).
     Piles {
         /// The pile log directory; else the config's `pile_log.dir`, else $STATE_DIRECTORY.
@@ -138,6 +155,21 @@ fn main() -> ExitCode {
                 println!("configuration OK");
             })
             .map_err(daemon::DaemonError::from),
+        #[cfg(feature = "monitor")]
+        Command::Monitor {
+            interface,
+            log,
+            speed,
+            config,
+        } => {
+            use daemon::monitor_ui::{MonitorOptions, Source};
+            let source = match (interface, log) {
+                (Some(i), _) => Source::Interface(i),
+                (None, Some(path)) => Source::Log { path, speed },
+                (None, None) => Source::Interface("can0".into()),
+            };
+            daemon::monitor_ui::run(&MonitorOptions { source, config })
+        }
         Command::Piles {
             dir,
             config,

@@ -2,6 +2,8 @@
 //!
 //! - [`candump`]: the `candump -L` log format (read and written).
 //! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
+//! - [`monitor`]: `sheetpilerd monitor`'s state and view model (sans-I/O); [`monitor_ui`]
+//!   (feature `monitor`) its ratatui terminal, receive-only.
 //! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
 //! - [`pilelog`]: the pile log (as-built record per stroke): the sans-I/O recorder, the
 //!   durable writer, `sheetpilerd piles`.
@@ -15,6 +17,9 @@
 
 pub mod candump;
 pub mod config;
+pub mod monitor;
+#[cfg(feature = "monitor")]
+pub mod monitor_ui;
 pub mod node;
 pub mod pilelog;
 #[cfg(feature = "sim")]
