@@ -27,6 +27,12 @@ need_apt() { # need_apt COMMAND PACKAGE
 
 need_apt systemd-analyze systemd
 need_apt python3 python3
+# tmux for the monitor's black-box test (tests/monitor_tmux.rs skips, saying so, without it).
+if as_root; then
+    need_apt tmux tmux
+elif ! command -v tmux >/dev/null 2>&1; then
+    echo "missing tmux: the monitor's tmux test will be skipped (sudo apt-get install tmux)" >&2
+fi
 
 # cantools for the DBC cross-check, in the same private venv the vcan suite uses.
 VENV="${VCAN_VENV:-target/vcan-venv}"
