@@ -14,9 +14,13 @@
 //! - [`plot`] (feature `sim`): the tracking plot `tracking.svg`.
 //! - [`simulate`] (feature `sim`): the simulation mode: the daemon against the in-process
 //!   plant.
+//! - [`matrix`] (feature `sim`): the robustness matrix: the daemon and the baselines on many
+//!   seeded plant variants, with percentiles, pass rates, a CSV and CDF plots.
 
 pub mod candump;
 pub mod config;
+#[cfg(feature = "sim")]
+pub mod matrix;
 pub mod monitor;
 #[cfg(feature = "monitor")]
 pub mod monitor_ui;

@@ -10,15 +10,18 @@
 //!   [`joint::JointTransform`] type.
 //! - [`hydraulics`]: cylinder end stops and areas; the valve flow law (eqs 3, 4) inverted at
 //!   a nominal pressure drop and the coil current map (dead band, saturation, polarity).
+//! - [`per_joint`]: [`per_joint::PerJoint`], the one per-joint container.
 //! - [`pid`]: the discrete PID of eq 2 (filtered derivative, saturation, anti-windup,
 //!   bumpless engagement) and the depth gain schedule.
 //! - [`reach`]: the typed cycle status [`Reachability`] and the joint/sensor/command names.
-//! - [`controller`]: [`Controller::step`], both assisted laws (angular space: Align, Feed;
-//!   actuator space: SemiAuto), feed-forward and output limiting.
+//! - [`controller`]: [`Controller::step`]; `controller/` holds the angular-space law (Align,
+//!   Feed), the actuator-space law (SemiAuto), the feed-forward and the output guard.
 //! - [`metrics`]: the tracking figures of a stroke (max/RMS lateral deviation and orientation
 //!   error over the feed), the one implementation used by simulate, the pile log and the tests.
 //! - [`fault`]: the fault catalogue (codes, J1939 SPN/FMI, severity) and the `FaultSet` bitset.
 //! - [`supervisor`]: the safety supervisor state machine.
+//! - [`validate`]: the one configuration error type ([`validate::ConfigError`], naming the key
+//!   path, the value and the allowed range) and its range checks, used by every config.
 //!
 //! Conventions and corrections follow the project's kinematics notes: world frame at the
 //! boom-foot pin, angles CCW from +x, θ2 = −(φ1 + φ2) clockwise for the angular-space law.
@@ -30,9 +33,11 @@ pub mod geometry;
 pub mod hydraulics;
 pub mod joint;
 pub mod metrics;
+pub mod per_joint;
 pub mod pid;
 pub mod reach;
 pub mod supervisor;
+pub mod validate;
 
 pub use config::{ConfigError, ControllerConfig};
 pub use controller::{ControlInput, ControlOutput, Controller, Measurement, Mode, Setpoints};
