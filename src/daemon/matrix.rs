@@ -391,11 +391,15 @@ pub fn run_case(
     let mut m = measure(&result.trace, window, theta_d, pt.stroke_m, rate);
     m.start_delay_s = first.map_or(f64::NAN, |t| t - PUSH_AT_S);
     if !m.completed {
-        let held: Vec<&Status> = statuses
+        let mut held: Vec<&Status> = statuses
             .iter()
             .filter(|(t, s)| s.lever_held && *t >= PUSH_AT_S)
             .map(|(_, s)| s)
             .collect();
+        if held.is_empty() {
+            // The operator never pushed (a fault before the push): the whole run says why.
+            held = statuses.iter().map(|(_, s)| s).collect();
+        }
         let fault = held
             .iter()
             .find(|s| s.fault != 0)

@@ -244,6 +244,27 @@ pub struct MachineVariant {
     pub initial_tilt_deg: f64,
 }
 
+impl Default for MachineVariant {
+    /// The twin of the configuration (no deviation; the default plant's 1.5° initial tilt):
+    /// a base to change one thing at a time.
+    fn default() -> Self {
+        Self {
+            valve_trim: [
+                ValveTrim::default(),
+                ValveTrim::default(),
+                ValveTrim::default(),
+            ],
+            bulk_modulus_pa: PlantParams::default().hydraulics.bulk_modulus_pa,
+            friction_scale: [1.0; 3],
+            body_mass_scale: [1.0; 3],
+            pile_mass_scale: 1.0,
+            noise_scale: [1.0; 2],
+            sensor_delay_s: [0.0; 2],
+            initial_tilt_deg: 1.5,
+        }
+    }
+}
+
 /// The variant's own ground (used with [`SoilPreset::Variant`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GroundVariant {
@@ -517,8 +538,10 @@ impl Variant {
                 b.depth_m, b.factor
             );
         }
-        if self.machine.is_some() {
-            f += &format!(" --variant-seed {}", self.seed);
+        match (&self.machine, self.seed) {
+            (Some(_), 0) => f += " (a hand-built machine: not a seed)",
+            (Some(_), seed) => f += &format!(" --variant-seed {seed}"),
+            (None, _) => {}
         }
         f
     }

@@ -1,0 +1,354 @@
+//! The fast slice of the robustness matrix: 18 fixed plant variants and operating points that
+//! span the generator's ranges (one or two things changed at a time, at the edge of their
+//! range), each run through the daemon's real loop and judged on the plant's true state
+//! against the README's bounds (20 mm / RMS 5 mm, 0.15° / RMS 0.05°, the whole stroke fed).
+//!
+//! Not every variant meets the bounds with today's controller (issue 10). The test says
+//! honestly which do: every variant in `KNOWN_PASS` must keep passing and the number of
+//! passing variants must not fall below it (a regression fails CI); a variant that starts
+//! passing is printed, so an improvement shows (then add it to `KNOWN_PASS`). Silent stalls
+//! (the feed stopped and nothing on the bus said why) may not grow beyond today's count.
+//! The full matrix is `sheetpilerd matrix` (see docs/robustness.md).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
+
+use sheetpiler::daemon::config::DaemonConfig;
+use sheetpiler::daemon::matrix::{self, Case, Law};
+use sheetpiler::plant::params::{SoilLayer, ValveTrim};
+use sheetpiler::plant::variants::{
+    Boulder, MachineVariant, OperatingPoint, SoilPreset, StrokeStart, Variant,
+};
+
+/// Variants that meet every bound today (by name); measured with the controller of this
+/// commit (5 of 20).
+const KNOWN_PASS: &[&str] = &[
+    "twin",
+    "bulk modulus 1.2 GPa, friction x0.5",
+    "masses +10 %, pile x1.5",
+    "stiff soil x2",
+    "A'' at theta_d -10 deg",
+];
+
+/// Stalls with nothing on the bus, today (the dead band +15 %, the asymmetric valves and the
+/// boulder: the feed sits at ḋ = 0 in Feed with no fault).
+const SILENT_STALLS_MAX: usize = 4;
+
+fn trim(db: [f64; 2], flow: [f64; 2], tau_s: f64) -> ValveTrim {
+    ValveTrim {
+        deadband_scale: db,
+        flow_scale: flow,
+        spool_time_constant_s: Some(tau_s),
+    }
+}
+
+fn variant(
+    machine: MachineVariant,
+    point: OperatingPoint,
+    soil: SoilPreset,
+    boulder: Option<Boulder>,
+) -> Variant {
+    Variant {
+        machine: Some(machine),
+        point,
+        soil,
+        boulder,
+        ..Variant::nominal()
+    }
+}
+
+/// The slice: (name, variant).
+fn slice() -> Vec<(&'static str, Variant)> {
+    let m = MachineVariant::default;
+    let p = OperatingPoint::default;
+    let n = SoilPreset::Nominal;
+    vec![
+        ("twin", variant(m(), p(), n, None)),
+        (
+            "dead band -15 % all valves",
+            variant(
+                MachineVariant {
+                    valve_trim: [(); 3].map(|()| trim([0.85; 2], [1.0; 2], 0.02)),
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "dead band +15 % all valves",
+            variant(
+                MachineVariant {
+                    valve_trim: [(); 3].map(|()| trim([1.15; 2], [1.0; 2], 0.02)),
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "dead band and flow asymmetric per direction",
+            variant(
+                MachineVariant {
+                    valve_trim: [
+                        trim([0.85, 1.15], [1.2, 0.8], 0.02),
+                        trim([1.15, 0.85], [0.8, 1.2], 0.02),
+                        trim([0.9, 1.1], [1.1, 0.9], 0.02),
+                    ],
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "flow gain -20 %, spool 50 ms",
+            variant(
+                MachineVariant {
+                    valve_trim: [(); 3].map(|()| trim([1.0; 2], [0.8; 2], 0.05)),
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "flow gain +20 %, spool 10 ms",
+            variant(
+                MachineVariant {
+                    valve_trim: [(); 3].map(|()| trim([1.0; 2], [1.2; 2], 0.01)),
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "bulk modulus 0.5 GPa, friction x2",
+            variant(
+                MachineVariant {
+                    bulk_modulus_pa: 0.5e9,
+                    friction_scale: [2.0; 3],
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "bulk modulus 1.2 GPa, friction x0.5",
+            variant(
+                MachineVariant {
+                    bulk_modulus_pa: 1.2e9,
+                    friction_scale: [0.5; 3],
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "masses +10 %, pile x1.5",
+            variant(
+                MachineVariant {
+                    body_mass_scale: [1.1; 3],
+                    pile_mass_scale: 1.5,
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "sensor noise x2, latency 20 ms",
+            variant(
+                MachineVariant {
+                    noise_scale: [2.0; 2],
+                    sensor_delay_s: [0.02; 2],
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        (
+            "initial tilt -2 deg",
+            variant(
+                MachineVariant {
+                    initial_tilt_deg: -2.0,
+                    ..m()
+                },
+                p(),
+                n,
+                None,
+            ),
+        ),
+        ("soft soil x0.5", variant(m(), p(), SoilPreset::Soft, None)),
+        ("stiff soil x2", variant(m(), p(), SoilPreset::Stiff, None)),
+        (
+            "layered soil",
+            variant(m(), p(), SoilPreset::Variant, None).with_layers(vec![SoilLayer {
+                from_depth_m: 0.8,
+                to_depth_m: 1.6,
+                factor: 2.0,
+            }]),
+        ),
+        (
+            "boulder x7.5 at 1.2 m",
+            variant(
+                m(),
+                p(),
+                n,
+                Some(Boulder {
+                    depth_m: 1.2,
+                    factor: 7.5,
+                }),
+            ),
+        ),
+        (
+            "feed 6 m/min",
+            variant(
+                m(),
+                OperatingPoint {
+                    feed_rate_m_per_min: 6.0,
+                    ..p()
+                },
+                n,
+                None,
+            ),
+        ),
+        (
+            "feed 1 m/min, 1 m stroke",
+            variant(
+                m(),
+                OperatingPoint {
+                    feed_rate_m_per_min: 1.0,
+                    stroke_m: 1.0,
+                    ..p()
+                },
+                n,
+                None,
+            ),
+        ),
+        (
+            "A' at theta_d +6 deg",
+            variant(
+                MachineVariant {
+                    initial_tilt_deg: 1.0,
+                    ..m()
+                },
+                OperatingPoint {
+                    theta_d_deg: 6.0,
+                    start: StrokeStart::A1,
+                    ..p()
+                },
+                n,
+                None,
+            ),
+        ),
+        (
+            "A'' at theta_d -10 deg",
+            variant(
+                MachineVariant {
+                    initial_tilt_deg: 1.0,
+                    ..m()
+                },
+                OperatingPoint {
+                    theta_d_deg: -10.0,
+                    start: StrokeStart::A2,
+                    ..p()
+                },
+                n,
+                None,
+            ),
+        ),
+        (
+            "B, toe 0.5 m above the ground, 4 m",
+            variant(
+                m(),
+                OperatingPoint {
+                    start: StrokeStart::B,
+                    stroke_m: 4.0,
+                    toe_embed_m: -0.5,
+                    feed_rate_m_per_min: 6.0,
+                    ..p()
+                },
+                n,
+                None,
+            ),
+        ),
+    ]
+}
+
+trait WithLayers {
+    fn with_layers(self, layers: Vec<SoilLayer>) -> Self;
+}
+
+impl WithLayers for Variant {
+    fn with_layers(mut self, layers: Vec<SoilLayer>) -> Self {
+        self.ground.layers = layers;
+        self
+    }
+}
+
+#[test]
+fn the_robustness_slice_holds_what_it_held() {
+    let base = DaemonConfig::embedded_default().unwrap();
+    let slice = slice();
+    assert!(slice.len() >= 16);
+    let cases: Vec<Case> = slice
+        .iter()
+        .map(|(_, v)| Case {
+            variant: v.clone(),
+            law: Law::Ours,
+            noise_seed: 1,
+        })
+        .collect();
+    let results = matrix::run_cases(&cases, &base, 1, false);
+    assert_eq!(results.len(), slice.len());
+    let mut passing = Vec::new();
+    let mut silent = 0;
+    for ((name, _), r) in slice.iter().zip(&results) {
+        let m = r.metrics.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
+        println!(
+            "{:<4} {name:<44} {}",
+            if m.pass() { "pass" } else { "miss" },
+            m.line()
+        );
+        println!("     rerun: sheetpilerd simulate {}", r.case.flags());
+        if m.pass() {
+            passing.push(*name);
+        }
+        silent += usize::from(m.silent);
+    }
+    for name in KNOWN_PASS {
+        assert!(
+            passing.contains(name),
+            "regression: `{name}` no longer meets the bounds"
+        );
+    }
+    let new: Vec<_> = passing.iter().filter(|n| !KNOWN_PASS.contains(n)).collect();
+    if !new.is_empty() {
+        println!("improvement: now passing and not yet in KNOWN_PASS: {new:?}");
+    }
+    println!(
+        "{} of {} variants meet the bounds (floor {}); {silent} silent stalls (at most {SILENT_STALLS_MAX})",
+        passing.len(),
+        slice.len(),
+        KNOWN_PASS.len()
+    );
+    assert!(passing.len() >= KNOWN_PASS.len());
+    assert!(silent <= SILENT_STALLS_MAX, "{silent} silent stalls");
+}
