@@ -10,7 +10,6 @@
 //! `candump -L` format) and the daemon's mode, and the tracking is judged on the plant's true
 //! state, not on the sensors.
 
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -67,6 +66,9 @@ pub struct TrackingSummary {
     pub final_depth_m: f64,
     /// Largest |valve current| commanded while the daemon was not driving (must be 0), mA.
     pub current_outside_drive_ma: f64,
+    /// The same figures as the daemon measured them (its DaemonTracking frames over the same
+    /// feed cycles): what its pile log records, to the frames' resolution.
+    pub measured: crate::core::metrics::TrackingFigures,
 }
 
 /// Bounds of the nominal stroke (issue: 20 mm max / 5 mm RMS, 0.15° max / 0.05° RMS).
@@ -246,29 +248,51 @@ async fn run_in_process(
     let mut frames = Vec::new();
     let mut modes = Vec::new();
     let mut now_us = 0u64;
+    let mut tracking: Vec<(bool, f64, f64)> = Vec::new();
     while let Some(frame) = tap.try_recv() {
         match can::decode(&frame, &addresses) {
             Ok(Message::SimSync(sync)) => now_us = u64::from(sync.sim_time_ms) * 1000,
             Ok(Message::DaemonStatus(status)) => {
                 modes.push((now_us, status.mode, status.feed_rate_mm_per_s));
             }
+            Ok(Message::DaemonTracking(t)) => {
+                let feeding = modes
+                    .last()
+                    .is_some_and(|m| m.1 == DaemonMode::Feed && m.2 != 0.0);
+                tracking.push((feeding, t.lateral_deviation_mm, t.orientation_error_deg));
+            }
             _ => {}
         }
         frames.push((now_us, frame));
     }
-    let summary = summarize(
+    let mut summary = summarize(
         &trace_rows,
         &modes,
         &frames,
         &addresses,
         node.config().operator.line_angle_deg.to_radians(),
     );
+    summary.measured = measured_figures(&tracking);
     Ok(SimulationResult {
         trace: trace_rows,
         frames,
         modes,
         summary,
     })
+}
+
+/// The daemon's measured figures from its (feeding, lateral mm, orientation °) per cycle,
+/// over the cycles from the first to the last that feed.
+fn measured_figures(tracking: &[(bool, f64, f64)]) -> crate::core::metrics::TrackingFigures {
+    let mut metrics = crate::core::metrics::TrackingMetrics::new();
+    let first = tracking.iter().position(|t| t.0);
+    let last = tracking.iter().rposition(|t| t.0);
+    if let (Some(a), Some(b)) = (first, last) {
+        for t in tracking.get(a..=b).unwrap_or_default() {
+            metrics.push(t.1 / 1e3, t.2.to_radians());
+        }
+    }
+    metrics.figures()
 }
 
 /// Computes the tracking figures from the true trace and the daemon's modes.
@@ -298,13 +322,9 @@ fn summarize(
             0
         }
     };
-    let (e_d, d_d) = (
-        (theta_d_rad.sin(), -theta_d_rad.cos()),
-        (theta_d_rad.cos(), theta_d_rad.sin()),
-    );
     let mut summary = TrackingSummary::default();
     let mut g0: Option<[f64; 2]> = None;
-    let (mut n, mut lat_sq, mut ori_sq) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let mut metrics = crate::core::metrics::TrackingMetrics::new();
     let mut first_engaged: Option<f64> = None;
     let mut feed_start: Option<f64> = None;
     let mut last_feed = 0.0;
@@ -324,27 +344,19 @@ fn summarize(
         let in_stroke =
             matches!((stroke_start, stroke_end), (Some(a), Some(b)) if (a..=b).contains(&t_us(r)));
         if in_stroke {
-            let g = r.grip_m;
-            let g_0 = *g0.get_or_insert(g);
+            let g_0 = *g0.get_or_insert(r.grip_m);
             feed_start.get_or_insert(r.time_s);
             last_feed = r.time_s;
-            let dx = [g[0] - g_0[0], g[1] - g_0[1]];
-            let lateral = dx[0] * d_d.0 + dx[1] * d_d.1;
-            let along = dx[0] * e_d.0 + dx[1] * e_d.1;
-            let ori = crate::core::geometry::wrap_angle_rad(r.theta_rad - theta_d_rad);
-            summary.lateral_max_m = summary.lateral_max_m.max(lateral.abs());
-            summary.orientation_max_rad = summary.orientation_max_rad.max(ori.abs());
-            summary.fed_m = summary.fed_m.max(along);
-            lat_sq += lateral * lateral;
-            ori_sq += ori * ori;
-            n += 1.0;
+            metrics.push_point(theta_d_rad, g_0, r.grip_m, r.theta_rad);
         }
         summary.final_depth_m = r.depth_m;
     }
-    if n > 0.0 {
-        summary.lateral_rms_m = (lat_sq / n).sqrt();
-        summary.orientation_rms_rad = (ori_sq / n).sqrt();
-    }
+    let figures = metrics.figures();
+    summary.lateral_max_m = figures.lateral_max_m;
+    summary.lateral_rms_m = figures.lateral_rms_m;
+    summary.orientation_max_rad = figures.orientation_max_rad;
+    summary.orientation_rms_rad = figures.orientation_rms_rad;
+    summary.fed_m = figures.fed_m;
     if let (Some(e), Some(f)) = (first_engaged, feed_start) {
         summary.align_s = f - e;
         summary.feed_s = last_feed - f;
@@ -373,10 +385,13 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
     config.controller.feed_forward.enabled = options.feed_forward;
     let mut params = match &options.plant_config {
         Some(path) => PlantParams::load(path).map_err(|e| {
-            DaemonError::Config(super::config::ConfigError::Invalid {
-                key: format!("plant config {}", path.display()),
-                message: e.to_string(),
-            })
+            DaemonError::Config(
+                crate::core::validate::ConfigError::Inconsistent {
+                    key: format!("plant config {}", path.display()),
+                    reason: e.to_string(),
+                }
+                .into(),
+            )
         })?,
         None => PlantParams::default(),
     };
@@ -442,6 +457,13 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
             s.orientation_rms_rad.to_degrees()
         );
         println!(
+            "  as the daemon measured it: off the line max {:.2} mm, RMS {:.2} mm; orientation max {:.3}°, RMS {:.3}°",
+            s.measured.lateral_max_m * 1e3,
+            s.measured.lateral_rms_m * 1e3,
+            s.measured.orientation_max_rad.to_degrees(),
+            s.measured.orientation_rms_rad.to_degrees()
+        );
+        println!(
             "  wrote {}/trace.csv, frames.log, tracking.svg",
             options.out_dir.display()
         );
@@ -481,85 +503,11 @@ pub fn write_outputs(dir: &Path, result: &SimulationResult) -> Result<(), Daemon
     let frames_path = dir.join("frames.log");
     let mut log = String::new();
     for (t_us, frame) in &result.frames {
-        let mut hex = String::new();
-        for b in frame.payload() {
-            let _ = write!(hex, "{b:02X}");
-        }
-        let _ = writeln!(
-            log,
-            "({}.{:06}) mem0 {:08X}#{hex}",
-            t_us / 1_000_000,
-            t_us % 1_000_000,
-            frame.id
-        );
+        log.push_str(&super::candump::format_line(*t_us, "mem0", frame));
+        log.push('\n');
     }
     std::fs::write(&frames_path, log).map_err(|e| output_err(&frames_path, e))?;
 
     let svg_path = dir.join("tracking.svg");
-    plot(&svg_path, result).map_err(|e| output_err(&svg_path, e))
-}
-
-fn plot(path: &Path, result: &SimulationResult) -> Result<(), Box<dyn std::error::Error>> {
-    use plotters::prelude::*;
-    let root = SVGBackend::new(path, (1000, 750)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let panels = root.split_evenly((3, 1));
-    let t: Vec<f64> = result.trace.iter().map(|r| r.time_s).collect();
-    let t_max = t.last().copied().unwrap_or(1.0).max(1.0);
-    let first = result.trace.first().map_or([0.0, 0.0], |r| r.grip_m);
-    let series: [(&str, &str, Vec<f64>); 3] = [
-        (
-            "grip point x − x0 (lateral, mm)",
-            "mm",
-            result
-                .trace
-                .iter()
-                .map(|r| (r.grip_m[0] - first[0]) * 1e3)
-                .collect(),
-        ),
-        (
-            "pile orientation θ (deg)",
-            "deg",
-            result
-                .trace
-                .iter()
-                .map(|r| r.theta_rad.to_degrees())
-                .collect(),
-        ),
-        (
-            "pile depth (m)",
-            "m",
-            result.trace.iter().map(|r| r.depth_m).collect(),
-        ),
-    ];
-    for (panel, (title, unit, values)) in panels.iter().zip(series.iter()) {
-        let (lo, hi) = values
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                (lo.min(*v), hi.max(*v))
-            });
-        let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo {
-            (lo, hi)
-        } else {
-            (-1.0, 1.0)
-        };
-        let pad = (hi - lo) * 0.1;
-        let mut chart = ChartBuilder::on(panel)
-            .caption(*title, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc(*unit)
-            .draw()?;
-        chart.draw_series(LineSeries::new(
-            t.iter().copied().zip(values.iter().copied()),
-            &BLUE,
-        ))?;
-    }
-    root.present()?;
-    Ok(())
+    super::plot::tracking_svg(&svg_path, result).map_err(|e| output_err(&svg_path, e))
 }
