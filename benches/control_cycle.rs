@@ -1,7 +1,8 @@
 //! One full control cycle of each law: the angular-space Feed step (line target, reach
 //! checks, look-ahead, feed-forward, three PIDs, current map) and the actuator-space SemiAuto
 //! step (three eq 10 inversions, eq 7 follower, eq 9, follower feed-forward, two PIDs).
-//! Each iteration starts from the same engaged controller (cloned outside the timing).
+//! Each iteration starts from the same engaged controller (cloned outside the timing), primed
+//! through Align into Feed; before timing, the bench asserts that it feeds with feed-forward.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use sheetpiler::core::config::ControllerConfig;
@@ -45,7 +46,20 @@ fn bench(cr: &mut Criterion) {
         pile_depth_m: Some(1.0),
     };
     let mut semi = engaged.clone();
-    // Engage and run a few cycles so the loops are primed.
+    // Engage in Align until θ counts as aligned (the settling time), then into Feed: the
+    // timed cycle is a feeding one, with the feed-forward running.
+    let align = ControlInput {
+        mode: Mode::Align,
+        ..base
+    };
+    let mut aligned = false;
+    for _ in 0..200 {
+        aligned = engaged.step(&align).aligned;
+        if aligned {
+            break;
+        }
+    }
+    assert!(aligned, "the bench posture never counted as aligned");
     for _ in 0..10 {
         engaged.step(&base);
         semi.step(&ControlInput {
@@ -53,6 +67,24 @@ fn bench(cr: &mut Criterion) {
             ..base
         });
     }
+    // Checked outside the timing: the timed controller is feeding, with feed-forward.
+    let probe = engaged.clone().step(&base);
+    assert!(
+        probe.mode == Mode::Feed && probe.d_dot_m_per_s > 0.0,
+        "not feeding: {probe:?}"
+    );
+    assert!(
+        probe.feed_forward.iter().any(|u| u.abs() > 1e-6),
+        "feed-forward not running: {probe:?}"
+    );
+    let probe = semi.clone().step(&ControlInput {
+        mode: Mode::SemiAuto,
+        ..base
+    });
+    assert!(
+        probe.feed_forward.iter().any(|u| u.abs() > 1e-6),
+        "follower feed-forward not running: {probe:?}"
+    );
     cr.bench_function("step_feed_angular_space", |b| {
         b.iter_batched(
             || engaged.clone(),

@@ -327,6 +327,20 @@ impl DaemonNode {
             pile_depth_m: depth.is_finite().then_some(depth),
         };
         let control = self.controller.step(&control_input);
+        if control.feed_withheld != self.last_control.feed_withheld {
+            // Logged once per change of reason: a withheld feed is never silent.
+            match control.feed_withheld {
+                Some(reason) => tracing::warn!(
+                    reason = reason.name(),
+                    code = reason.code(),
+                    "feed withheld"
+                ),
+                None if self.last_control.feed_withheld.is_some() => {
+                    tracing::info!("feed resumed or no longer asked for");
+                }
+                None => {}
+            }
+        }
         self.last_control = control;
         self.last_supervisor_enabled = sup.valves_enabled;
 
@@ -647,6 +661,7 @@ impl DaemonNode {
         let c = &self.last_control;
         let report = ControllerReport {
             aligned: c.aligned,
+            feed_withheld: c.feed_withheld.is_some_and(control::FeedWithheld::is_stall),
             unreachable: matches!(
                 c.reach,
                 Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. }

@@ -433,7 +433,8 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
         );
     }
     let violations = s.violations(1.9);
-    if !options.realtime && !violations.is_empty() {
+    // The same verdict on either clock: a missed bound is exit status 1.
+    if !violations.is_empty() {
         return Err(DaemonError::Check(violations.join("; ")));
     }
     Ok(result)

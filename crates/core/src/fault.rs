@@ -117,6 +117,9 @@ pub enum Fault {
     AlignTimeout = 33,
     /// Enable was pressed while a lever was out of neutral.
     NotNeutralAtEngagement = 34,
+    /// The operator asks for feed, the controller withholds it beyond the configured time.
+    /// (Codes 35–44 are reserved for the safety work, 45–54 for the controller's.)
+    FeedWithheld = 45,
 }
 
 /// One row of the fault catalogue.
@@ -143,7 +146,7 @@ pub struct FaultInfo {
 
 impl Fault {
     /// Number of faults in the catalogue.
-    pub const COUNT: usize = 34;
+    pub const COUNT: usize = 35;
 
     /// The fault catalogue, in code order.
     pub const ALL: [FaultInfo; Self::COUNT] = [
@@ -181,6 +184,7 @@ impl Fault {
         Self::NearEndStop.info(),
         Self::AlignTimeout.info(),
         Self::NotNeutralAtEngagement.info(),
+        Self::FeedWithheld.info(),
     ];
 
     /// The fault's catalogue row.
@@ -192,234 +196,241 @@ impl Fault {
         let (fmi, severity, latching, name, description) = match self {
             Self::InvalidMeasurement => (
                 Fmi::Erratic,
-                34,
+                35,
                 false,
                 "invalid_measurement",
                 "a decoded input is NaN or infinite",
             ),
             Self::BusDown => (
                 Fmi::ConditionExists,
-                33,
+                34,
                 true,
                 "bus_down",
                 "CAN interface down or went down and came back",
             ),
             Self::ValveDriverFault => (
                 Fmi::BadDevice,
-                32,
+                33,
                 false,
                 "valve_driver_fault",
                 "valve driver reports a fault (see its reason code)",
             ),
             Self::ValveDriverTimeout => (
                 Fmi::AbnormalUpdateRate,
-                31,
+                32,
                 false,
                 "valve_driver_timeout",
                 "no valve driver status within its timeout",
             ),
             Self::BusErrorRate => (
                 Fmi::NetworkDataError,
-                30,
+                31,
                 false,
                 "bus_error_rate",
                 "CAN error frames beyond the allowed rate",
             ),
             Self::CycleOverrun => (
                 Fmi::AbnormalUpdateRate,
-                29,
+                30,
                 false,
                 "cycle_overrun",
                 "control cycle overran its period beyond the allowed rate",
             ),
             Self::DecodeErrorRate => (
                 Fmi::NetworkDataError,
-                28,
+                29,
                 false,
                 "decode_error_rate",
                 "received frames failing decoding beyond the allowed rate",
             ),
             Self::JoystickTimeout => (
                 Fmi::AbnormalUpdateRate,
-                27,
+                28,
                 false,
                 "joystick_timeout",
                 "no joystick frame within its timeout",
             ),
             Self::JoystickInvalid => (
                 Fmi::Erratic,
-                26,
+                27,
                 false,
                 "joystick_invalid",
                 "joystick reports the enable button as error or not available",
             ),
             Self::BoomInclinometerTimeout => (
                 Fmi::AbnormalUpdateRate,
-                25,
+                26,
                 false,
                 "boom_inclinometer_timeout",
                 "no boom inclinometer frame within its timeout",
             ),
             Self::ArmInclinometerTimeout => (
                 Fmi::AbnormalUpdateRate,
-                24,
+                25,
                 false,
                 "arm_inclinometer_timeout",
                 "no arm inclinometer frame within its timeout",
             ),
             Self::PilerInclinometerTimeout => (
                 Fmi::AbnormalUpdateRate,
-                23,
+                24,
                 false,
                 "piler_inclinometer_timeout",
                 "no piler inclinometer frame within its timeout",
             ),
             Self::BoomStrokeTimeout => (
                 Fmi::AbnormalUpdateRate,
-                22,
+                23,
                 false,
                 "boom_stroke_timeout",
                 "no boom stroke frame within its timeout",
             ),
             Self::ArmStrokeTimeout => (
                 Fmi::AbnormalUpdateRate,
-                21,
+                22,
                 false,
                 "arm_stroke_timeout",
                 "no arm stroke frame within its timeout",
             ),
             Self::TiltStrokeTimeout => (
                 Fmi::AbnormalUpdateRate,
-                20,
+                21,
                 false,
                 "tilt_stroke_timeout",
                 "no tilt stroke frame within its timeout",
             ),
             Self::BoomStrokeFrozen => (
                 Fmi::NetworkDataError,
-                19,
+                20,
                 false,
                 "boom_stroke_frozen",
                 "boom stroke frames repeat with a rolling counter that does not advance",
             ),
             Self::ArmStrokeFrozen => (
                 Fmi::NetworkDataError,
-                18,
+                19,
                 false,
                 "arm_stroke_frozen",
                 "arm stroke frames repeat with a rolling counter that does not advance",
             ),
             Self::TiltStrokeFrozen => (
                 Fmi::NetworkDataError,
-                17,
+                18,
                 false,
                 "tilt_stroke_frozen",
                 "tilt stroke frames repeat with a rolling counter that does not advance",
             ),
             Self::BoomInclinometerError => (
                 Fmi::BadDevice,
-                16,
+                17,
                 false,
                 "boom_inclinometer_error",
                 "boom inclinometer reports an error or a bad figure of merit",
             ),
             Self::ArmInclinometerError => (
                 Fmi::BadDevice,
-                15,
+                16,
                 false,
                 "arm_inclinometer_error",
                 "arm inclinometer reports an error or a bad figure of merit",
             ),
             Self::PilerInclinometerError => (
                 Fmi::BadDevice,
-                14,
+                15,
                 false,
                 "piler_inclinometer_error",
                 "piler inclinometer reports an error or a bad figure of merit",
             ),
             Self::BoomStrokeError => (
                 Fmi::BadDevice,
-                13,
+                14,
                 false,
                 "boom_stroke_error",
                 "boom stroke sensor reports an error",
             ),
             Self::ArmStrokeError => (
                 Fmi::BadDevice,
-                12,
+                13,
                 false,
                 "arm_stroke_error",
                 "arm stroke sensor reports an error",
             ),
             Self::TiltStrokeError => (
                 Fmi::BadDevice,
-                11,
+                12,
                 false,
                 "tilt_stroke_error",
                 "tilt stroke sensor reports an error",
             ),
             Self::BoomPlausibility => (
                 Fmi::Erratic,
-                10,
+                11,
                 false,
                 "boom_plausibility",
                 "boom angle from inclinometer and from stroke disagree beyond tolerance",
             ),
             Self::ArmPlausibility => (
                 Fmi::Erratic,
-                9,
+                10,
                 false,
                 "arm_plausibility",
                 "arm angle from inclinometer and from stroke disagree beyond tolerance",
             ),
             Self::PilerPlausibility => (
                 Fmi::Erratic,
-                8,
+                9,
                 false,
                 "piler_plausibility",
                 "piler angle from inclinometer and from stroke disagree beyond tolerance",
             ),
             Self::NearEndStop => (
                 Fmi::ConditionExists,
-                7,
+                8,
                 true,
                 "near_end_stop",
                 "a cylinder is near its end stop",
             ),
             Self::TargetUnreachable => (
                 Fmi::ConditionExists,
-                6,
+                7,
                 true,
                 "target_unreachable",
                 "commanded target outside the reachable workspace",
             ),
             Self::BranchPointAhead => (
                 Fmi::SpecialInstructions,
-                5,
+                6,
                 true,
                 "branch_point_ahead",
                 "trajectory approaches an inverse-kinematics branch point",
             ),
             Self::TrackingError => (
                 Fmi::AboveNormalModerate,
-                4,
+                5,
                 true,
                 "tracking_error",
                 "servo tracking error beyond its bound",
             ),
             Self::OrientationError => (
                 Fmi::AboveNormalModerate,
-                3,
+                4,
                 true,
                 "orientation_error",
                 "pile orientation error beyond its bound",
             ),
             Self::AlignTimeout => (
                 Fmi::MechanicalNotResponding,
-                2,
+                3,
                 true,
                 "align_timeout",
                 "alignment did not complete within its timeout",
+            ),
+            Self::FeedWithheld => (
+                Fmi::MechanicalNotResponding,
+                2,
+                true,
+                "feed_withheld",
+                "the operator asks for feed but the controller withholds it beyond its time (see the log for the reason)",
             ),
             Self::NotNeutralAtEngagement => (
                 Fmi::SpecialInstructions,
@@ -620,13 +631,19 @@ mod tests {
 
     #[test]
     fn catalogue_is_in_code_order_and_complete() {
-        for (i, info) in Fault::ALL.iter().enumerate() {
-            assert_eq!(usize::from(info.code), i + 1, "{}", info.name);
+        // Codes strictly increasing from 1 (ranges are reserved per concern, so gaps are
+        // allowed), each one round-trips, and nothing else decodes.
+        let mut last = 0;
+        for info in &Fault::ALL {
+            assert!(info.code > last, "{}", info.name);
+            last = info.code;
             assert_eq!(info.fault.code(), info.code);
             assert_eq!(Fault::from_code(info.code), Some(info.fault));
         }
-        assert_eq!(Fault::from_code(0), None);
-        assert_eq!(Fault::from_code(35), None);
+        for code in 0..=u8::MAX {
+            let listed = Fault::ALL.iter().any(|i| i.code == code);
+            assert_eq!(Fault::from_code(code).is_some(), listed, "code {code}");
+        }
     }
 
     #[test]

@@ -233,19 +233,49 @@ impl Valve {
     /// ```
     #[must_use]
     pub fn current_ma(&self, u: f64) -> f64 {
+        self.current_for_deadband_ma(u, self.deadband_ma)
+    }
+
+    /// [`Valve::current_ma`] with another start current (an online estimate, mA) in place of
+    /// the configured dead band; a non-finite or non-positive estimate uses the configured one.
+    ///
+    /// ```
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
+    /// let v = Valve::from_config(&ControllerConfig::default().valves.boom);
+    /// assert!((v.current_for_deadband_ma(0.5, 440.0) - 820.0).abs() < 1e-9);
+    /// ```
+    #[must_use]
+    pub fn current_for_deadband_ma(&self, u: f64, deadband_ma: f64) -> f64 {
         if !u.is_finite() {
             return 0.0;
         }
+        let db = if deadband_ma.is_finite() && deadband_ma > 0.0 {
+            deadband_ma.min(self.full_flow_ma)
+        } else {
+            self.deadband_ma
+        };
         let u = u.clamp(-1.0, 1.0);
-        let span = self.full_flow_ma - self.deadband_ma;
+        let span = self.full_flow_ma - db;
         let mag = u.abs();
         let i = if mag >= self.ramp_fraction {
-            self.deadband_ma + mag * span
+            db + mag * span
         } else {
             // ramp_fraction > 0 here since mag ≥ 0.
-            mag / self.ramp_fraction * (self.deadband_ma + self.ramp_fraction * span)
+            mag / self.ramp_fraction * (db + self.ramp_fraction * span)
         };
         (u.signum() * self.polarity * i).clamp(-self.limit_ma, self.limit_ma)
+    }
+
+    /// The configured dead band (start current), mA.
+    #[must_use]
+    pub fn deadband_ma(&self) -> f64 {
+        self.deadband_ma
+    }
+
+    /// The valve's polarity (+1/−1): the sign of a current that raises the joint angle.
+    #[must_use]
+    pub fn polarity(&self) -> f64 {
+        self.polarity
     }
 }
 

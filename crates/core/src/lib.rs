@@ -34,5 +34,7 @@ pub mod reach;
 pub mod supervisor;
 
 pub use config::{ConfigError, ControllerConfig};
-pub use controller::{ControlInput, ControlOutput, Controller, Measurement, Mode, Setpoints};
+pub use controller::{
+    ControlInput, ControlOutput, Controller, FeedWithheld, Measurement, Mode, Setpoints,
+};
 pub use reach::{Command, Joint, Reachability, Sensor, UnreachableReason};

@@ -197,6 +197,9 @@ pub struct ControllerReport {
     pub loop_errors: LoopErrors,
     /// Pile orientation error θd − θ, rad.
     pub orientation_error_rad: f64,
+    /// The controller withholds a feed the operator asks for (a stall, not a completed
+    /// stroke); beyond `feed_withheld_timeout_s` in Feed it is the `feed_withheld` fault.
+    pub feed_withheld: bool,
 }
 
 /// CAN interface health, as counted by the daemon's bus adapter.
@@ -345,6 +348,8 @@ pub struct SupervisorConfig {
     pub orientation_error_max_rad: f64,
     /// Longest allowed alignment, s.
     pub align_timeout_s: f64,
+    /// Longest a feed the operator asks for may stay withheld in Feed, s.
+    pub feed_withheld_timeout_s: f64,
     /// Feed rate at full forward lever, m/s (> 0).
     pub feed_rate_max_m_per_s: f64,
     /// Feed rate at full backward lever, m/s (≤ 0; 0 forbids backing out).
@@ -386,6 +391,7 @@ impl Default for SupervisorConfig {
             // A little above the 1 % verticality tolerance of EN 12063 (0.01 rad).
             orientation_error_max_rad: 0.02,
             align_timeout_s: 15.0,
+            feed_withheld_timeout_s: 5.0,
             // Penetration is ≈ 3 m/min in sand: 0.1 m/s (6 m/min) bounds the operator.
             feed_rate_max_m_per_s: 0.1,
             feed_rate_min_m_per_s: -0.05,
@@ -544,6 +550,14 @@ impl SupervisorConfig {
         check_f64(
             "align_timeout_s",
             self.align_timeout_s,
+            0.0,
+            600.0,
+            true,
+            "0 < x <= 600 s",
+        )?;
+        check_f64(
+            "feed_withheld_timeout_s",
+            self.feed_withheld_timeout_s,
             0.0,
             600.0,
             true,
@@ -759,6 +773,7 @@ pub struct Supervisor {
     active: FaultSet,
     latched: FaultSet,
     align_start_us: u64,
+    feed_withheld_since_us: Option<u64>,
     freeze: PerJoint<FreezeTracker>,
     plausibility: PerJoint<Debounce>,
     bus_down_events: u64,
@@ -781,6 +796,7 @@ impl Supervisor {
             active: FaultSet::EMPTY,
             latched: FaultSet::EMPTY,
             align_start_us: 0,
+            feed_withheld_since_us: None,
             freeze: PerJoint::default(),
             plausibility: PerJoint::default(),
             bus_down_events: 0,
@@ -904,6 +920,15 @@ impl Supervisor {
                 Fault::OrientationError,
                 r.orientation_error_rad.abs() > c.orientation_error_max_rad,
             );
+        }
+        // A feed asked for and withheld in Feed (not aligned, settling, blocked by reach):
+        // the controller's reason is in the log and on the bus; beyond its time a fault.
+        if self.mode == Mode::Feed && r.feed_withheld {
+            let since = *self.feed_withheld_since_us.get_or_insert(now);
+            let withheld_s = now.saturating_sub(since) as f64 * 1e-6;
+            f.set_if(Fault::FeedWithheld, withheld_s > c.feed_withheld_timeout_s);
+        } else {
+            self.feed_withheld_since_us = None;
         }
         if self.mode == Mode::Align {
             let align_us = now.saturating_sub(self.align_start_us) as f64 * 1e-6;
@@ -1162,7 +1187,7 @@ mod tests {
     fn default_config_is_valid_and_every_bound_is_checked() {
         SupervisorConfig::default().validate().unwrap();
         type Breaker = fn(&mut SupervisorConfig);
-        let bad: [(&str, Breaker); 8] = [
+        let bad: [(&str, Breaker); 9] = [
             ("inclinometer_period_ms", |c| c.inclinometer_period_ms = 0),
             ("valve_status_period_ms", |c| {
                 c.valve_status_period_ms = 10_001
@@ -1173,6 +1198,9 @@ mod tests {
             ("stroke_freeze_cycles", |c| c.stroke_freeze_cycles = 0),
             ("joint_error_max_rad", |c| c.joint_error_max_rad = 0.0),
             ("align_timeout_s", |c| c.align_timeout_s = f64::INFINITY),
+            ("feed_withheld_timeout_s", |c| {
+                c.feed_withheld_timeout_s = 0.0
+            }),
             ("feed_rate_max_m_per_s", |c| c.feed_rate_max_m_per_s = 0.0),
             ("lever_dead_zone", |c| c.lever_dead_zone = -0.1),
         ];

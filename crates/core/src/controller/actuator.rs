@@ -105,12 +105,8 @@ impl Controller {
             j2.extend_sign() * pid2.update(e2, dt, scale, ff[0]),
             j3.extend_sign() * pid3.update(e3, dt, scale, ff[1]),
         ];
-        let [v1, v2, v3] = &self.valves;
-        out.valve_ma = [
-            v1.current_ma(u[0]),
-            v2.current_ma(u[1]),
-            v3.current_ma(u[2]),
-        ];
+        let (sign2, sign3) = (j2.extend_sign(), j3.extend_sign());
+        out.valve_ma = self.drive(u, input.measurement.cylinder_length_m, dt);
 
         let theta = wrap_angle_rad(phi1 + phi2 + phi3);
         (st.aligned, st.align_within_s) = self.update_aligned(
@@ -129,7 +125,7 @@ impl Controller {
             phi_rad: phi_d,
         };
         out.errors = [0.0, e2, e3];
-        out.feed_forward = [0.0, j2.extend_sign() * ff[0], j3.extend_sign() * ff[1]];
+        out.feed_forward = [0.0, sign2 * ff[0], sign3 * ff[1]];
         out.lateral_m = st.frame.s_m(p_meas) - st.s_i_m;
         out.aligned = st.aligned;
         out.reach = reach;

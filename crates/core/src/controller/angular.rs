@@ -5,7 +5,10 @@ use crate::geometry::{AbsAngles, LineFrame, wrap_angle_rad};
 use crate::pid::{Pid, depth_gain_scale};
 use crate::reach::{Command, Reachability, Sensor, UnreachableReason};
 
-use super::{AngularState, ControlInput, ControlOutput, Controller, Line, Mode, Setpoints, State};
+use super::{
+    AngularState, ControlInput, ControlOutput, Controller, FeedWithheld, Line, Mode, Setpoints,
+    State,
+};
 
 impl Controller {
     pub(super) fn step_angular(&mut self, input: &ControlInput, out: &mut ControlOutput) {
@@ -68,6 +71,8 @@ impl Controller {
 
         let mut reach = Reachability::Ok;
         let mut d_dot_applied = 0.0;
+        let mut withheld = None;
+        let mut reach_cmd_ok = true;
         if input.mode == Mode::Feed {
             let cmd = if input.d_dot_m_per_s.is_finite() {
                 input
@@ -77,12 +82,32 @@ impl Controller {
                 reach = Reachability::InvalidCommand {
                     which: Command::FeedRate,
                 };
+                reach_cmd_ok = false;
                 0.0
             };
             // A stroke starts only with θ within the alignment tolerance; once under way it
-            // goes on while θ stays within the wider hold tolerance (hysteresis).
+            // goes on while θ stays within the wider hold tolerance (hysteresis), slowed by
+            // the governor as |e3| grows beyond the alignment tolerance.
             let may_feed = st.aligned && (line.moving || e3.abs() <= self.align_tol_rad);
-            let cmd = if may_feed { cmd } else { 0.0 };
+            let at_end = line.d_m >= line.d_i_m + self.max_stroke_m && cmd > 0.0;
+            withheld = if cmd == 0.0 {
+                None
+            } else if !reach_cmd_ok {
+                Some(FeedWithheld::InvalidCommand)
+            } else if !st.aligned {
+                Some(FeedWithheld::NotAligned)
+            } else if !may_feed {
+                Some(FeedWithheld::Settling)
+            } else if at_end {
+                Some(FeedWithheld::StrokeComplete)
+            } else {
+                None
+            };
+            let cmd = if may_feed {
+                cmd * self.governor(e3)
+            } else {
+                0.0
+            };
             let d_new =
                 (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
             let step_m = d_new - line.d_m;
@@ -92,6 +117,7 @@ impl Controller {
                 let accept = match self.target(&line.frame, line.s_i_m, d_new) {
                     Ok((_, r)) if forward && r.blocks_feed() => {
                         reach = reach.worst(r);
+                        withheld = Some(FeedWithheld::Reach);
                         false
                     }
                     Ok(_) => true,
@@ -99,6 +125,7 @@ impl Controller {
                         reach = reach.worst(Reachability::Unreachable {
                             reason: UnreachableReason::from_kinematics(e),
                         });
+                        withheld = Some(FeedWithheld::Reach);
                         false
                     }
                 };
@@ -176,6 +203,7 @@ impl Controller {
         out.aligned = st.aligned;
         out.reach = reach;
         out.feed_forward = ff;
+        out.feed_withheld = withheld;
         self.state = State::Angular(st);
     }
 }

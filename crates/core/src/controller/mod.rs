@@ -47,6 +47,7 @@
 
 mod actuator;
 mod angular;
+pub mod deadband;
 mod feed_forward;
 mod guard;
 
@@ -58,8 +59,11 @@ use crate::geometry::{
 };
 use crate::hydraulics::{Cylinder, Valve};
 use crate::joint::JointTransform;
+use crate::per_joint::PerJoint;
 use crate::pid::Pid;
 use crate::reach::{Command, Joint, Reachability, UnreachableReason};
+
+use deadband::{DeadbandEstimator, DeadbandTuning};
 
 /// What the controller is asked to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -163,7 +167,59 @@ pub struct ControlOutput {
     pub reach: Reachability,
     /// Feed-forward share of each channel's command, spool fraction in joint sense.
     pub feed_forward: [f64; 3],
+    /// Feed mode with a non-zero feed command that this cycle did not apply, and why
+    /// (`None` while feeding, or with no feed asked).
+    pub feed_withheld: Option<FeedWithheld>,
 }
+
+/// Why the feed the operator asks for is not applied (the reason code on the bus and in the
+/// log). The discriminant is the code; 0 on the bus means feeding or no feed asked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum FeedWithheld {
+    /// θ has not (or no longer) counted as aligned: the alignment tolerance for the
+    /// settling time, then the wider hold tolerance.
+    NotAligned = 1,
+    /// Aligned, but a stopped stroke restarts only within the (tighter) alignment tolerance.
+    Settling = 2,
+    /// The next step would enter a blocking reachability finding (unreachable, working
+    /// range, end-stop margin); the reach status says which.
+    Reach = 3,
+    /// The feed rate command is not finite.
+    InvalidCommand = 4,
+    /// The stroke has reached its configured length (not a fault: release the lever).
+    StrokeComplete = 5,
+}
+
+impl FeedWithheld {
+    /// The reason code (1..).
+    #[must_use]
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// Short name for logs.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::NotAligned => "not_aligned",
+            Self::Settling => "settling",
+            Self::Reach => "reach",
+            Self::InvalidCommand => "invalid_command",
+            Self::StrokeComplete => "stroke_complete",
+        }
+    }
+
+    /// A withheld feed with this reason counts towards the `feed_withheld` fault (all but a
+    /// completed stroke).
+    #[must_use]
+    pub const fn is_stall(self) -> bool {
+        !matches!(self, Self::StrokeComplete)
+    }
+}
+
+/// Fraction of the commanded feed rate the governor keeps at the hold tolerance.
+const GOVERNOR_MIN: f64 = 0.4;
 
 /// The line of a running stroke.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -225,6 +281,9 @@ pub struct Controller {
     align_hold_tol_rad: f64,
     align_settle_s: f64,
     max_dt_s: f64,
+    deadband: PerJoint<DeadbandEstimator>,
+    deadband_tuning: DeadbandTuning,
+    last_ma: [f64; 3],
     state: State,
 }
 
@@ -289,6 +348,13 @@ impl Controller {
             align_hold_tol_rad: cfg.alignment.hold_tol_deg.to_radians(),
             align_settle_s: cfg.alignment.settle_s,
             max_dt_s: cfg.max_dt_s,
+            deadband: PerJoint {
+                boom: DeadbandEstimator::new(v.boom.deadband_ma),
+                arm: DeadbandEstimator::new(v.arm.deadband_ma),
+                piler: DeadbandEstimator::new(v.tilt.deadband_ma),
+            },
+            deadband_tuning: DeadbandTuning::default(),
+            last_ma: [0.0; 3],
             state: State::Idle,
         })
     }
@@ -392,6 +458,11 @@ impl Controller {
     /// Back to Standby: loops reset, references dropped.
     fn disengage(&mut self) {
         self.state = State::Idle;
+        self.last_ma = [0.0; 3];
+        self.deadband
+            .each_mut()
+            .into_iter()
+            .for_each(|e| e.restart());
         self.angular.iter_mut().for_each(Pid::reset);
         self.actuator.iter_mut().for_each(Pid::reset);
     }
@@ -461,6 +532,59 @@ impl Controller {
             });
         }
         Ok((sol, reach))
+    }
+
+    /// The estimated start current of each valve (boom, arm, tilt), mA.
+    #[must_use]
+    pub fn deadband_estimate_ma(&self) -> [f64; 3] {
+        self.deadband.map(|e| e.estimate_ma()).into_array()
+    }
+
+    /// Coil currents for joint-sense spool fractions `u`, through each valve's dead-band
+    /// compensation at its online estimate; the estimators first learn from the previous
+    /// cycle's current and the measured cylinder lengths `z_m`.
+    fn drive(&mut self, u: [f64; 3], z_m: [f64; 3], dt_s: f64) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for (k, (((slot, est), valve), ((&u_k, &z_k), last))) in out
+            .iter_mut()
+            .zip(self.deadband.each_mut())
+            .zip(self.valves.iter())
+            .zip(u.iter().zip(z_m.iter()).zip(self.last_ma.iter_mut()))
+            .enumerate()
+        {
+            // Measured (examples/variants): adapting the boom and arm start currents as well
+            // worsened the nominal lateral tracking; the tilt, whose dead zone is the
+            // orientation bias, adapts.
+            let adapt = k == 2;
+            // Positive coil current extends the cylinder (the bus contract).
+            if adapt {
+                est.update(
+                    &self.deadband_tuning,
+                    z_k,
+                    last.abs(),
+                    if *last == 0.0 { 0.0 } else { last.signum() },
+                    dt_s,
+                );
+            }
+            let i = valve
+                .current_for_deadband_ma(u_k, est.estimate_ma())
+                .clamp(-valve.limit_ma(), valve.limit_ma());
+            *slot = i;
+            *last = if i.is_finite() { i } else { 0.0 };
+        }
+        out
+    }
+
+    /// The feed-rate governor (the paper's suggestion): full rate while |e3| is within the
+    /// alignment tolerance, falling linearly to [`GOVERNOR_MIN`] of it at the hold tolerance
+    /// (beyond which the stroke pauses until θ is aligned again, and then resumes).
+    fn governor(&self, e3_rad: f64) -> f64 {
+        let span = self.align_hold_tol_rad - self.align_tol_rad;
+        if !(span > 0.0 && e3_rad.is_finite()) {
+            return 1.0;
+        }
+        let x = ((e3_rad.abs() - self.align_tol_rad) / span).clamp(0.0, 1.0);
+        1.0 - x * (1.0 - GOVERNOR_MIN)
     }
 
     /// Alignment with hysteresis and settling: θ must stay within the tolerance for
