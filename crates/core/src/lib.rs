@@ -16,8 +16,12 @@
 //! - [`reach`]: the typed cycle status [`Reachability`] and the joint/sensor/command names.
 //! - [`controller`]: [`Controller::step`]; `controller/` holds the angular-space law (Align,
 //!   Feed), the actuator-space law (SemiAuto), the feed-forward and the output guard.
+//! - [`metrics`]: the tracking figures of a stroke (max/RMS lateral deviation and orientation
+//!   error over the feed), the one implementation used by simulate, the pile log and the tests.
 //! - [`fault`]: the fault catalogue (codes, J1939 SPN/FMI, severity) and the `FaultSet` bitset.
 //! - [`supervisor`]: the safety supervisor state machine.
+//! - [`validate`]: the one configuration error type ([`validate::ConfigError`], naming the key
+//!   path, the value and the allowed range) and its range checks, used by every config.
 //!
 //! Conventions and corrections follow the project's kinematics notes: world frame at the
 //! boom-foot pin, angles CCW from +x, θ2 = −(φ1 + φ2) clockwise for the angular-space law.
@@ -28,10 +32,12 @@ pub mod fault;
 pub mod geometry;
 pub mod hydraulics;
 pub mod joint;
+pub mod metrics;
 pub mod per_joint;
 pub mod pid;
 pub mod reach;
 pub mod supervisor;
+pub mod validate;
 
 pub use config::{ConfigError, ControllerConfig};
 pub use controller::{
