@@ -104,3 +104,18 @@ fn velocity_feed_forward_improves_on_the_papers_pid_only_law() {
         without.lateral_rms_m
     );
 }
+
+#[test]
+fn the_papers_pid_only_law_misses_the_bounds_on_every_one_of_eight_seeds() {
+    // README: "`--no-feed-forward` runs the paper's PID-only law as a baseline ... it misses
+    // the bounds". Asserted where it says so, over 8 noise seeds, on the orientation and
+    // lateral RMS bounds it misses.
+    for seed in 1..=8 {
+        let s = nominal(seed, false).summary;
+        let v = s.violations(1.9);
+        assert!(
+            v.iter().any(|m| m.contains("RMS")),
+            "seed {seed}: the PID-only baseline met the RMS bounds: {s:?}"
+        );
+    }
+}
