@@ -40,5 +40,7 @@ pub mod supervisor;
 pub mod validate;
 
 pub use config::{ConfigError, ControllerConfig};
-pub use controller::{ControlInput, ControlOutput, Controller, Measurement, Mode, Setpoints};
+pub use controller::{
+    ControlInput, ControlOutput, Controller, FeedWithheld, Measurement, Mode, Setpoints,
+};
 pub use reach::{Command, Joint, Reachability, Sensor, UnreachableReason};

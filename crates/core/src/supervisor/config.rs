@@ -44,6 +44,8 @@ pub struct SupervisorConfig {
     pub orientation_error_max_rad: f64,
     /// Longest allowed alignment, s.
     pub align_timeout_s: f64,
+    /// Longest a feed the operator asks for may stay withheld in Feed, s.
+    pub feed_withheld_timeout_s: f64,
     /// Feed rate at full forward lever, m/s (> 0). Linear in the travel beyond the dead zone:
     /// half the rate at `lever_dead_zone + (1 − lever_dead_zone) / 2` deflection.
     pub feed_rate_max_m_per_s: f64,
@@ -90,6 +92,7 @@ impl Default for SupervisorConfig {
             // A little above the 1 % verticality tolerance of EN 12063 (0.01 rad).
             orientation_error_max_rad: 0.02,
             align_timeout_s: 15.0,
+            feed_withheld_timeout_s: 5.0,
             // Penetration is ≈ 3 m/min in sand: 0.1 m/s (6 m/min) bounds the operator.
             feed_rate_max_m_per_s: 0.1,
             feed_rate_min_m_per_s: -0.05,
@@ -176,6 +179,13 @@ impl SupervisorConfig {
         )?;
         check_f64("align_timeout_s", self.align_timeout_s, 0.0, 600.0, true)?;
         check_f64(
+            "feed_withheld_timeout_s",
+            self.feed_withheld_timeout_s,
+            0.0,
+            600.0,
+            true,
+        )?;
+        check_f64(
             "feed_rate_max_m_per_s",
             self.feed_rate_max_m_per_s,
             0.0,
@@ -238,7 +248,7 @@ mod tests {
     fn default_config_is_valid_and_every_bound_is_checked() {
         SupervisorConfig::default().validate().unwrap();
         type Breaker = fn(&mut SupervisorConfig);
-        let bad: [(&str, Breaker); 8] = [
+        let bad: [(&str, Breaker); 9] = [
             ("inclinometer_period_ms", |c| c.inclinometer_period_ms = 0),
             ("valve_status_period_ms", |c| {
                 c.valve_status_period_ms = 10_001
@@ -249,6 +259,9 @@ mod tests {
             ("stroke_freeze_cycles", |c| c.stroke_freeze_cycles = 0),
             ("joint_error_max_rad", |c| c.joint_error_max_rad = 0.0),
             ("align_timeout_s", |c| c.align_timeout_s = f64::INFINITY),
+            ("feed_withheld_timeout_s", |c| {
+                c.feed_withheld_timeout_s = 0.0
+            }),
             ("feed_rate_max_m_per_s", |c| c.feed_rate_max_m_per_s = 0.0),
             ("lever_dead_zone", |c| c.lever_dead_zone = -0.1),
         ];

@@ -187,6 +187,9 @@ pub struct ControllerReport {
     /// The controller computed a non-finite value (replaced by zero in its output): counts
     /// as `invalid_measurement` when the previous cycle let the controller drive.
     pub non_finite: bool,
+    /// The controller withholds a feed the operator asks for (a stall, not a completed
+    /// stroke); beyond `feed_withheld_timeout_s` in Feed it is the `feed_withheld` fault.
+    pub feed_withheld: bool,
 }
 
 /// CAN interface health, as counted by the daemon's bus adapter.

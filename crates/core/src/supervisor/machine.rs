@@ -24,6 +24,7 @@ pub struct Supervisor {
     active: FaultSet,
     latched: FaultSet,
     align_start_us: u64,
+    feed_withheld_since_us: Option<u64>,
     freeze: PerJoint<FreezeTracker>,
     plausibility: PerJoint<Debounce>,
     bus_down_events: u64,
@@ -46,6 +47,7 @@ impl Supervisor {
             active: FaultSet::EMPTY,
             latched: FaultSet::EMPTY,
             align_start_us: 0,
+            feed_withheld_since_us: None,
             freeze: PerJoint::default(),
             plausibility: PerJoint::default(),
             bus_down_events: 0,
@@ -170,6 +172,15 @@ impl Supervisor {
                 Fault::OrientationError,
                 r.orientation_error_rad.abs() > c.orientation_error_max_rad,
             );
+        }
+        // A feed asked for and withheld in Feed (not aligned, settling, blocked by reach):
+        // the controller's reason is in the log; beyond its time a fault.
+        if self.mode == Mode::Feed && r.feed_withheld {
+            let since = *self.feed_withheld_since_us.get_or_insert(now);
+            let withheld_s = now.saturating_sub(since) as f64 * 1e-6;
+            f.set_if(Fault::FeedWithheld, withheld_s > c.feed_withheld_timeout_s);
+        } else {
+            self.feed_withheld_since_us = None;
         }
         if self.mode == Mode::Align {
             let align_us = now.saturating_sub(self.align_start_us) as f64 * 1e-6;
