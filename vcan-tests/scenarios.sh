@@ -6,8 +6,8 @@
 #
 # Reads RESULTS_DIR/run.env (written by run) for the settings, brings up
 # VCAN_IFACE (creating it when it does not exist, which needs root), then runs
-# every vcan-tests/scenarios/NN-name.sh in order (those matching VCAN_ONLY, if
-# set), each in its own bash process with lib.sh sourced. Per scenario, logs go
+# every vcan-tests/scenarios/NN-name.sh (VCAN_SCENARIOS_DIR/NN-name.sh, if set:
+# the systemd suite's) in order (those matching VCAN_ONLY, if set), each in its own bash process with lib.sh sourced. Per scenario, logs go
 # to RESULTS_DIR/<name>/ and a line "<name> PASS|FAIL <seconds>" to
 # RESULTS_DIR/summary.txt. The exit status is also written to
 # RESULTS_DIR/scenarios.rc, so that run can check the VM passed it on:
@@ -105,7 +105,7 @@ matches_filter() {
 : >"$RESULTS/summary.txt"
 ran=0
 failed=0
-for file in "$HERE"/scenarios/[0-9][0-9]-*.sh; do
+for file in "${VCAN_SCENARIOS_DIR:-$HERE/scenarios}"/[0-9][0-9]-*.sh; do
     [[ -e "$file" ]] || continue
     name="$(basename "$file" .sh)"
     matches_filter "$name" || continue

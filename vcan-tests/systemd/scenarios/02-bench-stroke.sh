@@ -1,0 +1,50 @@
+# shellcheck shell=bash
+# 02-bench-stroke: the bench plant unit drives the nominal stroke (its built-in script:
+# enable at 1 s, feed at 3 m/min from 8 s) with the daemon under systemd, in lock-step
+# (drop-in: --clock lockstep --duration-s; config trigger = "sim-sync"), so that the result
+# does not depend on the emulated machine's speed. VCAN_SYSTEMD_STROKE_S simulated seconds
+# (default 30: 22 s of feed; the whole script is 51 s, which the vcan suite's 01 compares
+# byte for byte with `simulate`; here it would add 1-3 min to the suite).
+#
+# Asserts: the plant unit ends by itself with success; every SimSync cycle got exactly one
+# ValveCmd; the plant never advanced without a command; the daemon drove (non-zero
+# currents) and went through align and feed (journal); both units are confined as installed.
+# shellcheck source=vcan-tests/systemd/units.sh
+source "$VCAN_TESTS_DIR/systemd/units.sh"
+trap 'stop_units; _vcan_cleanup' EXIT
+
+STROKE_S="${VCAN_SYSTEMD_STROKE_S:-30}"
+reset_units
+lockstep "$STROKE_S"
+start_candump bus -r "$VCAN_CANDUMP_RCVBUF_BYTES"
+systemctl start --no-block "$DAEMON_UNIT"
+systemctl start "$PLANT_UNIT"
+wait_state "$DAEMON_UNIT" active
+wait_state "$PLANT_UNIT" inactive "$VCAN_EXIT_TIMEOUT_S"
+assert_eq "plant unit result" success "$(prop "$PLANT_UNIT" Result)"
+assert_eq "plant exit status" 0 "$(prop "$PLANT_UNIT" ExecMainStatus)"
+systemctl stop "$DAEMON_UNIT"
+wait_for_frame "$ID_SIM_SYNC" 5
+sleep 1
+stop_candump bus
+unit_journal "$PLANT_UNIT"
+unit_journal "$DAEMON_UNIT"
+journalctl --no-pager -b -u "$PLANT_UNIT" -o json MESSAGE="plant stopped" >"$SCENARIO_DIR/plant-stopped.json" || true
+timeouts="$(sed -n 's/.*command_timeouts: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant-stopped.json" | tail -n1)"
+assert_eq "cycles the plant advanced without a valve command" 0 "${timeouts:-missing}"
+syncs="$(count_frames bus "$ID_SIM_SYNC")"
+cmds="$(count_frames bus "$ID_VALVE_CMD")"
+log "SimSync frames $syncs, ValveCmd frames $cmds"
+assert_ge "SimSync cycles ($STROKE_S s at 10 ms)" "$syncs" $((STROKE_S * 100))
+# One ValveCmd per cycle, plus the safe-state frame if the daemon is stopped before its
+# watchdog fires (in lock-step, once the plant has ended, no cycle feeds it).
+assert_ge "ValveCmd frames" "$cmds" "$syncs"
+assert_le "ValveCmd frames" "$cmds" $((syncs + 1))
+driving="$(frames bus | grep "^$ID_VALVE_CMD#" | grep -vc "^$ID_VALVE_CMD#000000000000" || true)"
+assert_ge "ValveCmd frames with a non-zero current" "$driving" $(((STROKE_S - 10) * 100))
+for mode in align feed; do
+    grep -q "mode change.*to=$mode\|to=$mode.*mode change" "$SCENARIO_DIR/$DAEMON_UNIT.journal" ||
+        journalctl --no-pager -b -u "$DAEMON_UNIT" -o json MESSAGE="mode change" | grep -q "\"F_TO\":\"$mode\"" ||
+        fail "no mode change to $mode in the daemon's journal"
+    log "ok: the daemon went to $mode"
+done
