@@ -21,6 +21,13 @@ setup() {
     # virtme-ng-init, started after journald, mounts fresh file systems over parts of the
     # tree journald writes to: restart it so that journalctl reads what it writes.
     systemctl restart systemd-journald
+    # /var/lib/private (DynamicUser='s state directories) comes out of the image as 0777, and
+    # systemd refuses to use it (status 238/STATE_DIRECTORY); on an installed system
+    # systemd-tmpfiles creates it 0700.
+    if [[ -d /var/lib/private ]]; then
+        ls -ld /var/lib/private
+        chmod 0700 /var/lib/private
+    fi
     "$VCAN_REPO/systemd/install.sh" --bin-dir "$VCAN_BIN_DIR" --bench
     systemctl daemon-reload
     networkctl reload

@@ -31,7 +31,7 @@ grep -q 'socket:' "$SCENARIO_DIR/fds.txt" || fail "the daemon holds no socket"
 cat /proc/net/can/rcvlist_all >"$SCENARIO_DIR/rcvlist.txt" 2>&1 || true
 log "ok: the daemon is ready on $VCAN_IFACE (it received the sensor set over its CAN_RAW socket)"
 # Writes in the daemon's mount namespace, as its user (nsenter -m, its uid and gid).
-for dir in /etc/sheetpiler /usr/local/bin /var/lib /var/log /root /home /run /dev/shm /tmp /var/tmp; do
+for dir in /etc/sheetpiler /usr/local/bin /var/lib /var/log /root /home /var/lib/sheetpiler /run /dev/shm /tmp /var/tmp; do
     if nsenter -t "$pid" -m -S "$uid" -G "$gid" sh -c "echo x >$dir/.sheetpiler-write-test" 2>/dev/null; then
         echo "$dir writable" >>"$SCENARIO_DIR/writes.txt"
     else
@@ -42,6 +42,8 @@ cat "$SCENARIO_DIR/writes.txt"
 refused="$(awk '$2 == "refused" { print $1 }' "$SCENARIO_DIR/writes.txt" | tr '\n' ' ')"
 assert_eq "persistent directories the daemon's user cannot write" \
     "/etc/sheetpiler /usr/local/bin /var/lib /var/log /root /home " "$refused"
+grep -qx '/var/lib/sheetpiler writable' "$SCENARIO_DIR/writes.txt" || fail "its state directory is not writable"
+log "ok: its state directory /var/lib/sheetpiler is writable"
 # /run and /dev/shm: writable in this VM (see README, findings); reported, not asserted.
 log "writable in its namespace: $(awk '$2 == "writable" { print $1 }' "$SCENARIO_DIR/writes.txt" | tr '\n' ' ')"
 [[ ! -e /tmp/.sheetpiler-write-test ]] || fail "the daemon's /tmp is the system's"
