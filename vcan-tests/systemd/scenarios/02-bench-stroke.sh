@@ -42,9 +42,10 @@ assert_ge "ValveCmd frames" "$cmds" "$syncs"
 assert_le "ValveCmd frames" "$cmds" $((syncs + 1))
 driving="$(frames bus | grep "^$ID_VALVE_CMD#" | grep -vc "^$ID_VALVE_CMD#000000000000" || true)"
 assert_ge "ValveCmd frames with a non-zero current" "$driving" $(((STROKE_S - 10) * 100))
+# (into a file first: `journalctl | grep -q` fails under pipefail when grep stops early)
+journalctl --no-pager -b -u "$DAEMON_UNIT" -o json MESSAGE="mode change" >"$SCENARIO_DIR/mode-changes.json" || true
 for mode in align feed; do
-    grep -q "mode change.*to=$mode\|to=$mode.*mode change" "$SCENARIO_DIR/$DAEMON_UNIT.journal" ||
-        journalctl --no-pager -b -u "$DAEMON_UNIT" -o json MESSAGE="mode change" | grep -q "\"F_TO\":\"$mode\"" ||
+    grep -q "\"F_TO\":\"$mode\"" "$SCENARIO_DIR/mode-changes.json" ||
         fail "no mode change to $mode in the daemon's journal"
     log "ok: the daemon went to $mode"
 done

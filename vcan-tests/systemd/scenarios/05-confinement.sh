@@ -31,8 +31,11 @@ grep -q 'socket:' "$SCENARIO_DIR/fds.txt" || fail "the daemon holds no socket"
 cat /proc/net/can/rcvlist_all >"$SCENARIO_DIR/rcvlist.txt" 2>&1 || true
 log "ok: the daemon is ready on $VCAN_IFACE (it received the sensor set over its CAN_RAW socket)"
 # Writes in the daemon's mount namespace, as its user (nsenter -m, its uid and gid).
+# nsenter itself must work, or every "refused" below would mean nothing.
+nsenter -t "$pid" -m -S "$uid" -G "$gid" true 2>"$SCENARIO_DIR/nsenter.err" ||
+    fail "nsenter into the daemon's mount namespace failed: $(cat "$SCENARIO_DIR/nsenter.err")"
 for dir in /etc/sheetpiler /usr/local/bin /var/lib /var/log /root /home /var/lib/sheetpiler /run /dev/shm /tmp /var/tmp; do
-    if nsenter -t "$pid" -m -S "$uid" -G "$gid" sh -c "echo x >$dir/.sheetpiler-write-test" 2>/dev/null; then
+    if nsenter -t "$pid" -m -S "$uid" -G "$gid" sh -c "echo x >$dir/.sheetpiler-write-test" 2>>"$SCENARIO_DIR/writes.err"; then
         echo "$dir writable" >>"$SCENARIO_DIR/writes.txt"
     else
         echo "$dir refused" >>"$SCENARIO_DIR/writes.txt"

@@ -26,8 +26,9 @@ one_stroke() { # one_stroke N: the Nth engagement, ended by stopping the daemon
     systemctl stop "$PLANT_UNIT"
 }
 _engaged() {
-    journalctl --no-pager -u "$DAEMON_UNIT" --since "$1" -o json MESSAGE="mode change" 2>/dev/null |
-        grep -q '"F_TO":"align"'
+    journalctl --no-pager -u "$DAEMON_UNIT" --since "$1" -o json MESSAGE="mode change" \
+        >"$SCENARIO_DIR/mode-changes.json" 2>/dev/null || true
+    grep -q '"F_TO":"align"' "$SCENARIO_DIR/mode-changes.json"
 }
 
 one_stroke 1
