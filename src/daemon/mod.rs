@@ -204,6 +204,32 @@ async fn shutdown_signal() {
     }
 }
 
+/// Puts the calling thread back to normal scheduling (SCHED_OTHER). A thread spawned by the
+/// real-time control thread inherits SCHED_FIFO; helpers such as the pile-log writer (disk
+/// I/O) call this first so that only the control thread runs real-time.
+pub fn leave_realtime(thread: &str) {
+    use thread_priority::{
+        NormalThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy,
+        set_thread_priority_and_policy, thread_native_id, thread_schedule_policy,
+    };
+    if !matches!(
+        thread_schedule_policy(),
+        Ok(ThreadSchedulePolicy::Realtime(_))
+    ) {
+        return;
+    }
+    match set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Min,
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other),
+    ) {
+        Ok(()) => tracing::debug!(thread, "left the inherited SCHED_FIFO"),
+        Err(error) => {
+            tracing::warn!(thread, error = ?error, "cannot leave the inherited SCHED_FIFO; this thread runs real-time");
+        }
+    }
+}
+
 fn raise_to_realtime(priority: u8) {
     use thread_priority::{
         RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
@@ -223,6 +249,51 @@ fn raise_to_realtime(priority: u8) {
         Ok(()) => tracing::info!(priority, "control thread runs SCHED_FIFO"),
         Err(error) => {
             tracing::warn!(priority, %error, "cannot raise the control thread to SCHED_FIFO (LimitRTPRIO?); running with normal scheduling")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use thread_priority::{
+        NormalThreadSchedulePolicy, RealtimeThreadSchedulePolicy, ThreadPriority,
+        ThreadPriorityValue, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id, thread_schedule_policy,
+    };
+
+    #[test]
+    fn a_helper_spawned_by_the_realtime_thread_runs_normal_scheduling() {
+        // The control thread raises itself to SCHED_FIFO; a thread it spawns inherits that.
+        let outcome = std::thread::spawn(|| {
+            let raised = set_thread_priority_and_policy(
+                thread_native_id(),
+                ThreadPriority::Crossplatform(ThreadPriorityValue::try_from(10u8).unwrap()),
+                ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+            );
+            if raised.is_err() {
+                return None;
+            }
+            let child = std::thread::spawn(|| {
+                let inherited = thread_schedule_policy().unwrap();
+                super::leave_realtime("test");
+                (inherited, thread_schedule_policy().unwrap())
+            });
+            Some(child.join().unwrap())
+        })
+        .join()
+        .unwrap();
+        match outcome {
+            None => eprintln!("skipped: this process may not use SCHED_FIFO (RLIMIT_RTPRIO)"),
+            Some((inherited, after)) => {
+                assert_eq!(
+                    inherited,
+                    ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo)
+                );
+                assert_eq!(
+                    after,
+                    ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other)
+                );
+            }
         }
     }
 }

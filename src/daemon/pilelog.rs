@@ -365,6 +365,9 @@ impl PileLog {
         let thread = std::thread::Builder::new()
             .name("sheetpiler-pilelog".into())
             .spawn(move || {
+                // Spawned from the control thread, this thread would inherit its SCHED_FIFO:
+                // its fsyncs must never compete with the cycle, so it runs normal scheduling.
+                super::leave_realtime("sheetpiler-pilelog");
                 for record in rx {
                     match writer.append(&record) {
                         Ok(()) => tracing::info!(

@@ -6,14 +6,15 @@
 #   - an ArmStroke frame one byte short (wrong length)            -> decode error, ignored
 #   - an ArmStroke frame from source address 0x55 (wrong sender)  -> not for the daemon
 #   - the last ArmStroke frame seen, sent again (repeated counter) -> counter repeat (what a
-#     frozen sensor looks like; not a decode error), ignored
+#     frozen sensor looks like; not a decode error), or a stale counter when a newer frame
+#     came between; ignored
 #   - the last ValveCmd seen with its checksum nibble changed     -> the plant's valve
 #     driver refuses it and reports ReasonCode ChecksumFault in ValveStatus; the daemon
 #     does not fault on that by design
 # None may be acted on: every cycle answered by one ValveCmd, and the ValveCmd frames
 # byte-identical to the nominal run (`sheetpilerd simulate`, same seed), and the plant's
 # driver obeyed exactly one command per cycle. The daemon's exit line must count them
-# (decode_errors, counter_repeats).
+# (decode_errors, counter_repeats + counter_errors).
 #
 # Logs: raw-bus.log holds everything (not read by the DBC check); candump-contract.log is
 # raw-bus.log without exactly the injected frames that are outside the contract (the short
@@ -115,9 +116,13 @@ else
 fi
 decode_errors="$(daemon_counter decode_errors)"
 counter_repeats="$(daemon_counter counter_repeats)"
-log "daemon exit line: decode_errors $decode_errors, counter_repeats $counter_repeats, counter_gaps $(daemon_counter counter_gaps), frames_accepted $(daemon_counter frames_accepted)"
+counter_errors="$(daemon_counter counter_errors)"
+log "daemon exit line: decode_errors $decode_errors, counter_repeats $counter_repeats, counter_errors $counter_errors, counter_gaps $(daemon_counter counter_gaps), frames_accepted $(daemon_counter frames_accepted)"
 check assert_ge "daemon decode errors (wrong-length frames sent: 2)" "$decode_errors" 2
-check assert_ge "daemon counter repeats (replays sent: $replays)" "$counter_repeats" "$replays"
+# A replay is a repeat when no newer frame came between (the frozen-sensor path) and a stale
+# counter when one did (which of the two depends on the timing of the injection); each is
+# rejected and counted.
+check assert_ge "daemon counter repeats + stale counters (replays sent: $replays)" "$((counter_repeats + counter_errors))" "$replays"
 refused="$(sed -n 's/.*commands_refused: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant.log" | tail -n1)"
 check assert_ge "ValveCmd frames the plant's driver refused (bad checksum sent: ${#bad_checksum[@]})" "${refused:-0}" "${#bad_checksum[@]}"
 ((failures == 0)) || fail "$failures checks failed (see above)"
