@@ -1,7 +1,7 @@
 //! One validation style for every configuration: the core's [`crate::ControllerConfig`], the
 //! [`crate::supervisor::SupervisorConfig`], and the daemon's own sections and CAN addresses all
 //! report a refused value as a [`ConfigError`] that names the key path, the value found and
-//! what is allowed. Sections check their keys relative to themselves; the embedding config
+//! what is allowed; so does the plant model's `PlantParams`. Sections check their keys relative to themselves; the embedding config
 //! prefixes its section name with [`ConfigError::within`].
 
 /// A refused configuration value; the message names the key path, the value found and the
@@ -63,7 +63,8 @@ impl ConfigError {
     }
 }
 
-/// Checks that `value` is finite and inside [lo, hi] (or (lo, hi] with `lo_open`).
+/// Checks that `value` is finite and inside [lo, hi] (or (lo, hi] with `lo_open`); an
+/// infinite `hi` means no upper bound.
 ///
 /// # Errors
 /// [`ConfigError::OutOfRange`] naming `key`.
@@ -79,11 +80,40 @@ pub fn check_f64(
         Ok(())
     } else {
         let open = if lo_open { "(" } else { "[" };
+        let close = if hi.is_infinite() && hi > 0.0 {
+            "∞)".to_owned()
+        } else {
+            format!("{hi}]")
+        };
         Err(ConfigError::OutOfRange {
             key: key.to_owned(),
             value,
-            allowed: format!("{open}{lo}, {hi}]"),
+            allowed: format!("{open}{lo}, {close}"),
         })
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+///
+/// # Errors
+/// [`ConfigError::OutOfRange`] naming `key`.
+pub fn check_positive(key: &str, value: f64) -> Result<(), ConfigError> {
+    check_f64(key, value, 0.0, f64::INFINITY, true)
+}
+
+/// Checks that every component of `values` is finite; a refused component is named
+/// `key[i]`.
+///
+/// # Errors
+/// [`ConfigError::OutOfRange`] naming `key[i]`.
+pub fn check_finite(key: &str, values: &[f64]) -> Result<(), ConfigError> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(ConfigError::OutOfRange {
+            key: format!("{key}[{i}]"),
+            value: values.get(i).copied().unwrap_or(f64::NAN),
+            allowed: "a finite number".to_owned(),
+        }),
     }
 }
 
@@ -120,5 +150,14 @@ mod tests {
         );
         assert!(check_f64("x", f64::NAN, -1.0, 1.0, false).is_err());
         assert!(check_u32("n", 5, 1, 5).is_ok());
+        let e = check_positive("bulk_modulus_pa", -1.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "bulk_modulus_pa = -1 is out of range; allowed (0, ∞)"
+        );
+        assert!(check_positive("x", f64::INFINITY).is_err());
+        let e = check_finite("com_m", &[1.0, f64::NAN]).unwrap_err();
+        assert_eq!(e.key(), "com_m[1]");
+        assert!(check_finite("com_m", &[1.0, 2.0]).is_ok());
     }
 }

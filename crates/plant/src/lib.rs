@@ -8,7 +8,8 @@
 //! status due in it. The CAN frame glue, the lock-step / real-time clock loop and the
 //! `sheetpiler-plant` binary sit on top of this API.
 //!
-//! Map: [`params`] (all numbers), [`geometry`] (kinematics, cylinder pins), [`mechanics`]
+//! Map: [`params`] (all numbers, by concept: machine, hydraulics, valves, soil, sensors, start;
+//! validated with the core's one `ConfigError`), [`geometry`] (kinematics, cylinder pins), [`mechanics`]
 //! (mass model), [`hydraulics`] (chambers, reliefs, pump), [`valve`] (orifice law, spool),
 //! [`soil`] (ground reaction), [`sensors`], [`driver`] (valve driver), [`faults`] (fault
 //! injection and its text syntax), [`operator`] (scripted operator), [`trace`] (CSV truth),
@@ -51,7 +52,7 @@ use faults::{FaultCommand, FaultSet};
 use geometry::{CylinderPins, PilePoints, Posture};
 use hydraulics::Cylinder;
 use mechanics::MassModel;
-use params::ParamError;
+use params::ConfigError;
 use sensors::{SensorBank, SensorSample, SensorTruth};
 use soil::Soil;
 use valve::Valve;
@@ -60,8 +61,8 @@ use valve::Valve;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum PlantError {
     /// The parameters are invalid.
-    #[error(transparent)]
-    Params(#[from] ParamError),
+    #[error("plant parameters: {0}")]
+    Params(#[from] ConfigError),
     /// The initial posture cannot be reached or puts a cylinder outside its stroke.
     #[error("initial posture: {0}")]
     InitialPosture(&'static str),

@@ -38,7 +38,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::geometry::{self, CylinderPins, Posture};
-use super::params::{ParamError, PlantParams, SoilLayer, ValveTrim};
+use super::params::{ConfigError, PlantParams, SoilLayer, ValveTrim};
 
 /// Dead band multiplier range.
 pub const DEADBAND_SCALE: (f64, f64) = (0.85, 1.15);
@@ -191,8 +191,8 @@ pub enum VariantError {
     #[error("operating point: {0}")]
     OperatingPoint(String),
     /// The resulting parameters are invalid.
-    #[error(transparent)]
-    Params(#[from] ParamError),
+    #[error("plant parameters: {0}")]
+    Params(#[from] ConfigError),
 }
 
 /// The operating point: what the operator sets and where the stroke starts.
