@@ -25,7 +25,8 @@ fn measurement(c: &Controller) -> Option<Measurement> {
             c.joint(Joint::Boom).length_m(p1).ok()?,
             c.joint(Joint::Arm).length_m(p2).ok()?,
             c.joint(Joint::Tilt).length_m(p3).ok()?,
-        ],
+        ]
+        .into(),
     })
 }
 

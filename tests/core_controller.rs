@@ -18,6 +18,7 @@ use sheetpiler::core::controller::{
 };
 use sheetpiler::core::geometry::{AbsAngles, LineFrame, Linkage};
 use sheetpiler::core::joint::JointTransform;
+use sheetpiler::core::per_joint::PerJoint;
 use sheetpiler::core::reach::{Command, Joint, Reachability, Sensor};
 
 const DT: f64 = 0.01;
@@ -89,7 +90,9 @@ impl Plant {
             boom_angle_rad: p1,
             arm_angle_rad: p1 + p2,
             piler_angle_rad: p1 + p2 + p3,
-            cylinder_length_m: [0, 1, 2].map(|k| self.joints[k].length_m(self.phi[k]).unwrap()),
+            cylinder_length_m: [0, 1, 2]
+                .map(|k| self.joints[k].length_m(self.phi[k]).unwrap())
+                .into(),
         }
     }
 
@@ -146,7 +149,7 @@ fn run_feed(
     let mut track_m = Vec::new();
     for _ in 0..feed_steps {
         let out = c.step(&input(Mode::Feed, theta_d, d_dot, plant.measurement()));
-        plant.step(out.valve_ma, DT);
+        plant.step(out.valve_ma.into(), DT);
         let target = line.point_m(out.s_i_m, out.d_m);
         track_m.push((plant.p_m() - target).norm());
         outs.push(out);
@@ -190,12 +193,16 @@ fn feed_tracks_stroke_a_and_feed_forward_helps() {
     assert!(
         on.outs
             .iter()
-            .all(|o| o.errors[2].abs() < 0.2f64.to_radians())
+            .all(|o| o.errors.piler.abs() < 0.2f64.to_radians())
     );
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let (r_on, r_off) = (rms(&on.track_m), rms(&off.track_m));
     assert!(r_on < 0.5 * r_off, "with ff {r_on} m, without {r_off} m");
-    assert!(off.outs.iter().all(|o| o.feed_forward == [0.0; 3]));
+    assert!(
+        off.outs
+            .iter()
+            .all(|o| o.feed_forward == PerJoint::splat(0.0))
+    );
     // The machine really moved down the line.
     let p = on.plant.p_m();
     assert!(
@@ -237,7 +244,7 @@ fn feed_waits_for_alignment_while_p_holds_still() {
     }
     let last = run.outs.last().unwrap();
     assert!(last.d_m > last.d_i_m + 0.1);
-    assert!(last.errors[2].abs() < 0.5f64.to_radians());
+    assert!(last.errors.piler.abs() < 0.5f64.to_radians());
 }
 
 #[test]
@@ -253,11 +260,11 @@ fn align_holds_p_and_brings_theta_to_theta_d() {
     let mut out = ControlOutput::default();
     for _ in 0..1500 {
         out = c.step(&input(Mode::Align, theta_d, 0.0, plant.measurement()));
-        plant.step(out.valve_ma, DT);
+        plant.step(out.valve_ma.into(), DT);
         worst_drift = worst_drift.max((plant.p_m() - p0).norm());
     }
     assert!(out.aligned);
-    assert!(out.errors[2].abs() < 0.2f64.to_radians());
+    assert!(out.errors.piler.abs() < 0.2f64.to_radians());
     assert!(worst_drift < 0.002, "P drifted {worst_drift} m");
 }
 
@@ -278,7 +285,7 @@ fn engagement_captures_the_posture_bumplessly() {
     );
     assert!(c.is_engaged());
     let out = c.step(&input(Mode::Hold, 0.0, 0.0, plant.measurement()));
-    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.valve_ma, PerJoint::splat(0.0));
     assert!(!c.is_engaged());
 }
 
@@ -301,7 +308,7 @@ fn feed_stops_at_the_edge_of_reach() {
     let fwd = c.step(&input(Mode::Feed, 0.0, 0.2, plant.measurement()));
     assert!(fwd.reach.blocks_feed());
     assert_eq!(fwd.d_m, last.d_m);
-    plant.step(fwd.valve_ma, DT);
+    plant.step(fwd.valve_ma.into(), DT);
     let back = c.step(&input(Mode::Feed, 0.0, -0.05, plant.measurement()));
     assert!((back.d_dot_m_per_s + 0.05).abs() < 1e-9);
     assert!(back.d_m < last.d_m);
@@ -326,7 +333,7 @@ fn run_semi_auto(
         let mut inp = input(Mode::SemiAuto, theta_d, 0.0, plant.measurement());
         inp.boom_lever = lever;
         out = c.step(&inp);
-        plant.step(out.valve_ma, DT);
+        plant.step(out.valve_ma.into(), DT);
         worst = worst.max((line.s_m(plant.p_m()) - s0).abs());
     }
     let moved = line.d_m(plant.p_m()) - d0;
@@ -337,12 +344,12 @@ fn run_semi_auto(
 fn semi_auto_followers_keep_p_on_the_line() {
     let cfg = ControllerConfig::default();
     let (worst, moved, out, plant) = run_semi_auto(&cfg, -0.4, 1500);
-    assert!(out.valve_ma[0] < 0.0);
+    assert!(out.valve_ma.boom < 0.0);
     assert!(moved > 0.2, "P moved {moved}");
     // EN 12063 allows 75 mm of position error; the followers hold a fraction of that.
     assert!(worst < 0.01, "lateral {worst}");
     assert!(
-        out.errors[1].abs() < 0.005 && out.errors[2].abs() < 0.005,
+        out.errors.arm.abs() < 0.005 && out.errors.piler.abs() < 0.005,
         "{:?}",
         out.errors
     );
@@ -356,7 +363,7 @@ fn semi_auto_followers_keep_p_on_the_line() {
         worst < 0.5 * worst_off,
         "with ff {worst}, without {worst_off}"
     );
-    assert_eq!(out_off.feed_forward, [0.0; 3]);
+    assert_eq!(out_off.feed_forward, PerJoint::splat(0.0));
 }
 
 #[test]
@@ -369,7 +376,7 @@ fn invalid_inputs_give_zero_current_and_a_typed_finding() {
     let mut inp = input(Mode::Feed, 0.0, 0.05, good);
     inp.dt_s = 0.0;
     let out = c.step(&inp);
-    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.valve_ma, PerJoint::splat(0.0));
     assert_eq!(
         out.reach,
         Reachability::InvalidCommand { which: Command::Dt }
@@ -382,7 +389,7 @@ fn invalid_inputs_give_zero_current_and_a_typed_finding() {
             which: Command::ThetaD
         }
     );
-    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.valve_ma, PerJoint::splat(0.0));
 
     let mut m = good;
     m.piler_angle_rad = f64::NAN;
@@ -393,10 +400,10 @@ fn invalid_inputs_give_zero_current_and_a_typed_finding() {
             which: Sensor::PilerAngle
         }
     );
-    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.valve_ma, PerJoint::splat(0.0));
 
     let mut m = good;
-    m.cylinder_length_m[1] = 9.0;
+    m.cylinder_length_m.arm = 9.0;
     let out = c.step(&input(Mode::SemiAuto, 0.0, 0.0, m));
     assert_eq!(
         out.reach,
@@ -435,7 +442,7 @@ fn depth_schedule_raises_the_gains() {
         let mut c = Controller::new(cfg.clone()).unwrap();
         let mut inp = input(Mode::Align, 0.0, 0.0, plant.measurement());
         inp.pile_depth_m = Some(depth);
-        c.step(&inp).valve_ma[2]
+        c.step(&inp).valve_ma.piler
     };
     let (shallow, deep) = (tilt_ma(0.0), tilt_ma(4.0));
     assert!(
@@ -475,7 +482,7 @@ prop_compose! {
         ControlInput {
             mode, theta_d_rad: theta_d, d_dot_m_per_s: d_dot, boom_lever: lever, dt_s: dt,
             measurement: Measurement { boom_angle_rad: a, arm_angle_rad: b, piler_angle_rad: t,
-                cylinder_length_m: z },
+                cylinder_length_m: z.into() },
             pile_depth_m: depth,
         }
     }
@@ -501,7 +508,7 @@ fn assert_sane(out: &ControlOutput, limit_ma: f64) {
     let dbg = format!("{:?}", out);
     assert!(!dbg.contains("NaN") && !dbg.contains("inf"), "{dbg}");
     if matches!(out.mode, Mode::Standby | Mode::Hold) {
-        assert_eq!(out.valve_ma, [0.0; 3]);
+        assert_eq!(out.valve_ma, PerJoint::splat(0.0));
     }
 }
 
@@ -535,7 +542,7 @@ proptest! {
             inp.boom_lever = lever;
             let out = c.step(&inp);
             assert_sane(&out, 1200.0);
-            plant.step(out.valve_ma, DT);
+            plant.step(out.valve_ma.into(), DT);
         }
     }
 }

@@ -80,7 +80,7 @@ pub struct CycleReport {
     /// The control core's output.
     pub control: ControlOutput,
     /// The valve currents actually commanded, mA (zero unless enabled).
-    pub commanded_ma: [f64; 3],
+    pub commanded_ma: PerJoint<f64>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -362,10 +362,14 @@ impl DaemonNode {
         let enabled = sup.valves_enabled
             && !control.non_finite
             && control.valve_ma.iter().all(|i| i.is_finite());
-        let commanded_ma = if enabled { control.valve_ma } else { [0.0; 3] };
+        let commanded_ma = if enabled {
+            control.valve_ma
+        } else {
+            PerJoint::splat(0.0)
+        };
 
         let mut frames = Vec::with_capacity(5);
-        frames.extend(self.valve_frame(commanded_ma, enabled));
+        frames.extend(self.valve_frame(commanded_ma.into_array(), enabled));
         self.log_events(&sup);
         frames.extend(self.status_frames(&sup, &control, enabled));
         let period_ms = self.config.cycle.period_ms;
@@ -458,11 +462,11 @@ impl DaemonNode {
             valves_enabled: enabled,
         };
         let (e1, e2, e3) = match control.setpoints {
-            Setpoints::Actuator { .. } => (0.0, 0.0, control.errors[2].to_degrees()),
+            Setpoints::Actuator { .. } => (0.0, 0.0, control.errors.piler.to_degrees()),
             _ => (
-                control.errors[0].to_degrees(),
-                control.errors[1].to_degrees(),
-                control.errors[2].to_degrees(),
+                control.errors.boom.to_degrees(),
+                control.errors.arm.to_degrees(),
+                control.errors.piler.to_degrees(),
             ),
         };
         let tracking = DaemonTracking {
@@ -488,7 +492,7 @@ impl DaemonNode {
                 ..
             } => (theta1_rad.to_degrees(), theta2_rad.to_degrees()),
             Setpoints::Actuator { phi_rad, .. } => {
-                (phi_rad[0].to_degrees(), phi_rad[1].to_degrees())
+                (phi_rad.boom.to_degrees(), phi_rad.arm.to_degrees())
             }
             Setpoints::None => (0.0, 0.0),
         };
@@ -581,11 +585,11 @@ impl DaemonNode {
             boom_angle_rad: incl(0, cal.boom_incl),
             arm_angle_rad: incl(1, cal.arm_incl),
             piler_angle_rad: incl(2, cal.piler_incl),
-            cylinder_length_m: [
-                stroke(0, cal.boom_stroke, joints.boom.cylinder.retracted_m),
-                stroke(1, cal.arm_stroke, joints.arm.cylinder.retracted_m),
-                stroke(2, cal.tilt_stroke, joints.tilt.cylinder.retracted_m),
-            ],
+            cylinder_length_m: PerJoint {
+                boom: stroke(0, cal.boom_stroke, joints.boom.cylinder.retracted_m),
+                arm: stroke(1, cal.arm_stroke, joints.arm.cylinder.retracted_m),
+                piler: stroke(2, cal.tilt_stroke, joints.tilt.cylinder.retracted_m),
+            },
         }
     }
 
@@ -669,18 +673,10 @@ impl DaemonNode {
             branch_ahead: matches!(c.reach, Reachability::BranchPointAhead { .. }),
             near_end_stop: matches!(c.reach, Reachability::NearEndStop { .. }),
             loop_errors: match c.setpoints {
-                Setpoints::Actuator { .. } => LoopErrors::ActuatorM(PerJoint {
-                    boom: c.errors[0].abs(),
-                    arm: c.errors[1].abs(),
-                    piler: c.errors[2].abs(),
-                }),
-                _ => LoopErrors::AngularRad(PerJoint {
-                    boom: c.errors[0].abs(),
-                    arm: c.errors[1].abs(),
-                    piler: c.errors[2].abs(),
-                }),
+                Setpoints::Actuator { .. } => LoopErrors::ActuatorM(c.errors.map(f64::abs)),
+                _ => LoopErrors::AngularRad(c.errors.map(f64::abs)),
             },
-            orientation_error_rad: c.errors[2].abs(),
+            orientation_error_rad: c.errors.piler.abs(),
             non_finite: c.non_finite,
         };
         SupervisorInput {
@@ -693,9 +689,9 @@ impl DaemonNode {
                 piler: incl(2, m.piler_angle_rad),
             },
             strokes: PerJoint {
-                boom: stroke(0, m.cylinder_length_m[0]),
-                arm: stroke(1, m.cylinder_length_m[1]),
-                piler: stroke(2, m.cylinder_length_m[2]),
+                boom: stroke(0, m.cylinder_length_m.boom),
+                arm: stroke(1, m.cylinder_length_m.arm),
+                piler: stroke(2, m.cylinder_length_m.piler),
             },
             valve_driver,
             plausibility_rad: supervisor::detect::plausibility_rad(

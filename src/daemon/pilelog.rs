@@ -147,7 +147,7 @@ impl StrokeRecorder {
             });
             stroke.faults = stroke.faults.union(sup.faults_raised);
             stroke.last_us = now_us;
-            stroke.last_orientation_rad = c.errors[2];
+            stroke.last_orientation_rad = c.errors.piler;
             if sup.mode == Mode::Feed {
                 if stroke.feed_end_d_m.is_none() {
                     // The line is fixed when the feed starts.
@@ -155,12 +155,12 @@ impl StrokeRecorder {
                     stroke.start_d_m = c.d_i_m;
                 }
                 if is_feeding(sup.mode, c.d_dot_m_per_s) {
-                    stroke.pending.push(c.lateral_m, c.errors[2]);
+                    stroke.pending.push(c.lateral_m, c.errors.piler);
                     let pending = std::mem::take(&mut stroke.pending);
                     stroke.fed.merge(&pending);
                     stroke.feed_end_d_m = Some(c.d_m);
                 } else if stroke.feed_end_d_m.is_some() {
-                    stroke.pending.push(c.lateral_m, c.errors[2]);
+                    stroke.pending.push(c.lateral_m, c.errors.piler);
                 }
             }
             return None;

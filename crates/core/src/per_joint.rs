@@ -47,6 +47,16 @@ impl<T> PerJoint<T> {
         [self.boom, self.arm, self.piler]
     }
 
+    /// The three values in joint order, by reference.
+    pub fn iter(&self) -> core::array::IntoIter<&T, 3> {
+        self.as_array().into_iter()
+    }
+
+    /// The three values in joint order, mutable.
+    pub fn iter_mut(&mut self) -> core::array::IntoIter<&mut T, 3> {
+        self.each_mut().into_iter()
+    }
+
     /// Applies `f` to each value.
     pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> PerJoint<U> {
         PerJoint {
@@ -78,6 +88,26 @@ impl<T> PerJoint<T> {
 impl<T> From<[T; 3]> for PerJoint<T> {
     fn from([boom, arm, piler]: [T; 3]) -> Self {
         Self { boom, arm, piler }
+    }
+}
+
+impl<T> IntoIterator for PerJoint<T> {
+    type Item = T;
+    type IntoIter = core::array::IntoIter<T, 3>;
+
+    /// The three values in joint order.
+    fn into_iter(self) -> Self::IntoIter {
+        self.into_array().into_iter()
+    }
+}
+
+impl<'a, T> IntoIterator for &'a PerJoint<T> {
+    type Item = &'a T;
+    type IntoIter = core::array::IntoIter<&'a T, 3>;
+
+    /// The three values in joint order, by reference.
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
     }
 }
 

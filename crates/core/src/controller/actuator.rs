@@ -84,7 +84,7 @@ impl Controller {
 
         let [_, j2, j3] = &self.joints;
         let [_, c2, c3] = &self.cylinders;
-        let [z1, z2, z3] = z;
+        let [z1, z2, z3] = z.into_array();
         // Setpoints clamped into the usable stroke; the finding above reports it.
         let z2_d = c2.clamp_m(j2.length_m(st.phi2_d_rad).unwrap_or(z2));
         let z3_d = c3.clamp_m(j3.length_m(phi3_d).unwrap_or(z3));
@@ -106,7 +106,9 @@ impl Controller {
             j3.extend_sign() * pid3.update(e3, dt, scale, ff[1]),
         ];
         let (sign2, sign3) = (j2.extend_sign(), j3.extend_sign());
-        out.valve_ma = self.drive(u, input.measurement.cylinder_length_m, dt);
+        out.valve_ma = self
+            .drive(u, input.measurement.cylinder_length_m.into_array(), dt)
+            .into();
 
         let theta = wrap_angle_rad(phi1 + phi2 + phi3);
         (st.aligned, st.align_within_s) = self.update_aligned(
@@ -121,11 +123,11 @@ impl Controller {
         out.s_i_m = st.s_i_m;
         out.d_i_m = st.d_i_m;
         out.setpoints = Setpoints::Actuator {
-            z_m: [z1, z2_d, z3_d],
-            phi_rad: phi_d,
+            z_m: [z1, z2_d, z3_d].into(),
+            phi_rad: phi_d.into(),
         };
-        out.errors = [0.0, e2, e3];
-        out.feed_forward = [0.0, sign2 * ff[0], sign3 * ff[1]];
+        out.errors = [0.0, e2, e3].into();
+        out.feed_forward = [0.0, sign2 * ff[0], sign3 * ff[1]].into();
         out.lateral_m = st.frame.s_m(p_meas) - st.s_i_m;
         out.aligned = st.aligned;
         out.reach = reach;

@@ -188,7 +188,8 @@ impl Controller {
             v1.current_ma(u[0]),
             v2.current_ma(u[1]),
             v3.current_ma(u[2]),
-        ];
+        ]
+        .into();
         out.d_m = line.d_m;
         out.d_i_m = line.d_i_m;
         out.s_i_m = line.s_i_m;
@@ -198,11 +199,11 @@ impl Controller {
             theta2_rad: sol.angles.theta2_rad,
             theta_rad: theta_d,
         };
-        out.errors = [e1, e2, e3];
+        out.errors = [e1, e2, e3].into();
         out.lateral_m = line.frame.s_m(p_meas) - line.s_i_m;
         out.aligned = st.aligned;
         out.reach = reach;
-        out.feed_forward = ff;
+        out.feed_forward = ff.into();
         out.feed_withheld = withheld;
         self.state = State::Angular(st);
     }

@@ -21,7 +21,7 @@ impl Controller {
                 theta2_rad,
                 theta_rad,
             } => [theta1_rad, theta2_rad, theta_rad],
-            Setpoints::Actuator { z_m, .. } => z_m,
+            Setpoints::Actuator { z_m, .. } => z_m.into_array(),
         };
         out.non_finite = !out
             .valve_ma

@@ -91,7 +91,7 @@ pub struct Measurement {
     /// Piler inclinometer: absolute pile-normal angle θ = φ1 + φ2 + φ3, CCW from +x, rad.
     pub piler_angle_rad: f64,
     /// Cylinder lengths pin to pin (boom, arm, tilt), m.
-    pub cylinder_length_m: [f64; 3],
+    pub cylinder_length_m: PerJoint<f64>,
 }
 
 /// One cycle's input.
@@ -132,9 +132,9 @@ pub enum Setpoints {
     /// Actuator-space setpoints; the boom entries are the measured values (operator-driven).
     Actuator {
         /// Cylinder lengths (boom measured, arm and tilt desired), m.
-        z_m: [f64; 3],
+        z_m: PerJoint<f64>,
         /// Relative joint angles (φ1 measured, φ2^d, φ3^d), rad.
-        phi_rad: [f64; 3],
+        phi_rad: PerJoint<f64>,
     },
 }
 
@@ -143,7 +143,7 @@ pub enum Setpoints {
 pub struct ControlOutput {
     /// Current setpoint per valve channel (boom, arm, tilt), mA; within ±limit, exactly 0.0
     /// in Standby/Hold and on invalid inputs.
-    pub valve_ma: [f64; 3],
+    pub valve_ma: PerJoint<f64>,
     /// The mode that ran.
     pub mode: Mode,
     /// Feed coordinate of the target (Feed/Align) or of the measured P (SemiAuto), m.
@@ -158,7 +158,7 @@ pub struct ControlOutput {
     pub setpoints: Setpoints,
     /// Loop errors e1, e2, e3: rad in Align/Feed (eqs 14, 15), m in SemiAuto (e1 = 0, the
     /// boom is the operator's).
-    pub errors: [f64; 3],
+    pub errors: PerJoint<f64>,
     /// Lateral deviation of the measured P from the line (along D_d), m.
     pub lateral_m: f64,
     /// |θd − θ| within the alignment tolerance (hysteresis).
@@ -166,7 +166,7 @@ pub struct ControlOutput {
     /// Typed reachability / input status.
     pub reach: Reachability,
     /// Feed-forward share of each channel's command, spool fraction in joint sense.
-    pub feed_forward: [f64; 3],
+    pub feed_forward: PerJoint<f64>,
     /// A computed value was NaN or infinite and was replaced by zero above: the cycle's
     /// output must not drive the valves, and the supervisor treats it as a fault.
     pub non_finite: bool,
@@ -418,7 +418,7 @@ impl Controller {
     ///         boom_angle_rad: phi1,
     ///         arm_angle_rad: phi1 + phi2,
     ///         piler_angle_rad: 0.0,
-    ///         cylinder_length_m: [f64::NAN; 3],
+    ///         cylinder_length_m: [f64::NAN; 3].into(),
     ///     },
     ///     ..ControlInput::default()
     /// };
@@ -539,8 +539,8 @@ impl Controller {
 
     /// The estimated start current of each valve (boom, arm, tilt), mA.
     #[must_use]
-    pub fn deadband_estimate_ma(&self) -> [f64; 3] {
-        self.deadband.map(|e| e.estimate_ma()).into_array()
+    pub fn deadband_estimate_ma(&self) -> PerJoint<f64> {
+        self.deadband.map(|e| e.estimate_ma())
     }
 
     /// Coil currents for joint-sense spool fractions `u`, through each valve's dead-band
@@ -682,7 +682,7 @@ mod tests {
             dt_s: f64::NAN,
             ..ControlInput::default()
         });
-        assert_eq!(out.valve_ma, [0.0; 3]);
+        assert_eq!(out.valve_ma, PerJoint::splat(0.0));
         assert!(out.reach.is_ok());
         assert!(!c.is_engaged());
     }

@@ -143,7 +143,7 @@ pub fn plausibility_rad<'a>(
     let phi2_incl = m.arm_angle_rad - m.boom_angle_rad;
     let phi3_incl = m.piler_angle_rad - m.arm_angle_rad;
     let diff = |a: f64, b: f64| crate::geometry::wrap_angle_rad(a - b).abs();
-    let [z1, z2, z3] = m.cylinder_length_m;
+    let [z1, z2, z3] = m.cylinder_length_m.into_array();
     super::PerJoint {
         boom: diff(phi1_incl, from_stroke(Joint::Boom, z1)),
         arm: diff(phi2_incl, from_stroke(Joint::Arm, z2)),
@@ -283,14 +283,14 @@ mod tests {
             boom_angle_rad: phi[0],
             arm_angle_rad: phi[0] + phi[1],
             piler_angle_rad: phi[0] + phi[1] + phi[2],
-            cylinder_length_m: z,
+            cylinder_length_m: z.into(),
         };
         assert!(measurement_in_range(&cfg, &good, 0.175, 0.05));
         let mut huge = good;
         huge.boom_angle_rad = 1e300;
         assert!(!measurement_in_range(&cfg, &huge, 0.175, 0.05));
         let mut negative = good;
-        negative.cylinder_length_m[1] = -0.5;
+        negative.cylinder_length_m.arm = -0.5;
         assert!(!measurement_in_range(&cfg, &negative, 0.175, 0.05));
         let mut nan = good;
         nan.piler_angle_rad = f64::NAN;
