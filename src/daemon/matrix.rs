@@ -378,7 +378,7 @@ pub fn run_case(
     }
     let driving = |s: &Status| {
         s.lever_held
-            && ((s.mode == DaemonMode::Feed && s.rate_mm_per_s != 0.0)
+            && (super::mode::feeds_on_bus(s.mode, s.rate_mm_per_s)
                 || s.mode == DaemonMode::SemiAuto)
     };
     let first = statuses.iter().find(|(_, s)| driving(s)).map(|(t, _)| *t);

@@ -4,6 +4,8 @@
 //! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
 //! - [`monitor`]: `sheetpilerd monitor`'s state and view model (sans-I/O); [`monitor_ui`]
 //!   (feature `monitor`) its ratatui terminal, receive-only.
+//! - [`mode`]: the one mapping of the supervisor's mode to the bus's DaemonMode, and
+//!   whether a reported mode feeds.
 //! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
 //! - [`pilelog`]: the pile log (as-built record per stroke): the sans-I/O recorder, the
 //!   durable writer, `sheetpilerd piles`.
@@ -21,6 +23,7 @@ pub mod candump;
 pub mod config;
 #[cfg(feature = "sim")]
 pub mod matrix;
+pub mod mode;
 pub mod monitor;
 #[cfg(feature = "monitor")]
 pub mod monitor_ui;

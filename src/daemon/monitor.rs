@@ -197,7 +197,7 @@ impl MonitorState {
         let mut withheld = Vec::new();
         if let Some(s) = status {
             use can::DaemonMode as M;
-            let feeding = s.mode == M::Feed && s.feed_rate_mm_per_s != 0.0;
+            let feeding = super::mode::feeds_on_bus(s.mode, s.feed_rate_mm_per_s);
             if !feeding {
                 if s.active_fault != 0 {
                     withheld.push("fault active");

@@ -12,8 +12,8 @@
 //! cycle and every current is finite.
 
 use crate::can::{
-    self, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, DecodeError, Dm1,
-    Frame, Inclination, JoystickState, Link, Message, ReachStatus, RxCounter, Stroke, TxCounter,
+    self, Cylinder, DaemonSetpoints, DaemonStatus, DaemonTracking, DecodeError, Dm1, Frame,
+    Inclination, JoystickState, Link, Message, ReachStatus, RxCounter, Stroke, TxCounter,
     ValveCommand, ValveStatus,
 };
 use crate::core::supervisor::{
@@ -450,7 +450,7 @@ impl DaemonNode {
     ) -> Vec<Frame> {
         let joystick = self.inputs.joystick.map(|s| s.value);
         let status = DaemonStatus {
-            mode: daemon_mode(sup.mode),
+            mode: super::mode::bus_mode(sup.mode),
             counter: self.status_counter.next(),
             active_fault: sup.dm1.map_or(0, supervisor_fault::Fault::code),
             feed_coordinate_mm: clamp_finite(control.d_m * 1000.0, 800_000.0),
@@ -749,17 +749,6 @@ fn cylinder_index(cylinder: Cylinder) -> usize {
         Cylinder::Boom => 0,
         Cylinder::Arm => 1,
         Cylinder::Tilt => 2,
-    }
-}
-
-fn daemon_mode(mode: supervisor::Mode) -> DaemonMode {
-    match mode {
-        supervisor::Mode::Standby => DaemonMode::Standby,
-        supervisor::Mode::Align => DaemonMode::Align,
-        supervisor::Mode::Feed => DaemonMode::Feed,
-        supervisor::Mode::Hold => DaemonMode::Hold,
-        supervisor::Mode::Fault => DaemonMode::Fault,
-        supervisor::Mode::SemiAuto => DaemonMode::SemiAuto,
     }
 }
 
