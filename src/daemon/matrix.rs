@@ -637,6 +637,7 @@ impl Stats {
         let rs: Vec<&CaseResult> = results.iter().filter(|r| r.case.law == law).collect();
         let ok: Vec<&Metrics> = rs.iter().filter_map(|r| r.metrics.as_ref().ok()).collect();
         let get = |f: fn(&Metrics) -> f64| ok.iter().map(|m| f(m)).collect::<Vec<_>>();
+        let count = |f: fn(&Metrics) -> bool| ok.iter().filter(|m| f(m)).count();
         let mut reasons: Vec<(String, usize)> = Vec::new();
         for m in ok.iter().filter(|m| !m.completed) {
             match reasons.iter_mut().find(|(r, _)| *r == m.stall_reason) {
@@ -655,23 +656,15 @@ impl Stats {
             orientation_max: spread(get(|m| m.orientation_max_rad), true),
             orientation_rms: spread(get(|m| m.orientation_rms_rad), true),
             rate_ratio: spread(get(|m| m.rate_ratio), false),
-            completed: ok.iter().filter(|m| m.completed).count(),
-            passed: ok.iter().filter(|m| m.pass()).count(),
+            completed: count(|m| m.completed),
+            passed: count(Metrics::pass),
             within: [
-                ok.iter()
-                    .filter(|m| m.lateral_max_m <= LATERAL_MAX_M)
-                    .count(),
-                ok.iter()
-                    .filter(|m| m.lateral_rms_m <= LATERAL_RMS_M)
-                    .count(),
-                ok.iter()
-                    .filter(|m| m.orientation_max_rad <= ORIENTATION_MAX_RAD)
-                    .count(),
-                ok.iter()
-                    .filter(|m| m.orientation_rms_rad <= ORIENTATION_RMS_RAD)
-                    .count(),
+                count(|m| m.lateral_max_m <= LATERAL_MAX_M),
+                count(|m| m.lateral_rms_m <= LATERAL_RMS_M),
+                count(|m| m.orientation_max_rad <= ORIENTATION_MAX_RAD),
+                count(|m| m.orientation_rms_rad <= ORIENTATION_RMS_RAD),
             ],
-            silent: ok.iter().filter(|m| m.silent).count(),
+            silent: count(|m| m.silent),
             reasons,
         }
     }
@@ -1065,25 +1058,19 @@ impl ScenarioFlags {
         let mut v = self
             .variant_seed
             .map_or_else(Variant::nominal, Variant::generate);
+        /// A given flag replaces the base case's value.
+        fn set<T>(slot: &mut T, flag: Option<T>) {
+            if let Some(x) = flag {
+                *slot = x;
+            }
+        }
         let pt = &mut v.point;
-        if let Some(x) = self.feed_rate_m_per_min {
-            pt.feed_rate_m_per_min = x;
-        }
-        if let Some(x) = self.theta_d_deg {
-            pt.theta_d_deg = x;
-        }
-        if let Some(x) = self.start {
-            pt.start = x;
-        }
-        if let Some(x) = self.stroke_m {
-            pt.stroke_m = x;
-        }
-        if let Some(x) = self.toe_embed_m {
-            pt.toe_embed_m = x;
-        }
-        if let Some(x) = self.soil {
-            v.soil = x;
-        }
+        set(&mut pt.feed_rate_m_per_min, self.feed_rate_m_per_min);
+        set(&mut pt.theta_d_deg, self.theta_d_deg);
+        set(&mut pt.start, self.start);
+        set(&mut pt.stroke_m, self.stroke_m);
+        set(&mut pt.toe_embed_m, self.toe_embed_m);
+        set(&mut v.soil, self.soil);
         match (self.boulder_depth_m, self.boulder_factor, v.boulder) {
             (Some(d), f, b) => {
                 v.boulder = Some(crate::plant::variants::Boulder {

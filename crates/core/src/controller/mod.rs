@@ -555,7 +555,7 @@ impl Controller {
             .zip(u.iter().zip(z_m.iter()).zip(self.last_ma.iter_mut()))
             .enumerate()
         {
-            // Measured (examples/variants): adapting the boom and arm start currents as well
+            // Measured (per-tolerance sweeps on plant variants): adapting the boom and arm start currents as well
             // worsened the nominal lateral tracking; the tilt, whose dead zone is the
             // orientation bias, adapts.
             let adapt = k == 2;

@@ -194,27 +194,32 @@ impl Supervisor {
         f.set_if(Fault::BusDown, !b.up || went_down);
         f.set_if(Fault::BusOff, b.bus_off);
         f.set_if(Fault::BusErrorPassive, b.error_passive);
-        let bus_err = self.bus_errors.update(
-            b.error_frames_total,
-            dt_s,
-            c.bus_errors_max_per_s,
-            c.bus_errors_burst,
-        );
-        f.set_if(Fault::BusErrorRate, bus_err);
-        let dec_err = self.decode_errors.update(
-            b.decode_errors_total,
-            dt_s,
-            c.decode_errors_max_per_s,
-            c.decode_errors_burst,
-        );
-        f.set_if(Fault::DecodeErrorRate, dec_err);
-        let overrun = self.overruns.update(
-            input.cycle_overruns_total,
-            dt_s,
-            c.cycle_overruns_max_per_s,
-            c.cycle_overruns_burst,
-        );
-        f.set_if(Fault::CycleOverrun, overrun);
+        // Error counters, each through its leaky bucket (allowed rate, burst).
+        for (fault, bucket, total, rate_per_s, burst) in [
+            (
+                Fault::BusErrorRate,
+                &mut self.bus_errors,
+                b.error_frames_total,
+                c.bus_errors_max_per_s,
+                c.bus_errors_burst,
+            ),
+            (
+                Fault::DecodeErrorRate,
+                &mut self.decode_errors,
+                b.decode_errors_total,
+                c.decode_errors_max_per_s,
+                c.decode_errors_burst,
+            ),
+            (
+                Fault::CycleOverrun,
+                &mut self.overruns,
+                input.cycle_overruns_total,
+                c.cycle_overruns_max_per_s,
+                c.cycle_overruns_burst,
+            ),
+        ] {
+            f.set_if(fault, bucket.update(total, dt_s, rate_per_s, burst));
+        }
 
         invalid |= input.measurement_out_of_range;
         f.set_if(Fault::InvalidMeasurement, invalid);
