@@ -9,6 +9,7 @@ use crate::can::{
     self, Addresses, DaemonStatus, DaemonTracking, Dm1, Frame, Message, ValveCommand, ValveStatus,
 };
 use crate::core::fault::Fault;
+use crate::core::per_joint::PerJoint;
 
 /// The tracking bounds the gauges show (the nominal stroke's: 20 mm max / 5 mm RMS lateral,
 /// 0.15° max orientation).
@@ -81,9 +82,9 @@ pub struct MonitorView {
     /// Reach status as the daemon reports it.
     pub reach: String,
     /// Valve command currents (boom, arm, tilt), mA, and enables.
-    pub valve_cmd: Option<([f64; 3], [bool; 3])>,
+    pub valve_cmd: Option<(PerJoint<f64>, PerJoint<bool>)>,
     /// Valve driver's measured currents, mA, and its state.
-    pub valve_measured: Option<([f64; 3], String)>,
+    pub valve_measured: Option<(PerJoint<f64>, String)>,
     /// Active faults, one line each: name, code, SPN, FMI, description.
     pub faults: Vec<String>,
     /// Per message: rate and age.
@@ -290,10 +291,15 @@ impl MonitorState {
             feed_coordinate_m: status.map(|s| s.feed_coordinate_mm / 1e3),
             feed_rate_mm_per_s: status.map(|s| s.feed_rate_mm_per_s),
             reach: status.map_or_else(String::new, |s| format!("{:?}", s.reach_status)),
-            valve_cmd: self.valve_cmd.map(|c| (c.current_ma, c.enabled)),
-            valve_measured: self
-                .valve_status
-                .map(|s| (s.measured_ma, format!("{:?}/{:?}", s.state, s.reason))),
+            valve_cmd: self
+                .valve_cmd
+                .map(|c| (c.current_ma.into(), c.enabled.into())),
+            valve_measured: self.valve_status.map(|s| {
+                (
+                    s.measured_ma.into(),
+                    format!("{:?}/{:?}", s.state, s.reason),
+                )
+            }),
             faults,
             messages,
             bus_load_pct,

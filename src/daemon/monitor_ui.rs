@@ -333,7 +333,7 @@ fn draw_overview(f: &mut ratatui::Frame, v: &MonitorView, area: ratatui::layout:
     if let Some((ma, st)) = &v.valve_measured {
         valve_lines.push(Line::from(format!(
             "driver measures: boom {:.1} mA, arm {:.1} mA, tilt {:.1} mA   state {st}",
-            ma[0], ma[1], ma[2]
+            ma.boom, ma.arm, ma.piler
         )));
     }
     f.render_widget(

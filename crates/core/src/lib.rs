@@ -10,7 +10,8 @@
 //!   [`joint::JointTransform`] type.
 //! - [`hydraulics`]: cylinder end stops and areas; the valve flow law (eqs 3, 4) inverted at
 //!   a nominal pressure drop and the coil current map (dead band, saturation, polarity).
-//! - [`per_joint`]: [`per_joint::PerJoint`], the one per-joint container.
+//! - [`per_joint`]: [`per_joint::PerJoint`], the one per-joint container (measurements,
+//!   outputs, supervisor inputs: no `[f64; 3]` by joint in the public interface).
 //! - [`pid`]: the discrete PID of eq 2 (filtered derivative, saturation, anti-windup,
 //!   bumpless engagement) and the depth gain schedule.
 //! - [`reach`]: the typed cycle status [`Reachability`] and the joint/sensor/command names.
@@ -21,7 +22,8 @@
 //! - [`fault`]: the fault catalogue (codes, J1939 SPN/FMI, severity) and the `FaultSet` bitset.
 //! - [`supervisor`]: the safety supervisor state machine.
 //! - [`validate`]: the one configuration error type ([`validate::ConfigError`], naming the key
-//!   path, the value and the allowed range) and its range checks, used by every config.
+//!   path, the value and the allowed range) and its range checks, used by every config
+//!   (the daemon's, the supervisor's, the controller's and the plant model's).
 //!
 //! Conventions and corrections follow the project's kinematics notes: world frame at the
 //! boom-foot pin, angles CCW from +x, θ2 = −(φ1 + φ2) clockwise for the angular-space law.
