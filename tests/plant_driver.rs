@@ -26,13 +26,19 @@ fn bad_checksum_or_counter_is_ignored_and_reported() {
     let mut p = plant();
     assert!(p.command_valves(&ValveCommand::valid([700.0, -600.0, 0.0])));
     p.step(DT).unwrap();
-    assert_eq!(p.truth().valve_current_ma, [700.0, -600.0, 0.0]);
+    assert_eq!(
+        p.truth().valve_current_ma.into_array(),
+        [700.0, -600.0, 0.0]
+    );
 
     let mut bad = ValveCommand::valid([1200.0; 3]);
     bad.checksum_ok = false;
     assert!(!p.command_valves(&bad));
     p.step(DT).unwrap();
-    assert_eq!(p.truth().valve_current_ma, [700.0, -600.0, 0.0]);
+    assert_eq!(
+        p.truth().valve_current_ma.into_array(),
+        [700.0, -600.0, 0.0]
+    );
     let s = p.driver().status().unwrap();
     assert_eq!(
         (s.state, s.reason),
@@ -44,7 +50,10 @@ fn bad_checksum_or_counter_is_ignored_and_reported() {
     bad.counter_ok = false;
     assert!(!p.command_valves(&bad));
     p.step(DT).unwrap();
-    assert_eq!(p.truth().valve_current_ma, [700.0, -600.0, 0.0]);
+    assert_eq!(
+        p.truth().valve_current_ma.into_array(),
+        [700.0, -600.0, 0.0]
+    );
     let s = p.driver().status().unwrap();
     assert_eq!(
         (s.reason, s.reason.code(), s.rejected_frames),
@@ -54,7 +63,7 @@ fn bad_checksum_or_counter_is_ignored_and_reported() {
     // A valid command is obeyed again and clears the reason.
     assert!(p.command_valves(&ValveCommand::valid([0.0, 0.0, 500.0])));
     p.step(DT).unwrap();
-    assert_eq!(p.truth().valve_current_ma, [0.0, 0.0, 500.0]);
+    assert_eq!(p.truth().valve_current_ma.into_array(), [0.0, 0.0, 500.0]);
     assert_eq!(p.driver().status().unwrap().reason, Reason::None);
 }
 
@@ -69,12 +78,15 @@ fn no_valid_command_for_50_ms_zeros_every_channel() {
     for _ in 0..4 {
         p.step(DT).unwrap();
         p.command_valves(&bad);
-        assert_eq!(p.truth().valve_current_ma, [900.0, 900.0, -900.0]);
+        assert_eq!(
+            p.truth().valve_current_ma.into_array(),
+            [900.0, 900.0, -900.0]
+        );
     }
     // At 50 ms without a valid command every output is zero and the status says why.
     p.step(DT).unwrap();
     assert!((p.time_s() - 0.05).abs() < 1e-12);
-    assert_eq!(p.truth().valve_current_ma, [0.0; 3]);
+    assert_eq!(p.truth().valve_current_ma.into_array(), [0.0; 3]);
     let s = p.driver().status().unwrap();
     assert_eq!((s.state.code(), s.reason.code()), (2, 1));
     assert_eq!(s.measured_ma, [0.0; 3]);
@@ -87,7 +99,7 @@ fn no_valid_command_for_50_ms_zeros_every_channel() {
     assert!(p.command_valves(&ValveCommand::valid([500.0, 0.0, 0.0])));
     p.step(DT).unwrap();
     assert_eq!(p.driver().status().unwrap().state, DriverState::Active);
-    assert_eq!(p.truth().valve_current_ma, [500.0, 0.0, 0.0]);
+    assert_eq!(p.truth().valve_current_ma.into_array(), [500.0, 0.0, 0.0]);
 }
 
 #[test]
@@ -106,7 +118,7 @@ fn status_is_reported_at_its_rate_and_a_stopped_driver_is_silent() {
     for _ in 0..10 {
         assert!(!p.command_valves(&ValveCommand::valid([900.0; 3])));
         assert!(p.step(DT).unwrap().driver_status.is_none());
-        assert_eq!(p.truth().valve_current_ma, [0.0; 3]);
+        assert_eq!(p.truth().valve_current_ma.into_array(), [0.0; 3]);
     }
     p.apply_fault(&"clear driver".parse::<FaultCommand>().unwrap());
     assert_eq!(p.driver().status().unwrap().state, DriverState::Standby);
@@ -120,11 +132,11 @@ fn disabled_channel_and_coil_faults_give_no_current() {
     c.enable = [true, false, true];
     p.command_valves(&c);
     p.step(DT).unwrap();
-    assert_eq!(p.truth().valve_current_ma, [800.0, 0.0, 800.0]);
+    assert_eq!(p.truth().valve_current_ma.into_array(), [800.0, 0.0, 800.0]);
     p.apply_fault(&"coil-open boom".parse::<FaultCommand>().unwrap());
     p.command_valves(&c);
     p.step(DT).unwrap();
-    assert_eq!(p.truth().valve_current_ma, [0.0, 0.0, 800.0]);
+    assert_eq!(p.truth().valve_current_ma.into_array(), [0.0, 0.0, 800.0]);
     let s = p.driver().status().unwrap();
     assert_eq!((s.state.code(), s.reason.code()), (3, 4));
 }

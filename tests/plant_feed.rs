@@ -72,7 +72,7 @@ fn feed(p0_y: f64, theta0_deg: f64, stroke: f64) {
         let truth = plant.truth();
         let mut cmd = [0.0; 3];
         for j in 0..3 {
-            let v = (sp[j] - last_sp[j]) / DT + 3.0 * (sp[j] - truth.cylinder_m[j]);
+            let v = (sp[j] - last_sp[j]) / DT + 3.0 * (sp[j] - truth.cylinder_m.into_array()[j]);
             let u = (v / v_full[j]).clamp(-1.0, 1.0);
             cmd[j] = if u.abs() < 2e-3 {
                 0.0

@@ -302,7 +302,7 @@ fn no_command_for_50_ms_of_simulated_time_zeroes_the_currents() {
         }
     }
     assert_eq!(last.unwrap().reason, ReasonCode::CommandTimeout);
-    assert_eq!(n.truth().valve_current_ma, [0.0; 3]);
+    assert_eq!(n.truth().valve_current_ma.into_array(), [0.0; 3]);
 }
 
 #[test]
@@ -481,8 +481,8 @@ async fn lockstep_keeps_going_without_a_daemon_and_the_driver_times_out() {
     .unwrap();
     assert_eq!((s.cycles, s.command_timeouts), (10, 10));
     // Driven for the first 50 ms of simulated time, zero after.
-    assert!((trace[3].valve_current_ma[0] - 500.0).abs() < 1e-9);
-    assert_eq!(trace[9].valve_current_ma, [0.0; 3]);
+    assert!((trace[3].valve_current_ma.boom - 500.0).abs() < 1e-9);
+    assert_eq!(trace[9].valve_current_ma.into_array(), [0.0; 3]);
 }
 
 /// The `cansend` lines documented in `plant::faults` and `config/plant.toml` do what they say.
@@ -580,6 +580,6 @@ async fn realtime_advances_one_period_per_tick_and_obeys_commands_between_ticks(
     );
     assert_eq!(trace.len(), 5);
     // Obeyed, then zeroed 50 ms (simulated) after it arrived.
-    assert!((trace[0].valve_current_ma[0] - 250.0).abs() < 1e-9);
-    assert_eq!(trace[4].valve_current_ma, [0.0; 3]);
+    assert!((trace[0].valve_current_ma.boom - 250.0).abs() < 1e-9);
+    assert_eq!(trace[4].valve_current_ma.into_array(), [0.0; 3]);
 }

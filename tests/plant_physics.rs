@@ -62,11 +62,16 @@ fn closed_valves_hold_the_loaded_boom_within_leakage_drift() {
     let g = p.valves.leakage_m3_per_s_pa;
     let gi = n * c.internal_leakage_m3_per_s_pa;
     let pt = p.hydraulics.tank_pa;
-    let x0 = plant.truth().cylinder_m[0];
+    let x0 = plant.truth().cylinder_m.boom;
     let mut predicted = 0.0;
     for _ in 0..400 {
         let t = plant.truth();
-        let (pa, pb, ps, x) = (t.p_cap_pa[0], t.p_rod_pa[0], t.p_supply_pa, t.cylinder_m[0]);
+        let (pa, pb, ps, x) = (
+            t.p_cap_pa.boom,
+            t.p_rod_pa.boom,
+            t.p_supply_pa,
+            t.cylinder_m.boom,
+        );
         let va = n * c.dead_volume_m3 + aa * x;
         let vb = n * c.dead_volume_m3 + ab * (c.stroke_m - x);
         let qa = g * (ps - pa) + g * (pt - pa) + gi * (pb - pa);
@@ -75,7 +80,7 @@ fn closed_valves_hold_the_loaded_boom_within_leakage_drift() {
         predicted += v * DT;
         plant.step(DT).unwrap();
     }
-    let drift = plant.truth().cylinder_m[0] - x0;
+    let drift = plant.truth().cylinder_m.boom - x0;
     println!(
         "boom drift over 4 s: {:.4} mm, leakage prediction {:.4} mm",
         drift * 1e3,
@@ -111,18 +116,18 @@ fn closed_valves_hold_the_loaded_boom_within_leakage_drift() {
 /// Mean piston speed and mean pressures of function `j` over `seconds`.
 fn measure(plant: &mut Plant, j: usize, seconds: f64, current: [f64; 3]) -> (f64, f64, f64, f64) {
     let n = periods(seconds);
-    let x0 = plant.truth().cylinder_m[j];
+    let x0 = plant.truth().cylinder_m.into_array()[j];
     let (mut pa, mut pb, mut ps) = (0.0, 0.0, 0.0);
     for _ in 0..n {
         plant.command_valves(&ValveCommand::valid(current));
         plant.step(DT).unwrap();
         let t = plant.truth();
-        pa += t.p_cap_pa[j];
-        pb += t.p_rod_pa[j];
+        pa += t.p_cap_pa.into_array()[j];
+        pb += t.p_rod_pa.into_array()[j];
         ps += t.p_supply_pa;
     }
     let k = n as f64;
-    let v = (plant.truth().cylinder_m[j] - x0) / seconds;
+    let v = (plant.truth().cylinder_m.into_array()[j] - x0) / seconds;
     (v, pa / k, pb / k, ps / k)
 }
 
@@ -183,7 +188,7 @@ fn loaded_boom_hydraulic_natural_frequency_is_1_to_4_hz() {
     for _ in 0..1500 {
         plant.command_valves(&ValveCommand::valid([0.0; 3]));
         plant.step(dt).unwrap();
-        samples.push(plant.truth().p_cap_pa[0]);
+        samples.push(plant.truth().p_cap_pa.boom);
     }
     // Remove the slow leakage trend with a linear fit, then count zero crossings.
     let n = samples.len() as f64;
@@ -217,14 +222,14 @@ fn loaded_boom_hydraulic_natural_frequency_is_1_to_4_hz() {
     let c = &p.cylinders.boom;
     let nc = f64::from(c.count);
     let (aa, ab) = (nc * area(c.bore_m), nc * (area(c.bore_m) - area(c.rod_m)));
-    let x = t.cylinder_m[0];
+    let x = t.cylinder_m.boom;
     let va = nc * c.dead_volume_m3 + aa * x;
     let vb = nc * c.dead_volume_m3 + ab * (c.stroke_m - x);
     let arm = CylinderPins::from_params(c)
-        .kinematics(t.phi_rad[0])
+        .kinematics(t.phi_rad.boom)
         .moment_arm_m;
     let k_phi = p.hydraulics.bulk_modulus_pa * (aa * aa / va + ab * ab / vb) * arm * arm;
-    let posture = Posture::new(&p.geometry, Vector3::from(t.phi_rad));
+    let posture = Posture::new(&p.geometry, Vector3::from(t.phi_rad.into_array()));
     let j11 = MassModel::new(&p).mass_matrix(&posture)[(0, 0)];
     let f_est = (k_phi / j11).sqrt() / std::f64::consts::TAU;
     println!(
@@ -297,13 +302,13 @@ fn main_relief_bounds_the_supply_and_chamber_pressure() {
         plant.command_valves(&ValveCommand::valid([1200.0, 0.0, 0.0]));
         plant.step(DT).unwrap();
         let t = plant.truth();
-        peak = peak.max(t.p_supply_pa).max(t.p_cap_pa[0]);
+        peak = peak.max(t.p_supply_pa).max(t.p_cap_pa.boom);
     }
     let t = plant.truth();
     let top = p.bodies.joint_max_deg[0].to_radians();
-    assert!(t.phi_rad[0] > top - 0.01, "boom at its end stop");
+    assert!(t.phi_rad.boom > top - 0.01, "boom at its end stop");
     assert!(
-        t.p_cap_pa[0] > p.hydraulics.main_relief_pa - 1.0e6,
+        t.p_cap_pa.boom > p.hydraulics.main_relief_pa - 1.0e6,
         "pressure reached the relief"
     );
     assert!(peak <= limit, "peak {peak} above {limit}");
@@ -322,7 +327,7 @@ fn port_relief_bounds_a_chamber_fed_above_its_setting() {
         plant.command_valves(&ValveCommand::valid([-1200.0, 0.0, 0.0]));
         plant.step(DT).unwrap();
         let t = plant.truth();
-        peak = peak.max(t.p_rod_pa[0]).max(t.p_cap_pa[0]);
+        peak = peak.max(t.p_rod_pa.boom).max(t.p_cap_pa.boom);
     }
     assert!(plant.truth().p_supply_pa > 25.0e6);
     assert!(peak > 19.0e6, "the chamber reached the relief ({peak})");

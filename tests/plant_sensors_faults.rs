@@ -57,8 +57,8 @@ fn sensors_report_the_true_posture_within_their_accuracy() {
     // Absolute pitch conventions: boom φ1, arm φ1+φ2, piler θ.
     let t = plant.truth();
     let s = plant.sensor_truth();
-    assert!((s.pitch_deg[0] - t.phi_rad[0].to_degrees()).abs() < 1e-9);
-    assert!((s.pitch_deg[1] - (t.phi_rad[0] + t.phi_rad[1]).to_degrees()).abs() < 1e-9);
+    assert!((s.pitch_deg[0] - t.phi_rad.boom.to_degrees()).abs() < 1e-9);
+    assert!((s.pitch_deg[1] - (t.phi_rad.boom + t.phi_rad.arm).to_degrees()).abs() < 1e-9);
     assert!((s.pitch_deg[2] - t.theta_rad.to_degrees()).abs() < 1e-9);
 }
 

@@ -285,10 +285,16 @@ pub fn tracking_svg(
     {
         chart
             .draw_series(LineSeries::new(
-                result
-                    .trace
-                    .iter()
-                    .map(|r| (r.time_s, r.valve_current_ma.get(i).copied().unwrap_or(0.0))),
+                result.trace.iter().map(|r| {
+                    (
+                        r.time_s,
+                        r.valve_current_ma
+                            .into_array()
+                            .get(i)
+                            .copied()
+                            .unwrap_or(0.0),
+                    )
+                }),
                 color,
             ))?
             .label(format!("{name} valve (mA)"))

@@ -203,7 +203,7 @@ pub fn run(
         }
         let feeding = out.feed_start_s.is_some() && out.feed_end_s.is_none();
         // Joint rates the person asks for.
-        let phi = Vector3::from(view.phi_rad);
+        let phi = Vector3::from(view.phi_rad.into_array());
         let mut rates = Vector3::zeros();
         if t >= 1.0 && out.feed_end_s.is_none() {
             let wc = person.crossover_rad_per_s;

@@ -45,6 +45,7 @@ pub use params::PlantParams;
 pub use trace::{TraceRecord, TraceWriter};
 
 use nalgebra::{Matrix3, Vector2, Vector3};
+use sheetpiler_core::per_joint::PerJoint;
 use thiserror::Error;
 
 use driver::{DriverStatus, ValveCommand, ValveDriver};
@@ -496,18 +497,18 @@ impl Plant {
         let kin = cylinder_states(&self.pins, &st.cylinders, &st.phi);
         TraceRecord {
             time_s: self.time_s,
-            phi_rad: [st.phi.x, st.phi.y, st.phi.z],
-            phi_dot_rad_per_s: [st.phi_dot.x, st.phi_dot.y, st.phi_dot.z],
+            phi_rad: [st.phi.x, st.phi.y, st.phi.z].into(),
+            phi_dot_rad_per_s: [st.phi_dot.x, st.phi_dot.y, st.phi_dot.z].into(),
             theta_rad: posture.theta_rad(),
-            cylinder_m: kin.map(|(x, _)| x),
-            p_cap_pa: [&st.cylinders[0], &st.cylinders[1], &st.cylinders[2]].map(|c| c.p_a_pa),
-            p_rod_pa: [&st.cylinders[0], &st.cylinders[1], &st.cylinders[2]].map(|c| c.p_b_pa),
+            cylinder_m: kin.map(|(x, _)| x).into(),
+            p_cap_pa: PerJoint::from(st.cylinders.each_ref()).map(|c| c.p_a_pa),
+            p_rod_pa: PerJoint::from(st.cylinders.each_ref()).map(|c| c.p_b_pa),
             p_supply_pa: st.p_supply_pa,
             p_m: [posture.p_m.x, posture.p_m.y],
             tip_m: [pts.tip_m.x, pts.tip_m.y],
             depth_m: self.soil.depth_m(&pts),
-            valve_current_ma: self.driver.output_ma(),
-            spool: [&st.valves[0], &st.valves[1], &st.valves[2]].map(Valve::spool),
+            valve_current_ma: self.driver.output_ma().into(),
+            spool: PerJoint::from(st.valves.each_ref()).map(Valve::spool),
             grip_m: [pts.clamp_m.x, pts.clamp_m.y],
         }
     }

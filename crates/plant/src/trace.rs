@@ -3,23 +3,25 @@
 
 use std::io::{self, Write};
 
-/// The true state at one instant.
+use sheetpiler_core::per_joint::PerJoint;
+
+/// The true state at one instant (per-joint values boom, arm, piler/tilt).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TraceRecord {
     /// Simulated time.
     pub time_s: f64,
     /// Joint angles φ1, φ2, φ3.
-    pub phi_rad: [f64; 3],
+    pub phi_rad: PerJoint<f64>,
     /// Joint rates.
-    pub phi_dot_rad_per_s: [f64; 3],
+    pub phi_dot_rad_per_s: PerJoint<f64>,
     /// Pile normal θ = φ1+φ2+φ3.
     pub theta_rad: f64,
     /// Piston positions from retracted: boom, arm, tilt.
-    pub cylinder_m: [f64; 3],
+    pub cylinder_m: PerJoint<f64>,
     /// Cap side pressures.
-    pub p_cap_pa: [f64; 3],
+    pub p_cap_pa: PerJoint<f64>,
     /// Rod side pressures.
-    pub p_rod_pa: [f64; 3],
+    pub p_rod_pa: PerJoint<f64>,
     /// Supply pressure.
     pub p_supply_pa: f64,
     /// Boom end P.
@@ -29,9 +31,9 @@ pub struct TraceRecord {
     /// Toe depth below the ground surface (negative above).
     pub depth_m: f64,
     /// Coil currents flowing.
-    pub valve_current_ma: [f64; 3],
+    pub valve_current_ma: PerJoint<f64>,
     /// Normalised spool positions.
-    pub spool: [f64; 3],
+    pub spool: PerJoint<f64>,
     /// The pile's grip (clamp) point in the world frame: the point the tracking bounds are
     /// about.
     pub grip_m: [f64; 2],
@@ -104,18 +106,18 @@ mod tests {
     fn header_and_values_agree() {
         let r = TraceRecord {
             time_s: 0.5,
-            phi_rad: [1.0, -1.5, 0.7],
-            phi_dot_rad_per_s: [0.0; 3],
+            phi_rad: [1.0, -1.5, 0.7].into(),
+            phi_dot_rad_per_s: [0.0; 3].into(),
             theta_rad: 0.2,
-            cylinder_m: [1.0, 0.5, 0.25],
-            p_cap_pa: [1e7; 3],
-            p_rod_pa: [2e6; 3],
+            cylinder_m: [1.0, 0.5, 0.25].into(),
+            p_cap_pa: [1e7; 3].into(),
+            p_rod_pa: [2e6; 3].into(),
             p_supply_pa: 3.2e7,
             p_m: [5.5, 2.5],
             tip_m: [5.6, -2.3],
             depth_m: 0.3,
-            valve_current_ma: [0.0; 3],
-            spool: [0.0; 3],
+            valve_current_ma: [0.0; 3].into(),
+            spool: [0.0; 3].into(),
             grip_m: [5.4, 1.2],
         };
         let mut w = TraceWriter::new(Vec::new()).unwrap();
