@@ -127,20 +127,20 @@ fn frames_come_in_the_documented_order_and_decode_to_the_measured_values() {
             Message::Inclination(link, v) => {
                 let i = Link::ALL.iter().position(|l| l == link).unwrap();
                 assert!(
-                    (v.pitch_deg - truth.pitch_deg[i]).abs() < 0.1,
+                    (v.pitch_deg - truth.pitch_deg.into_array()[i]).abs() < 0.1,
                     "{link:?}: {} vs {}",
                     v.pitch_deg,
-                    truth.pitch_deg[i]
+                    truth.pitch_deg.into_array()[i]
                 );
                 assert_eq!(v.pitch_fom, can::FigureOfMerit::FullyFunctional);
             }
             Message::Stroke(cyl, v) => {
                 let i = cyl.index();
                 assert!(
-                    (v.position_mm - truth.stroke_m[i] * 1e3).abs() < 0.1,
+                    (v.position_mm - truth.stroke_m.into_array()[i] * 1e3).abs() < 0.1,
                     "{cyl:?}: {} mm vs {} m",
                     v.position_mm,
-                    truth.stroke_m[i]
+                    truth.stroke_m.into_array()[i]
                 );
                 assert_eq!(v.status, can::StrokeStatus::Ok);
             }

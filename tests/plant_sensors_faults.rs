@@ -43,13 +43,13 @@ fn sensors_report_the_true_posture_within_their_accuracy() {
                     assert_eq!(figure_of_merit, 0);
                     // 5 σ of 0.015° noise plus half a 0.01° step.
                     assert!(
-                        (pitch_deg - truth.pitch_deg[i]).abs() < 0.08,
+                        (pitch_deg - truth.pitch_deg.into_array()[i]).abs() < 0.08,
                         "{:?}",
                         s.sensor
                     );
                 }
                 SensorReading::Stroke { position_m, .. } => {
-                    assert!((position_m - truth.stroke_m[i - 3]).abs() < 6e-5);
+                    assert!((position_m - truth.stroke_m.into_array()[i - 3]).abs() < 6e-5);
                 }
             }
         }
@@ -57,9 +57,9 @@ fn sensors_report_the_true_posture_within_their_accuracy() {
     // Absolute pitch conventions: boom φ1, arm φ1+φ2, piler θ.
     let t = plant.truth();
     let s = plant.sensor_truth();
-    assert!((s.pitch_deg[0] - t.phi_rad.boom.to_degrees()).abs() < 1e-9);
-    assert!((s.pitch_deg[1] - (t.phi_rad.boom + t.phi_rad.arm).to_degrees()).abs() < 1e-9);
-    assert!((s.pitch_deg[2] - t.theta_rad.to_degrees()).abs() < 1e-9);
+    assert!((s.pitch_deg.boom - t.phi_rad.boom.to_degrees()).abs() < 1e-9);
+    assert!((s.pitch_deg.arm - (t.phi_rad.boom + t.phi_rad.arm).to_degrees()).abs() < 1e-9);
+    assert!((s.pitch_deg.piler - t.theta_rad.to_degrees()).abs() < 1e-9);
 }
 
 #[test]
@@ -80,7 +80,8 @@ fn run_time_sensor_faults_act_and_clear() {
                 .unwrap()
                 .checksum_ok
         );
-        mean += pitch(&r.samples, SensorId::PilerIncl).unwrap() - plant.sensor_truth().pitch_deg[2];
+        mean +=
+            pitch(&r.samples, SensorId::PilerIncl).unwrap() - plant.sensor_truth().pitch_deg.piler;
     }
     mean /= 100.0;
     assert!((mean - 0.5).abs() < 0.01, "bias seen as {mean}");
@@ -112,7 +113,7 @@ fn frozen_sensor_keeps_its_value_while_the_machine_moves() {
         );
     }
     // The boom really moved, and the counter kept running.
-    assert!(plant.sensor_truth().pitch_deg[0] - before > 0.5);
+    assert!(plant.sensor_truth().pitch_deg.boom - before > 0.5);
     assert!(counters.windows(2).all(|w| w[1] == (w[0] + 1) % 16));
 }
 

@@ -473,13 +473,14 @@ impl Plant {
         let a2 = a1 + st.phi.y;
         let a3 = a2 + st.phi.z;
         SensorTruth {
-            pitch_deg: [a1.to_degrees(), a2.to_degrees(), a3.to_degrees()],
-            stroke_m: kin.map(|(x, _)| x),
+            pitch_deg: [a1.to_degrees(), a2.to_degrees(), a3.to_degrees()].into(),
+            stroke_m: kin.map(|(x, _)| x).into(),
             speed_m_per_s: [
                 kin[0].1 * rates[0],
                 kin[1].1 * rates[1],
                 kin[2].1 * rates[2],
-            ],
+            ]
+            .into(),
         }
     }
 

@@ -13,6 +13,7 @@ use std::str::FromStr;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use sheetpiler_core::per_joint::PerJoint;
 
 use super::faults::{CounterMode, FaultSet};
 use super::params::SensorParams;
@@ -139,11 +140,11 @@ pub struct SensorSample {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorTruth {
     /// Absolute pitch of boom, arm, piler axis.
-    pub pitch_deg: [f64; 3],
+    pub pitch_deg: PerJoint<f64>,
     /// Piston positions of boom, arm, tilt cylinder.
-    pub stroke_m: [f64; 3],
+    pub stroke_m: PerJoint<f64>,
     /// Piston speeds.
-    pub speed_m_per_s: [f64; 3],
+    pub speed_m_per_s: PerJoint<f64>,
 }
 
 impl SensorTruth {
@@ -151,12 +152,19 @@ impl SensorTruth {
     fn get(&self, id: SensorId) -> (f64, f64) {
         let i = id.index();
         if id.is_inclinometer() {
-            (self.pitch_deg.get(i).copied().unwrap_or(0.0), 0.0)
+            (
+                self.pitch_deg.into_array().get(i).copied().unwrap_or(0.0),
+                0.0,
+            )
         } else {
             let j = i.saturating_sub(3);
             (
-                self.stroke_m.get(j).copied().unwrap_or(0.0),
-                self.speed_m_per_s.get(j).copied().unwrap_or(0.0),
+                self.stroke_m.into_array().get(j).copied().unwrap_or(0.0),
+                self.speed_m_per_s
+                    .into_array()
+                    .get(j)
+                    .copied()
+                    .unwrap_or(0.0),
             )
         }
     }
@@ -342,9 +350,9 @@ mod tests {
 
     fn truth(pitch: f64) -> SensorTruth {
         SensorTruth {
-            pitch_deg: [pitch, -40.0, 1.5],
-            stroke_m: [1.0, 0.5, 0.25],
-            speed_m_per_s: [0.0; 3],
+            pitch_deg: [pitch, -40.0, 1.5].into(),
+            stroke_m: [1.0, 0.5, 0.25].into(),
+            speed_m_per_s: PerJoint::splat(0.0),
         }
     }
 
@@ -393,7 +401,7 @@ mod tests {
         // A ramp of the boom stroke, 1 mm per period: 15 ms late is 1.5 mm behind.
         for k in 1..=10 {
             let mut t = truth(0.0);
-            t.stroke_m[0] = 1.0 + f64::from(k) * 1e-3;
+            t.stroke_m.boom = 1.0 + f64::from(k) * 1e-3;
             b.advance(0.01, &t);
         }
         assert!(
