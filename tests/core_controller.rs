@@ -579,3 +579,128 @@ proptest! {
         }
     }
 }
+
+/// Stroke B of the kinematics notes: P at (6.5, 5.0), vertical pile; the arm points *up*
+/// the line (eq 7's "+" branch).
+const STROKE_B: [f64; 2] = [6.5, 5.0];
+
+#[test]
+fn semi_auto_engages_bumplessly_with_the_arm_pointing_up_the_line() {
+    let cfg = ControllerConfig::default();
+    let plant = Plant::new(&cfg, posture(STROKE_B, 0.0));
+    // The posture really is the "+" branch: the arm's component along E_d is negative.
+    let phi = plant.phi;
+    let arm_dir = phi[0] + phi[1];
+    let e_d = LineFrame::new(0.0).e_d();
+    assert!(2.90 * (arm_dir.cos() * e_d.x + arm_dir.sin() * e_d.y) < -0.1);
+    let mut c = Controller::new(cfg).unwrap();
+    let out = c.step(&input(Mode::SemiAuto, 0.0, 0.0, plant.measurement()));
+    let Setpoints::Actuator { phi_rad, z_m } = out.setpoints else {
+        panic!("{:?}", out.setpoints)
+    };
+    assert!(
+        (phi_rad[1] - phi[1]).abs() < 1e-9,
+        "φ2^d {} against measured {}",
+        phi_rad[1],
+        phi[1]
+    );
+    let z = plant.measurement().cylinder_length_m;
+    assert!((z_m[1] - z[1]).abs() < 1e-9, "{z_m:?} vs {z:?}");
+    assert!(out.reach.is_ok(), "{:?}", out.reach);
+    assert!(
+        out.valve_ma.iter().all(|i| i.abs() < 1e-3),
+        "{:?}",
+        out.valve_ma
+    );
+}
+
+#[test]
+fn semi_auto_on_stroke_b_follows_the_up_branch_to_the_branch_point_without_a_jump() {
+    // The operator lowers P down the line from stroke B with the boom lever. The follower
+    // stays on the "+" branch it engaged on, keeps P on the line up to the branch point,
+    // reports the branch point before the arm can no longer reach the line, and never steps
+    // its setpoint (no jump to the "−" branch).
+    let cfg = ControllerConfig::default();
+    let line = LineFrame::new(0.0);
+    let start = posture(STROKE_B, 0.0);
+    let d0 = line.d_m(Plant::new(&cfg, start).p_m());
+    // Which lever sign moves P down the line.
+    let probe = |lever: f64| {
+        let mut plant = Plant::new(&cfg, start);
+        let mut c = Controller::new(cfg.clone()).unwrap();
+        for _ in 0..50 {
+            let mut inp = input(Mode::SemiAuto, 0.0, 0.0, plant.measurement());
+            inp.boom_lever = lever;
+            let o = c.step(&inp);
+            plant.step(o.valve_ma, DT);
+        }
+        line.d_m(plant.p_m()) - d0
+    };
+    let lever = if probe(0.3) > 0.0 { 0.3 } else { -0.3 };
+    let mut plant = Plant::new(&cfg, start);
+    let mut c = Controller::new(cfg.clone()).unwrap();
+    let s0 = line.s_m(plant.p_m());
+    let mut last_phi2_d: Option<f64> = None;
+    let (mut worst_step, mut worst_lateral): (f64, f64) = (0.0, 0.0);
+    let mut first_branch = None;
+    let mut first_blocking = None;
+    for k in 0..1500 {
+        let mut inp = input(Mode::SemiAuto, 0.0, 0.0, plant.measurement());
+        inp.boom_lever = lever;
+        let out = c.step(&inp);
+        if let Setpoints::Actuator { phi_rad, .. } = out.setpoints {
+            if let Some(prev) = last_phi2_d {
+                worst_step = worst_step.max((phi_rad[1] - prev).abs());
+            }
+            last_phi2_d = Some(phi_rad[1]);
+        }
+        match out.reach {
+            Reachability::Ok => {}
+            Reachability::BranchPointAhead { arm_along_line_m } => {
+                // Reported on the "+" side: the arm still points up the line.
+                assert!(arm_along_line_m < 0.0, "{arm_along_line_m}");
+                first_branch.get_or_insert(k);
+            }
+            other => {
+                first_blocking.get_or_insert((k, other));
+            }
+        }
+        plant.step(out.valve_ma, DT);
+        if first_blocking.is_none() {
+            worst_lateral = worst_lateral.max((line.s_m(plant.p_m()) - s0).abs());
+        }
+    }
+    let first_branch = first_branch.expect("branch point reported");
+    if let Some((k, finding)) = first_blocking {
+        assert!(
+            first_branch < k,
+            "{finding:?} at {k} before the branch point"
+        );
+    }
+    assert!(worst_step < 1f64.to_radians(), "φ2^d step {worst_step} rad");
+    assert!(worst_lateral < 0.01, "lateral {worst_lateral} m");
+}
+
+#[test]
+fn angular_engagement_has_no_branch_to_choose_on_either_side_of_the_line_normal() {
+    // Align/Feed solve eq 11 (elbow up, the only solution inside the arm's working range)
+    // and the corrected eq 13 (σ from the feed coordinate, not a choice): engaging with the
+    // arm pointing up the line (stroke B) or down it (stroke A) starts at the posture.
+    let cfg = ControllerConfig::default();
+    for (start, theta_d) in [
+        (STROKE_B, 0.0),
+        ([5.5, 2.5], 0.0),
+        ([5.8, 2.0], 6f64.to_radians()),
+    ] {
+        for mode in [Mode::Align, Mode::Feed] {
+            let plant = Plant::new(&cfg, posture(start, theta_d));
+            let mut c = Controller::new(cfg.clone()).unwrap();
+            let out = c.step(&input(mode, theta_d, 0.0, plant.measurement()));
+            assert!(
+                out.errors.iter().all(|e| e.abs() < 1e-9),
+                "{start:?} {mode:?}: {:?}",
+                out.errors
+            );
+        }
+    }
+}

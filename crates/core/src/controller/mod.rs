@@ -19,8 +19,10 @@
 //!   the corrected eq 13 is exact through it.
 //! - **SemiAuto** (actuator space, the paper's semi-automatic mode): the operator's lever
 //!   drives the boom valve; on engagement θd and s_i are latched from the stroke sensors'
-//!   posture; each cycle φ2^d follows from eq 7 ("−" branch) and φ3^d = θd − φ1 − φ2 (eq 8
-//!   with the measured φ2), mapped to cylinder lengths by eq 9 for the stroke PID loops.
+//!   posture; each cycle φ2^d follows from eq 7 on the branch continuous with the measured
+//!   posture ("−" with the arm pointing down the line, "+" up it; chosen on engagement,
+//!   switched only at the branch point, see `actuator`) and φ3^d = θd − φ1 − φ2 (eq 8 with
+//!   the measured φ2), mapped to cylinder lengths by eq 9 for the stroke PID loops.
 //!   This mode uses the cylinder lengths only (φ from the corrected eq 10).
 //!
 //! # Feed-forward (beyond the paper; `feed_forward.enabled`, off = the PID-only baseline)
@@ -250,6 +252,7 @@ struct ActuatorState {
     d_i_m: f64,
     d_prev_m: f64,
     phi2_d_rad: f64,
+    branch: actuator::Eq7Branch,
     aligned: bool,
     align_within_s: f64,
 }
