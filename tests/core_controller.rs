@@ -704,3 +704,49 @@ fn angular_engagement_has_no_branch_to_choose_on_either_side_of_the_line_normal(
         }
     }
 }
+
+#[test]
+fn a_far_first_setpoint_refuses_the_engagement_in_every_mode() {
+    let cfg = ControllerConfig::default();
+    // Piler 12° off θd: beyond the 10° tilt bound, in Align, Feed and SemiAuto.
+    for mode in [Mode::Align, Mode::Feed, Mode::SemiAuto] {
+        let mut phi = posture([5.5, 2.5], 0.0);
+        phi[2] += 12f64.to_radians();
+        let plant = Plant::new(&cfg, phi);
+        let mut c = Controller::new(cfg.clone()).unwrap();
+        let out = c.step(&input(mode, 0.0, 0.05, plant.measurement()));
+        assert_eq!(out.valve_ma, [0.0; 3], "{mode:?}");
+        let r = out.engagement_refused.expect("refused");
+        assert_eq!(r.joint, Joint::Tilt, "{mode:?}");
+        assert!((r.step_rad - 12f64.to_radians()).abs() < 1e-6, "{r:?}");
+        // It stays refused, whatever the posture does, until Standby/Hold.
+        let aligned = Plant::new(&cfg, posture([5.5, 2.5], 0.0));
+        let out = c.step(&input(mode, 0.0, 0.05, aligned.measurement()));
+        assert_eq!(out.valve_ma, [0.0; 3]);
+        assert!(out.engagement_refused.is_some());
+        assert!(!c.is_engaged());
+        c.step(&input(Mode::Standby, 0.0, 0.0, aligned.measurement()));
+        let out = c.step(&input(mode, 0.0, 0.0, aligned.measurement()));
+        assert!(out.engagement_refused.is_none(), "{mode:?}");
+        assert!(c.is_engaged());
+    }
+    // An elbow-down posture (arm angle positive, outside its working range): the angular law
+    // solves elbow up, far from the posture on the boom: refused, not driven there.
+    let k = Linkage::new(5.70, 2.90).unwrap();
+    let up = k.inverse_m(Vector2::new(5.5, 2.5)).unwrap();
+    let (p1, p2) = up.to_relative();
+    // Mirror the elbow about O→P: φ1' = φ1 + 2·(angle between boom and O→P), φ2' = −φ2.
+    let to_p = 2.5f64.atan2(5.5);
+    let down = [to_p - (p1 - to_p), -p2, -(to_p - (p1 - to_p)) + p2];
+    assert!((k.boom_end_m(down[0], down[1]) - Vector2::new(5.5, 2.5)).norm() < 1e-9);
+    let m = Measurement {
+        boom_angle_rad: down[0],
+        arm_angle_rad: down[0] + down[1],
+        piler_angle_rad: 0.0,
+        cylinder_length_m: [f64::NAN; 3],
+    };
+    let mut c = Controller::new(cfg).unwrap();
+    let out = c.step(&input(Mode::Align, 0.0, 0.0, m));
+    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.engagement_refused.map(|r| r.joint), Some(Joint::Boom));
+}

@@ -587,3 +587,50 @@ async fn shutdown_writes_a_zero_command_with_the_counter_running() {
         "the safe-state frame must advance the counter"
     );
 }
+
+#[test]
+fn an_engagement_whose_first_setpoint_is_far_from_the_posture_is_refused_in_that_cycle() {
+    use sheetpiler::core::fault::Fault;
+    use sheetpiler::core::supervisor::Mode;
+    // The piler stands 15° off the line, beyond the 10° the config lets an engagement start
+    // from: the first cycle that would drive sends zero current and raises fault 38.
+    let mut rig = Rig::new();
+    rig.machine.phi_deg[2] = 80.0;
+    let controller = Controller::new(rig.node.config().controller.clone()).unwrap();
+    rig.machine.lengths_m[2] = controller
+        .joint(Joint::Tilt)
+        .length_m(80f64.to_radians())
+        .unwrap();
+    rig.steps(20);
+    rig.machine.joystick.enable = Button::Pressed;
+    let r = rig.step();
+    let mc = r.supervisor.mode_change.unwrap();
+    assert_eq!((mc.from, mc.to), (Mode::Standby, Mode::Fault), "{mc:?}");
+    assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
+    assert!(!r.supervisor.valves_enabled);
+    assert_eq!(r.supervisor.dm1, Some(Fault::EngagementSetpointJump));
+    let refused = r.control.engagement_refused.unwrap();
+    assert_eq!(refused.joint, Joint::Tilt);
+    assert!(
+        (refused.step_rad.to_degrees() - 15.0).abs() < 0.1,
+        "{refused:?}"
+    );
+    // Latched while enable stays pressed; zero current throughout.
+    for _ in 0..20 {
+        let r = rig.step();
+        assert!(is_zero(&valve_command(&r)));
+        assert!(r.supervisor.faults.contains(Fault::EngagementSetpointJump));
+    }
+    // Released: cleared. With the piler brought within the bound, the next engagement drives.
+    rig.machine.joystick.enable = Button::Released;
+    rig.machine.phi_deg[2] = 66.0;
+    rig.machine.lengths_m[2] = controller
+        .joint(Joint::Tilt)
+        .length_m(66f64.to_radians())
+        .unwrap();
+    let r = rig.steps(5);
+    assert!(r.supervisor.faults.is_empty(), "{:?}", r.supervisor.faults);
+    let r = rig.engage();
+    assert!(r.control.engagement_refused.is_none());
+    assert!(valve_command(&r).enabled.iter().all(|e| *e));
+}

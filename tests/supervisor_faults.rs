@@ -99,6 +99,9 @@ fn injections() -> Vec<(Fault, Inject)> {
             i.controller.branch_ahead = true
         }),
         (Fault::NearEndStop, |i| i.controller.near_end_stop = true),
+        (Fault::EngagementSetpointJump, |i| {
+            i.controller.engagement_refused = true;
+        }),
         (Fault::BusDown, |i| i.bus.up = false),
         (Fault::BusDown, |i| i.bus.down_events_total = 1),
         (Fault::BusErrorRate, |i| i.bus.error_frames_total = 11),

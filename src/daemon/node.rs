@@ -328,7 +328,7 @@ impl DaemonNode {
 
         let measurement = self.measurement();
         let sup_input = self.supervisor_input(now_us, &measurement);
-        let sup = self.supervisor.step(&sup_input);
+        let mut sup = self.supervisor.step(&sup_input);
 
         let mode = sup.mode.control_mode();
         let depth = (self.last_control.d_m - self.last_control.d_i_m).max(0.0);
@@ -342,6 +342,19 @@ impl DaemonNode {
             pile_depth_m: depth.is_finite().then_some(depth),
         };
         let control = self.controller.step(&control_input);
+        if let Some(r) = control.engagement_refused
+            && sup.valves_enabled
+        {
+            // Refused by the law in this cycle: the fault and zero current in this cycle.
+            tracing::error!(
+                joint = ?r.joint,
+                step_deg = r.step_rad.to_degrees(),
+                bound_deg = r.bound_rad.to_degrees(),
+                "engagement refused: the first setpoint lies too far from the measured posture"
+            );
+            self.supervisor
+                .raise_now(supervisor_fault::Fault::EngagementSetpointJump, &mut sup);
+        }
         if control.feed_withheld != self.last_control.feed_withheld {
             // Logged once per change of reason: a withheld feed is never silent.
             match control.feed_withheld {
@@ -682,6 +695,7 @@ impl DaemonNode {
             },
             orientation_error_rad: c.errors[2].abs(),
             non_finite: c.non_finite,
+            engagement_refused: c.engagement_refused.is_some(),
         };
         SupervisorInput {
             now_us,

@@ -38,6 +38,9 @@ pub struct ControllerConfig {
     /// Alignment phase tolerances (optional section).
     #[serde(default)]
     pub alignment: AlignmentConfig,
+    /// How far the first setpoint after an engagement may lie from the measured posture
+    /// (required: a safety bound).
+    pub engagement: EngagementConfig,
     /// Longest accepted cycle time, s; a larger or non-positive dt is an invalid command.
     /// Optional, default 0.1 s.
     #[serde(default = "default_max_dt_s")]
@@ -265,6 +268,37 @@ pub struct AlignmentConfig {
     pub settle_s: f64,
 }
 
+/// The far-setpoint bound of an engagement: if the first setpoint after an engagement (Align,
+/// Feed, SemiAuto; a resumed stroke's re-alignment too) lies farther than this from the
+/// measured posture on any joint, the engagement is refused (zero current, fault
+/// `engagement_setpoint_jump`). Measured per joint in the joint angle its loop runs on, in
+/// degrees: θ1 = φ1 (boom), the arm angle (θ2 in Align/Feed, φ2 in SemiAuto) and the pile
+/// orientation θ (tilt: |θd − θ|, so the tilt bound is also the largest misalignment an
+/// engagement starts from).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EngagementConfig {
+    /// Boom: largest |θ1^d − θ1| of the first setpoint, degrees (0 < x ≤ 30).
+    pub boom_max_step_deg: f64,
+    /// Arm: largest |θ2^d − θ2| (or |φ2^d − φ2|) of the first setpoint, degrees (0 < x ≤ 30).
+    pub arm_max_step_deg: f64,
+    /// Tilt: largest |θd − θ| of the first setpoint, degrees (0 < x ≤ 45).
+    pub tilt_max_step_deg: f64,
+}
+
+impl Default for EngagementConfig {
+    fn default() -> Self {
+        // The captured posture gives a zero step on boom and arm; 1° (≈ 0.1 m at P) leaves
+        // room for sensor noise and for drift while a resumed stroke was held. The plant
+        // starts within 2° of θd; 10° bounds the alignment an engagement may start with.
+        Self {
+            boom_max_step_deg: 1.0,
+            arm_max_step_deg: 1.0,
+            tilt_max_step_deg: 10.0,
+        }
+    }
+}
+
 fn default_settle_s() -> f64 {
     0.5
 }
@@ -368,6 +402,7 @@ impl Default for ControllerConfig {
             semi_auto: SemiAutoConfig::default(),
             reach: ReachConfig::default(),
             alignment: AlignmentConfig::default(),
+            engagement: EngagementConfig::default(),
             max_dt_s: default_max_dt_s(),
         }
     }
@@ -664,6 +699,28 @@ impl ControllerConfig {
             false,
         )?;
         check("alignment.settle_s", a.settle_s, 0.0, 30.0, false)?;
+        let e = &self.engagement;
+        check(
+            "engagement.boom_max_step_deg",
+            e.boom_max_step_deg,
+            0.0,
+            30.0,
+            true,
+        )?;
+        check(
+            "engagement.arm_max_step_deg",
+            e.arm_max_step_deg,
+            0.0,
+            30.0,
+            true,
+        )?;
+        check(
+            "engagement.tilt_max_step_deg",
+            e.tilt_max_step_deg,
+            0.0,
+            45.0,
+            true,
+        )?;
         check("max_dt_s", self.max_dt_s, 0.0, 1.0, true)
     }
 }
@@ -693,6 +750,33 @@ mod tests {
         assert_eq!(back, ControllerConfig::default());
         v.remove("joints");
         assert!(toml::from_str::<ControllerConfig>(&toml::to_string(&v).unwrap()).is_err());
+    }
+
+    #[test]
+    fn the_engagement_bound_is_required_and_range_checked() {
+        let full = toml::to_string(&ControllerConfig::default()).unwrap();
+        let mut v: toml::Table = toml::from_str(&full).unwrap();
+        v.remove("engagement");
+        assert!(toml::from_str::<ControllerConfig>(&toml::to_string(&v).unwrap()).is_err());
+        type Breaker = fn(&mut EngagementConfig);
+        let bad: [(&str, Breaker); 4] = [
+            ("engagement.boom_max_step_deg", |e| {
+                e.boom_max_step_deg = 0.0
+            }),
+            ("engagement.arm_max_step_deg", |e| e.arm_max_step_deg = 31.0),
+            ("engagement.tilt_max_step_deg", |e| {
+                e.tilt_max_step_deg = f64::NAN;
+            }),
+            ("engagement.tilt_max_step_deg", |e| {
+                e.tilt_max_step_deg = 46.0
+            }),
+        ];
+        for (key, f) in bad {
+            let mut cfg = ControllerConfig::default();
+            f(&mut cfg.engagement);
+            let e = cfg.validate().unwrap_err().to_string();
+            assert!(e.contains(key), "{e}");
+        }
     }
 
     #[test]

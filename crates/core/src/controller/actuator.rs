@@ -91,7 +91,14 @@ impl Controller {
         }
     }
 
-    pub(super) fn step_actuator(&mut self, input: &ControlInput, out: &mut ControlOutput) {
+    /// Runs the actuator-space law; returns the step of this cycle's setpoint from the
+    /// measured posture per joint (0 for the operator's boom, φ2, φ3), rad, or `None` when
+    /// there is no setpoint.
+    pub(super) fn step_actuator(
+        &mut self,
+        input: &ControlInput,
+        out: &mut ControlOutput,
+    ) -> Option<[f64; 3]> {
         let z = input.measurement.cylinder_length_m;
         let mut phi = [0.0; 3];
         for ((joint, slot), (transform, &z_j)) in Joint::ALL
@@ -105,7 +112,7 @@ impl Controller {
                     out.reach = Reachability::InvalidMeasurement {
                         which: Sensor::CylinderLength(*joint),
                     };
-                    return;
+                    return None;
                 }
             }
         }
@@ -227,6 +234,11 @@ impl Controller {
         out.reach = reach;
         st.d_prev_m = d;
         self.state = State::Actuator(st);
+        Some([
+            0.0,
+            wrap_angle_rad(st.phi2_d_rad - phi2),
+            wrap_angle_rad(phi3_d - phi3),
+        ])
     }
 }
 

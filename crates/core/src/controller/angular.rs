@@ -11,7 +11,13 @@ use super::{
 };
 
 impl Controller {
-    pub(super) fn step_angular(&mut self, input: &ControlInput, out: &mut ControlOutput) {
+    /// Runs the angular law; returns the step of this cycle's setpoint from the measured
+    /// posture per joint (θ1, θ2, θ), rad, or `None` when there is no setpoint.
+    pub(super) fn step_angular(
+        &mut self,
+        input: &ControlInput,
+        out: &mut ControlOutput,
+    ) -> Option<[f64; 3]> {
         let m = &input.measurement;
         for (value, which) in [
             (m.boom_angle_rad, Sensor::BoomAngle),
@@ -20,7 +26,7 @@ impl Controller {
         ] {
             if !value.is_finite() {
                 out.reach = Reachability::InvalidMeasurement { which };
-                return;
+                return None;
             }
         }
         let measured = AbsAngles {
@@ -147,7 +153,7 @@ impl Controller {
                 out.reach = reach.worst(Reachability::Unreachable {
                     reason: UnreachableReason::from_kinematics(e),
                 });
-                return;
+                return None;
             }
         };
         reach = reach.worst(target_reach);
@@ -205,5 +211,6 @@ impl Controller {
         out.feed_forward = ff;
         out.feed_withheld = withheld;
         self.state = State::Angular(st);
+        Some([e1, e2, e3])
     }
 }

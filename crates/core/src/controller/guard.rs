@@ -68,6 +68,9 @@ impl Controller {
             },
         };
         out.reach = sanitize_reach(out.reach);
+        if let Some(r) = &mut out.engagement_refused {
+            r.step_rad = finite(r.step_rad);
+        }
     }
 }
 

@@ -39,6 +39,12 @@
 //! loops bumplessly (integral 0, derivative primed with the current error). Align ↔ Feed keeps
 //! the loops running.
 //!
+//! The first setpoint after an engagement is checked against the measured posture: if it lies
+//! farther than `engagement.*_max_step_deg` on any joint (the boom and arm loop angles, the
+//! pile orientation |θd − θ|), the engagement is refused: zero current from that cycle on,
+//! [`ControlOutput::engagement_refused`] names the joint, until the next Standby/Hold. The
+//! daemon raises `engagement_setpoint_jump` (fault 38) in that cycle.
+//!
 //! # Signs
 //! Loop outputs are spool fractions that increase the loop's variable. θ2 is clockwise, so
 //! the arm valve gets the θ2 loop's output negated; stroke loops go through the sign of ∂z/∂φ.
@@ -175,6 +181,21 @@ pub struct ControlOutput {
     /// Feed mode with a non-zero feed command that this cycle did not apply, and why
     /// (`None` while feeding, or with no feed asked).
     pub feed_withheld: Option<FeedWithheld>,
+    /// The engagement was refused because its first setpoint lay too far from the measured
+    /// posture: every current is zero until the next Standby/Hold.
+    pub engagement_refused: Option<EngagementRefused>,
+}
+
+/// Why an engagement was refused: the first joint (in channel order) whose first setpoint
+/// lay beyond the configured bound from the measured posture.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngagementRefused {
+    /// The joint.
+    pub joint: Joint,
+    /// |setpoint − measured| of its loop angle, rad.
+    pub step_rad: f64,
+    /// The configured bound, rad.
+    pub bound_rad: f64,
 }
 
 /// Why the feed the operator asks for is not applied (the reason code on the bus and in the
@@ -291,6 +312,11 @@ pub struct Controller {
     deadband_tuning: DeadbandTuning,
     last_ma: [f64; 3],
     state: State,
+    engage_max_step_rad: [f64; 3],
+    /// The first setpoint of the running engagement has been checked.
+    first_checked: bool,
+    /// The running engagement was refused (until Standby/Hold).
+    refused: Option<EngagementRefused>,
 }
 
 impl Controller {
@@ -362,6 +388,13 @@ impl Controller {
             deadband_tuning: DeadbandTuning::default(),
             last_ma: [0.0; 3],
             state: State::Idle,
+            engage_max_step_rad: [
+                cfg.engagement.boom_max_step_deg.to_radians(),
+                cfg.engagement.arm_max_step_deg.to_radians(),
+                cfg.engagement.tilt_max_step_deg.to_radians(),
+            ],
+            first_checked: false,
+            refused: None,
         })
     }
 
@@ -442,7 +475,10 @@ impl Controller {
             Mode::Standby | Mode::Hold => self.disengage(),
             Mode::Align | Mode::Feed | Mode::SemiAuto => {
                 let dt = input.dt_s;
-                if !(dt.is_finite() && dt > 0.0 && dt <= self.max_dt_s) {
+                let family = self.family();
+                if let Some(refused) = self.refused {
+                    out.engagement_refused = Some(refused);
+                } else if !(dt.is_finite() && dt > 0.0 && dt <= self.max_dt_s) {
                     out.reach = Reachability::InvalidCommand { which: Command::Dt };
                 } else if !(input.theta_d_rad.is_finite()
                     && input.theta_d_rad.abs() <= self.theta_d_max_rad)
@@ -450,10 +486,22 @@ impl Controller {
                     out.reach = Reachability::InvalidCommand {
                         which: Command::ThetaD,
                     };
-                } else if input.mode == Mode::SemiAuto {
-                    self.step_actuator(input, &mut out);
                 } else {
-                    self.step_angular(input, &mut out);
+                    let step_rad = if input.mode == Mode::SemiAuto {
+                        self.step_actuator(input, &mut out)
+                    } else {
+                        self.step_angular(input, &mut out)
+                    };
+                    if self.family() != family {
+                        // An engagement: its first setpoint is checked.
+                        self.first_checked = false;
+                    }
+                    if let Some(step_rad) = step_rad
+                        && !self.first_checked
+                    {
+                        self.first_checked = true;
+                        self.check_first_step(step_rad, &mut out);
+                    }
                 }
             }
         }
@@ -461,9 +509,42 @@ impl Controller {
         out
     }
 
+    /// Which law family the state belongs to (0 idle, 1 angular, 2 actuator).
+    fn family(&self) -> u8 {
+        match self.state {
+            State::Idle => 0,
+            State::Angular(_) => 1,
+            State::Actuator(_) => 2,
+        }
+    }
+
+    /// Refuses the engagement if the first setpoint's step from the posture (per joint, rad)
+    /// exceeds its bound: zero current now and until Standby/Hold.
+    fn check_first_step(&mut self, step_rad: [f64; 3], out: &mut ControlOutput) {
+        let beyond = Joint::ALL
+            .into_iter()
+            .zip(step_rad.into_iter().zip(self.engage_max_step_rad))
+            .find(|(_, (step, bound))| step.is_nan() || step.abs() > *bound);
+        if let Some((joint, (step, bound))) = beyond {
+            let refused = EngagementRefused {
+                joint,
+                step_rad: step.abs(),
+                bound_rad: bound,
+            };
+            self.disengage();
+            self.refused = Some(refused);
+            out.valve_ma = [0.0; 3];
+            out.feed_forward = [0.0; 3];
+            out.feed_withheld = None;
+            out.engagement_refused = Some(refused);
+        }
+    }
+
     /// Back to Standby: loops reset, references dropped.
     fn disengage(&mut self) {
         self.state = State::Idle;
+        self.refused = None;
+        self.first_checked = false;
         self.last_ma = [0.0; 3];
         self.deadband
             .each_mut()

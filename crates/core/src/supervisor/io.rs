@@ -190,6 +190,10 @@ pub struct ControllerReport {
     /// The controller withholds a feed the operator asks for (a stall, not a completed
     /// stroke); beyond `feed_withheld_timeout_s` in Feed it is the `feed_withheld` fault.
     pub feed_withheld: bool,
+    /// The controller refused the engagement (first setpoint too far from the posture):
+    /// `engagement_setpoint_jump` when the previous cycle let the controller drive. The
+    /// daemon raises it in the cycle itself with [`super::Supervisor::raise_now`].
+    pub engagement_refused: bool,
 }
 
 /// CAN interface health, as counted by the daemon's bus adapter.

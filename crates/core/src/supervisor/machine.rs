@@ -162,6 +162,7 @@ impl Supervisor {
             f.set_if(Fault::TargetUnreachable, r.unreachable);
             f.set_if(Fault::BranchPointAhead, r.branch_ahead);
             f.set_if(Fault::NearEndStop, r.near_end_stop);
+            f.set_if(Fault::EngagementSetpointJump, r.engagement_refused);
         }
         if matches!(self.mode, Mode::Feed | Mode::SemiAuto) {
             f.set_if(
@@ -223,6 +224,37 @@ impl Supervisor {
             input.valve_command_not_encoded,
         );
         f
+    }
+
+    /// Raises `fault` after this cycle's [`Supervisor::step`], for a condition only the
+    /// control law sees in the cycle it sees it (a refused engagement): the fault becomes
+    /// active (latched if it latches), the mode Fault, and `out` is rewritten so that this
+    /// very cycle sends zero current and DM1 names the fault.
+    pub fn raise_now(&mut self, fault: Fault, out: &mut SupervisorOutput) {
+        if self.active.contains(fault) {
+            return;
+        }
+        self.active.insert(fault);
+        if fault.is_latching() {
+            self.latched.insert(fault);
+        }
+        out.faults = self.active;
+        out.faults_raised.insert(fault);
+        out.faults_cleared.remove(fault);
+        out.dm1 = self.active.most_severe();
+        if self.mode != Mode::Fault {
+            let from = out.mode_change.map_or(self.mode, |c| c.from);
+            self.mode = Mode::Fault;
+            out.mode_change = Some(ModeChange {
+                from,
+                to: Mode::Fault,
+                cause: Cause::FaultDetected(fault),
+            });
+        }
+        out.mode = Mode::Fault;
+        out.valves_enabled = false;
+        out.feed_rate_m_per_s = 0.0;
+        out.boom_command = 0.0;
     }
 
     /// Runs one supervision cycle. Call once per control cycle, before the control law.
