@@ -277,9 +277,78 @@ fn engagement_captures_the_posture_bumplessly() {
         out.valve_ma
     );
     assert!(c.is_engaged());
+    // Hold: zero current, disengaged, but the pile line is kept (a requested change: Hold
+    // used to drop it); Standby drops it.
     let out = c.step(&input(Mode::Hold, 0.0, 0.0, plant.measurement()));
     assert_eq!(out.valve_ma, [0.0; 3]);
     assert!(!c.is_engaged());
+    let kept = c.held_line().expect("Hold keeps the line");
+    assert!((kept.s_i_m - line.s_m(plant.p_m())).abs() < 1e-12);
+    assert!((kept.d_i_m - line.d_m(plant.p_m())).abs() < 1e-12);
+    let out = c.step(&input(Mode::Standby, 0.0, 0.0, plant.measurement()));
+    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert!(c.held_line().is_none());
+}
+
+#[test]
+fn a_stroke_held_half_way_resumes_on_the_same_line_after_a_re_alignment() {
+    let mut cfg = ControllerConfig::default();
+    cfg.alignment.settle_s = 0.0;
+    let theta_d = 6f64.to_radians();
+    let mut run = run_feed(&cfg, [5.8, 2.0], theta_d, 0.0, 0.05, 1000);
+    let last = *run.outs.last().unwrap();
+    assert!(last.d_m - last.d_i_m > 0.4, "{}", last.d_m - last.d_i_m);
+    let (c, plant) = (&mut run.ctrl, &mut run.plant);
+    c.step(&input(Mode::Hold, theta_d, 0.0, plant.measurement()));
+    let kept = c.held_line().unwrap();
+    assert_eq!(
+        (kept.s_i_m, kept.d_i_m, kept.d_m),
+        (last.s_i_m, last.d_i_m, last.d_m)
+    );
+    // Drift while held at zero current: the arm sags 0.3°, the piler 0.5°.
+    plant.phi[1] -= 0.3f64.to_radians();
+    plant.phi[2] += 0.5f64.to_radians();
+    let line = LineFrame::new(theta_d);
+    let drifted = (line.s_m(plant.p_m()) - last.s_i_m).abs();
+    assert!(drifted > 0.005, "{drifted}");
+    // Re-alignment: P back onto the kept point, θ to θd, on the same line.
+    let mut out = ControlOutput::default();
+    for _ in 0..400 {
+        out = c.step(&input(Mode::Align, theta_d, 0.0, plant.measurement()));
+        assert!(out.engagement_refused.is_none());
+        assert_eq!(
+            (out.s_i_m, out.d_i_m, out.d_m),
+            (last.s_i_m, last.d_i_m, last.d_m)
+        );
+        plant.step(out.valve_ma, DT);
+    }
+    assert!(out.aligned);
+    let target = line.point_m(last.s_i_m, last.d_m);
+    assert!(
+        (plant.p_m() - target).norm() < 0.003,
+        "{}",
+        (plant.p_m() - target).norm()
+    );
+    // Feed goes on from d along the same line, the stroke still counted from d_i.
+    let mut worst: f64 = 0.0;
+    for _ in 0..1000 {
+        out = c.step(&input(Mode::Feed, theta_d, 0.05, plant.measurement()));
+        assert_eq!((out.s_i_m, out.d_i_m), (last.s_i_m, last.d_i_m));
+        plant.step(out.valve_ma, DT);
+        worst = worst.max((line.s_m(plant.p_m()) - last.s_i_m).abs());
+    }
+    assert!(out.d_m > last.d_m + 0.4, "{} → {}", last.d_m, out.d_m);
+    assert!(worst < 0.005, "lateral {worst}");
+    // A different θd is a new line.
+    c.step(&input(Mode::Hold, theta_d, 0.0, plant.measurement()));
+    let out = c.step(&input(Mode::Align, 0.0, 0.0, plant.measurement()));
+    assert!(out.d_i_m != last.d_i_m);
+    // A drift beyond the bound refuses the resume.
+    c.step(&input(Mode::Hold, 0.0, 0.0, plant.measurement()));
+    plant.phi[0] += 3f64.to_radians();
+    let out = c.step(&input(Mode::Align, 0.0, 0.0, plant.measurement()));
+    assert_eq!(out.engagement_refused.map(|r| r.joint), Some(Joint::Boom));
+    assert_eq!(out.valve_ma, [0.0; 3]);
 }
 
 #[test]

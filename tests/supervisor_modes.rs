@@ -163,9 +163,48 @@ fn hold_reengages_with_neutral_lever() {
         Some(ModeChange {
             from: Mode::Hold,
             to: Mode::Align,
-            cause: Cause::Engaged
+            cause: Cause::Resumed
         })
     );
+}
+
+#[test]
+fn hold_keeps_the_line_for_the_resume_window_then_expires() {
+    let cfg = SupervisorConfig::default();
+    let mut rig = Rig::new();
+    rig.enter_running();
+    rig.set_enable(ButtonState::Released);
+    assert_eq!(rig.step().mode, Mode::Hold);
+    // The law keeps the pile line in Hold; Standby and Fault drop it.
+    use sheetpiler::core::controller::Mode as Law;
+    assert_eq!(Mode::Hold.control_mode(), Law::Hold);
+    assert_eq!(Mode::Fault.control_mode(), Law::Standby);
+    assert_eq!(Mode::Standby.control_mode(), Law::Standby);
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let window_cycles = (cfg.resume_window_s * 1e6 / PERIOD_US as f64).round() as u64;
+    for _ in 1..window_cycles {
+        assert_eq!(rig.step().mode, Mode::Hold);
+    }
+    let mut expired = None;
+    for _ in 0..3 {
+        let out = rig.step();
+        if let Some(mc) = out.mode_change {
+            expired = Some(mc);
+            break;
+        }
+    }
+    assert_eq!(
+        expired,
+        Some(ModeChange {
+            from: Mode::Hold,
+            to: Mode::Standby,
+            cause: Cause::LineExpired
+        })
+    );
+    // A press now is a new engagement, not a resumption.
+    rig.base.controller.aligned = false;
+    rig.set_enable(ButtonState::Pressed);
+    assert_eq!(rig.step().mode_change.unwrap().cause, Cause::Engaged);
 }
 
 #[test]

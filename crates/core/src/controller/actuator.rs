@@ -120,16 +120,18 @@ impl Controller {
         let p_meas = self.linkage.boom_end_m(phi1, phi2);
         let mut st = match self.state {
             State::Actuator(st) => st,
-            State::Idle | State::Angular(_) => {
+            State::Idle | State::Angular(_) | State::Held(_) => {
                 self.angular.iter_mut().for_each(Pid::reset);
                 self.actuator.iter_mut().for_each(Pid::reset);
-                let frame = LineFrame::new(input.theta_d_rad);
+                // A resumed engagement follows the kept line; otherwise the line through P.
+                let kept = self.kept_line(input.theta_d_rad);
+                let frame = kept.map_or_else(|| LineFrame::new(input.theta_d_rad), |l| l.frame);
                 let d = frame.d_m(p_meas);
-                let s_i_m = frame.s_m(p_meas);
+                let s_i_m = kept.map_or_else(|| frame.s_m(p_meas), |l| l.s_i_m);
                 ActuatorState {
                     frame,
                     s_i_m,
-                    d_i_m: d,
+                    d_i_m: kept.map_or(d, |l| l.d_i_m),
                     d_prev_m: d,
                     phi2_d_rad: phi2,
                     branch: self.nearest_branch(phi1, phi2, &frame, s_i_m),

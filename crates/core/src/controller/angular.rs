@@ -38,12 +38,16 @@ impl Controller {
 
         let mut st = match self.state {
             State::Angular(st) => st,
-            State::Idle | State::Actuator(_) => {
+            State::Idle | State::Actuator(_) | State::Held(_) => {
                 self.angular.iter_mut().for_each(Pid::reset);
                 self.actuator.iter_mut().for_each(Pid::reset);
+                // A resumed engagement holds (re-aligns onto) the kept point of the line.
+                let resume = self.kept_line(input.theta_d_rad);
                 AngularState {
-                    hold_p_m: p_meas,
+                    hold_p_m: resume.map_or(p_meas, |l| l.frame.point_m(l.s_i_m, l.d_m)),
                     line: None,
+                    resume,
+                    theta_d_rad: input.theta_d_rad,
                     aligned: false,
                     align_within_s: 0.0,
                 }
@@ -56,8 +60,10 @@ impl Controller {
         {
             st.hold_p_m = line.frame.point_m(line.s_i_m, line.d_m);
         }
-        let mut line = match (input.mode, st.line) {
-            (Mode::Feed, Some(line)) => line,
+        let mut line = match (input.mode, st.line, st.resume) {
+            (Mode::Feed, Some(line), _) => line,
+            // Resumed: the kept line, d_i and d included.
+            (_, None, Some(kept)) => kept,
             _ => {
                 let frame = LineFrame::new(input.theta_d_rad);
                 let d = frame.d_m(st.hold_p_m);
@@ -142,7 +148,9 @@ impl Controller {
             }
             line.moving = d_dot_applied != 0.0;
             st.line = Some(line);
+            st.resume = None;
         }
+        st.theta_d_rad = theta_d;
 
         let (sol, target_reach) = match self.target(&line.frame, line.s_i_m, line.d_m) {
             Ok(t) => t,

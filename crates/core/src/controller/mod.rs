@@ -2,7 +2,13 @@
 //! command to one current setpoint per valve channel plus diagnostics.
 //!
 //! # Modes
-//! - **Standby / Hold**: all currents exactly 0, integrators reset, disengaged.
+//! - **Standby / Hold**: all currents exactly 0, integrators reset, disengaged. Standby drops
+//!   the references; Hold keeps the pile line (θd, s_i, d_i and the feed coordinate d where
+//!   the stroke stopped; in SemiAuto the measured P's d; before the first Feed the held
+//!   point) until Standby. The next engagement from Hold with the same θd resumes it: Align
+//!   brings P back onto the kept point of the line and θ to θd, then Feed goes on along the
+//!   same line from d (the stroke length still counted from d_i), or SemiAuto follows the
+//!   same s_i. How long Hold may last is the supervisor's `resume_window_s`.
 //! - **Align** (angular space): P holds still at the point captured on engagement (or where
 //!   the feed stopped) while the tilt loop brings θ to θd; `aligned` reports |θd − θ| within
 //!   tolerance (with hysteresis).
@@ -79,7 +85,8 @@ pub enum Mode {
     /// Off: zero current, loops reset.
     #[default]
     Standby,
-    /// Stopped by the supervisor: zero current, loops reset (same outputs as Standby).
+    /// Stopped by the supervisor: zero current, loops reset (same outputs as Standby); the
+    /// pile line is kept for a resumed engagement.
     Hold,
     /// Angular space: hold P, bring θ to θd.
     Align,
@@ -258,10 +265,26 @@ struct Line {
     moving: bool,
 }
 
+/// The pile line Hold keeps for a resumed engagement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldLine {
+    /// θd of the line, rad.
+    pub theta_d_rad: f64,
+    /// Normal distance s_i of the line, m.
+    pub s_i_m: f64,
+    /// Feed coordinate at the start of the stroke, m.
+    pub d_i_m: f64,
+    /// Feed coordinate where the stroke stopped (the point a resume re-aligns onto), m.
+    pub d_m: f64,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct AngularState {
     hold_p_m: Vector2<f64>,
     line: Option<Line>,
+    /// The kept line of a resumed engagement, until Feed latches it.
+    resume: Option<Line>,
+    theta_d_rad: f64,
     aligned: bool,
     align_within_s: f64,
 }
@@ -283,6 +306,8 @@ enum State {
     Idle,
     Angular(AngularState),
     Actuator(ActuatorState),
+    /// Hold: zero current, the pile line kept.
+    Held(Line),
 }
 
 /// The control core. Build with [`Controller::new`], call [`Controller::step`] every cycle.
@@ -435,7 +460,27 @@ impl Controller {
     /// ```
     #[must_use]
     pub fn is_engaged(&self) -> bool {
-        !matches!(self.state, State::Idle)
+        matches!(self.state, State::Angular(_) | State::Actuator(_))
+    }
+
+    /// The pile line Hold keeps (None while engaged, in Standby or after a refusal).
+    ///
+    /// ```
+    /// # use sheetpiler_core::{config::ControllerConfig, controller::Controller};
+    /// let c = Controller::new(ControllerConfig::default()).unwrap();
+    /// assert!(c.held_line().is_none());
+    /// ```
+    #[must_use]
+    pub fn held_line(&self) -> Option<HeldLine> {
+        match self.state {
+            State::Held(l) => Some(HeldLine {
+                theta_d_rad: l.frame.theta_d_rad(),
+                s_i_m: l.s_i_m,
+                d_i_m: l.d_i_m,
+                d_m: l.d_m,
+            }),
+            _ => None,
+        }
     }
 
     /// One control cycle. Pure: the result depends only on the configuration, the state left
@@ -472,7 +517,8 @@ impl Controller {
             ..ControlOutput::default()
         };
         match input.mode {
-            Mode::Standby | Mode::Hold => self.disengage(),
+            Mode::Standby => self.disengage(),
+            Mode::Hold => self.hold(),
             Mode::Align | Mode::Feed | Mode::SemiAuto => {
                 let dt = input.dt_s;
                 let family = self.family();
@@ -515,6 +561,47 @@ impl Controller {
             State::Idle => 0,
             State::Angular(_) => 1,
             State::Actuator(_) => 2,
+            State::Held(_) => 3,
+        }
+    }
+
+    /// Hold: zero current, loops reset like [`Self::disengage`], the pile line kept.
+    fn hold(&mut self) {
+        let kept = match self.state {
+            State::Angular(st) => Some(st.line.or(st.resume).unwrap_or_else(|| {
+                let frame = LineFrame::new(st.theta_d_rad);
+                let d = frame.d_m(st.hold_p_m);
+                Line {
+                    frame,
+                    s_i_m: frame.s_m(st.hold_p_m),
+                    d_i_m: d,
+                    d_m: d,
+                    moving: false,
+                }
+            })),
+            State::Actuator(st) => Some(Line {
+                frame: st.frame,
+                s_i_m: st.s_i_m,
+                d_i_m: st.d_i_m,
+                d_m: st.d_prev_m,
+                moving: false,
+            }),
+            State::Held(l) => Some(l),
+            State::Idle => None,
+        };
+        self.disengage();
+        if let Some(mut l) = kept {
+            l.moving = false;
+            self.state = State::Held(l);
+        }
+    }
+
+    /// The kept line a new engagement at `theta_d_rad` resumes, if any (same θd only).
+    fn kept_line(&self, theta_d_rad: f64) -> Option<Line> {
+        match self.state {
+            State::Held(l) if (l.frame.theta_d_rad() - theta_d_rad).abs() <= 1e-9 => Some(l),
+            State::Angular(st) => st.resume,
+            _ => None,
         }
     }
 

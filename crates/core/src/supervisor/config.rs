@@ -44,6 +44,10 @@ pub struct SupervisorConfig {
     pub orientation_error_max_rad: f64,
     /// Longest allowed alignment, s.
     pub align_timeout_s: f64,
+    /// How long Hold keeps the pile line: an enable press within this time resumes the
+    /// stroke on the kept line (after a re-alignment); after it Hold becomes Standby and the
+    /// next engagement captures a new line, s.
+    pub resume_window_s: f64,
     /// Longest a feed the operator asks for may stay withheld in Feed, s.
     pub feed_withheld_timeout_s: f64,
     /// Feed rate at full forward lever, m/s (> 0). Linear in the travel beyond the dead zone:
@@ -92,6 +96,7 @@ impl Default for SupervisorConfig {
             // A little above the 1 % verticality tolerance of EN 12063 (0.01 rad).
             orientation_error_max_rad: 0.02,
             align_timeout_s: 15.0,
+            resume_window_s: 30.0,
             feed_withheld_timeout_s: 5.0,
             // Penetration is ≈ 3 m/min in sand: 0.1 m/s (6 m/min) bounds the operator.
             feed_rate_max_m_per_s: 0.1,
@@ -178,6 +183,7 @@ impl SupervisorConfig {
             true,
         )?;
         check_f64("align_timeout_s", self.align_timeout_s, 0.0, 600.0, true)?;
+        check_f64("resume_window_s", self.resume_window_s, 0.0, 3600.0, false)?;
         check_f64(
             "feed_withheld_timeout_s",
             self.feed_withheld_timeout_s,
@@ -248,7 +254,9 @@ mod tests {
     fn default_config_is_valid_and_every_bound_is_checked() {
         SupervisorConfig::default().validate().unwrap();
         type Breaker = fn(&mut SupervisorConfig);
-        let bad: [(&str, Breaker); 9] = [
+        let bad: [(&str, Breaker); 11] = [
+            ("resume_window_s", |c| c.resume_window_s = -1.0),
+            ("resume_window_s", |c| c.resume_window_s = f64::NAN),
             ("inclinometer_period_ms", |c| c.inclinometer_period_ms = 0),
             ("valve_status_period_ms", |c| {
                 c.valve_status_period_ms = 10_001

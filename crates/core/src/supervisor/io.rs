@@ -17,7 +17,8 @@ pub enum Mode {
     /// Semi-automatic: the operator drives the boom by hand, the servos drive arm and piler
     /// (the paper's actuator-space mode).
     SemiAuto,
-    /// Paused after a release of enable or an operator override: zero current, pile line kept.
+    /// Paused after a release of enable or an operator override: zero current, pile line kept
+    /// for `resume_window_s` (an enable press within it resumes the stroke on that line).
     Hold,
     /// A fault was detected: zero current, latched until enable is released and faults clear.
     Fault,
@@ -33,12 +34,14 @@ impl Mode {
     /// The mode the control law runs in for this supervisor mode: the one mapping between
     /// the supervisor's and the controller's modes (Fault runs the law's Hold, at zero
     /// current). The daemon's DBC `DaemonMode` is the supervisor's mode one to one.
+    /// Hold keeps the pile line (the law's Hold); Standby and Fault drop it (the law's
+    /// Standby), so after a fault the next engagement captures a new line.
     #[must_use]
     pub const fn control_mode(self) -> crate::controller::Mode {
         use crate::controller::Mode as Law;
         match self {
-            Self::Standby => Law::Standby,
-            Self::Hold | Self::Fault => Law::Hold,
+            Self::Hold => Law::Hold,
+            Self::Standby | Self::Fault => Law::Standby,
             Self::Align => Law::Align,
             Self::Feed => Law::Feed,
             Self::SemiAuto => Law::SemiAuto,
@@ -249,6 +252,11 @@ pub struct SupervisorInput {
 pub enum Cause {
     /// Enable pressed with levers neutral and no fault.
     Engaged,
+    /// Enable pressed again in Hold within `resume_window_s`: the stroke resumes on the kept
+    /// pile line after a re-alignment.
+    Resumed,
+    /// Hold lasted longer than `resume_window_s`: the kept pile line is dropped.
+    LineExpired,
     /// The controller reported θ aligned.
     Aligned,
     /// Enable released (or no longer valid).
@@ -269,6 +277,8 @@ impl Cause {
     pub const fn name(self) -> &'static str {
         match self {
             Self::Engaged => "engaged",
+            Self::Resumed => "resuming stroke on the kept line",
+            Self::LineExpired => "line expired",
             Self::Aligned => "aligned",
             Self::EnableReleased => "enable released",
             Self::ManualOverride => "manual override",

@@ -24,6 +24,7 @@ pub struct Supervisor {
     active: FaultSet,
     latched: FaultSet,
     align_start_us: u64,
+    hold_start_us: u64,
     feed_withheld_since_us: Option<u64>,
     freeze: PerJoint<FreezeTracker>,
     plausibility: PerJoint<Debounce>,
@@ -31,6 +32,11 @@ pub struct Supervisor {
     bus_errors: LeakyBucket,
     decode_errors: LeakyBucket,
     overruns: LeakyBucket,
+}
+
+/// Seconds from `since_us` to `now_us` (0 if the clock went backwards).
+fn now_s_since(now_us: u64, since_us: u64) -> f64 {
+    now_us.saturating_sub(since_us) as f64 * 1e-6
 }
 
 impl Supervisor {
@@ -47,6 +53,7 @@ impl Supervisor {
             active: FaultSet::EMPTY,
             latched: FaultSet::EMPTY,
             align_start_us: 0,
+            hold_start_us: 0,
             feed_withheld_since_us: None,
             freeze: PerJoint::default(),
             plausibility: PerJoint::default(),
@@ -317,10 +324,20 @@ impl Supervisor {
                 Mode::Hold if request != self.target => {
                     Some((Mode::Standby, Cause::ModeRequestChanged))
                 }
-                // Levers are neutral here: otherwise a fault was raised above.
-                Mode::Standby | Mode::Hold => {
-                    (self.armed && pressed).then_some((Mode::Align, Cause::Engaged))
+                // Hold keeps the pile line for the resume window; then it is Standby.
+                Mode::Hold if now_s_since(input.now_us, self.hold_start_us) > c.resume_window_s => {
+                    Some((Mode::Standby, Cause::LineExpired))
                 }
+                // Levers are neutral here: otherwise a fault was raised above. From Hold the
+                // stroke resumes on the kept line.
+                Mode::Standby | Mode::Hold => (self.armed && pressed).then_some((
+                    Mode::Align,
+                    if from == Mode::Hold {
+                        Cause::Resumed
+                    } else {
+                        Cause::Engaged
+                    },
+                )),
                 Mode::Align | Mode::Feed | Mode::SemiAuto => {
                     if !pressed {
                         Some((Mode::Hold, Cause::EnableReleased))
@@ -343,6 +360,9 @@ impl Supervisor {
 
         let mut mode_change = None;
         if let Some((to, cause)) = next {
+            if to == Mode::Hold {
+                self.hold_start_us = input.now_us;
+            }
             if to == Mode::Align {
                 self.armed = false;
                 self.align_start_us = input.now_us;

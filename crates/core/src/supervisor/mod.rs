@@ -17,6 +17,10 @@
 //!   (enable seen released since the last engagement or since start), both levers neutral and
 //!   no active fault. A press with a lever out of neutral raises
 //!   [`Fault::NotNeutralAtEngagement`].
+//! - Hold keeps the pile line for `resume_window_s`: an engagement from Hold within it is
+//!   [`Cause::Resumed`] (the controller re-aligns onto the kept line and the stroke goes on);
+//!   after it Hold becomes Standby ([`Cause::LineExpired`]) and the line is dropped. Fault
+//!   and Standby drop it too (the law's Standby), so after a fault a new line is captured.
 //! - Align → Feed (assisted) or SemiAuto once the controller reports `aligned`.
 //! - Any fault → [`Mode::Fault`] in the cycle it is detected. Fault is left for Standby only
 //!   when enable is released and no fault is active; latching faults
