@@ -355,10 +355,15 @@ proptest! {
                     e -= 1;
                 }
                 let engaged = &seen[e];
-                prop_assert_eq!(
-                    engaged.out.mode_change.map(|m| (m.to, m.cause)),
-                    Some((Mode::Align, Cause::Engaged)),
-                    "cycle {}: valves on since {} without an engagement", k, e
+                // An engagement from Standby, or a resumption from Hold (the kept line).
+                let change = engaged.out.mode_change.map(|m| (m.from, m.to, m.cause));
+                prop_assert!(
+                    matches!(
+                        change,
+                        Some((Mode::Standby, Mode::Align, Cause::Engaged)
+                            | (Mode::Hold, Mode::Align, Cause::Resumed))
+                    ),
+                    "cycle {}: valves on since {} without an engagement: {:?}", k, e, change
                 );
                 prop_assert!(engaged.levers_neutral, "cycle {}: engaged at {} off neutral", k, e);
                 prop_assert!(engaged.joystick_fresh);
