@@ -284,9 +284,78 @@ fn engagement_captures_the_posture_bumplessly() {
         out.valve_ma
     );
     assert!(c.is_engaged());
+    // Hold: zero current, disengaged, but the pile line is kept (a requested change: Hold
+    // used to drop it); Standby drops it.
     let out = c.step(&input(Mode::Hold, 0.0, 0.0, plant.measurement()));
     assert_eq!(out.valve_ma, PerJoint::splat(0.0));
     assert!(!c.is_engaged());
+    let kept = c.held_line().expect("Hold keeps the line");
+    assert!((kept.s_i_m - line.s_m(plant.p_m())).abs() < 1e-12);
+    assert!((kept.d_i_m - line.d_m(plant.p_m())).abs() < 1e-12);
+    let out = c.step(&input(Mode::Standby, 0.0, 0.0, plant.measurement()));
+    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert!(c.held_line().is_none());
+}
+
+#[test]
+fn a_stroke_held_half_way_resumes_on_the_same_line_after_a_re_alignment() {
+    let mut cfg = ControllerConfig::default();
+    cfg.alignment.settle_s = 0.0;
+    let theta_d = 6f64.to_radians();
+    let mut run = run_feed(&cfg, [5.8, 2.0], theta_d, 0.0, 0.05, 1000);
+    let last = *run.outs.last().unwrap();
+    assert!(last.d_m - last.d_i_m > 0.4, "{}", last.d_m - last.d_i_m);
+    let (c, plant) = (&mut run.ctrl, &mut run.plant);
+    c.step(&input(Mode::Hold, theta_d, 0.0, plant.measurement()));
+    let kept = c.held_line().unwrap();
+    assert_eq!(
+        (kept.s_i_m, kept.d_i_m, kept.d_m),
+        (last.s_i_m, last.d_i_m, last.d_m)
+    );
+    // Drift while held at zero current: the arm sags 0.3°, the piler 0.5°.
+    plant.phi[1] -= 0.3f64.to_radians();
+    plant.phi[2] += 0.5f64.to_radians();
+    let line = LineFrame::new(theta_d);
+    let drifted = (line.s_m(plant.p_m()) - last.s_i_m).abs();
+    assert!(drifted > 0.005, "{drifted}");
+    // Re-alignment: P back onto the kept point, θ to θd, on the same line.
+    let mut out = ControlOutput::default();
+    for _ in 0..400 {
+        out = c.step(&input(Mode::Align, theta_d, 0.0, plant.measurement()));
+        assert!(out.engagement_refused.is_none());
+        assert_eq!(
+            (out.s_i_m, out.d_i_m, out.d_m),
+            (last.s_i_m, last.d_i_m, last.d_m)
+        );
+        plant.step(out.valve_ma, DT);
+    }
+    assert!(out.aligned);
+    let target = line.point_m(last.s_i_m, last.d_m);
+    assert!(
+        (plant.p_m() - target).norm() < 0.003,
+        "{}",
+        (plant.p_m() - target).norm()
+    );
+    // Feed goes on from d along the same line, the stroke still counted from d_i.
+    let mut worst: f64 = 0.0;
+    for _ in 0..1000 {
+        out = c.step(&input(Mode::Feed, theta_d, 0.05, plant.measurement()));
+        assert_eq!((out.s_i_m, out.d_i_m), (last.s_i_m, last.d_i_m));
+        plant.step(out.valve_ma, DT);
+        worst = worst.max((line.s_m(plant.p_m()) - last.s_i_m).abs());
+    }
+    assert!(out.d_m > last.d_m + 0.4, "{} → {}", last.d_m, out.d_m);
+    assert!(worst < 0.005, "lateral {worst}");
+    // A different θd is a new line.
+    c.step(&input(Mode::Hold, theta_d, 0.0, plant.measurement()));
+    let out = c.step(&input(Mode::Align, 0.0, 0.0, plant.measurement()));
+    assert!(out.d_i_m != last.d_i_m);
+    // A drift beyond the bound refuses the resume.
+    c.step(&input(Mode::Hold, 0.0, 0.0, plant.measurement()));
+    plant.phi[0] += 3f64.to_radians();
+    let out = c.step(&input(Mode::Align, 0.0, 0.0, plant.measurement()));
+    assert_eq!(out.engagement_refused.map(|r| r.joint), Some(Joint::Boom));
+    assert_eq!(out.valve_ma, [0.0; 3]);
 }
 
 #[test]
@@ -585,4 +654,175 @@ proptest! {
             prev = Some((theta1_rad, theta2_rad));
         }
     }
+}
+
+/// Stroke B of the kinematics notes: P at (6.5, 5.0), vertical pile; the arm points *up*
+/// the line (eq 7's "+" branch).
+const STROKE_B: [f64; 2] = [6.5, 5.0];
+
+#[test]
+fn semi_auto_engages_bumplessly_with_the_arm_pointing_up_the_line() {
+    let cfg = ControllerConfig::default();
+    let plant = Plant::new(&cfg, posture(STROKE_B, 0.0));
+    // The posture really is the "+" branch: the arm's component along E_d is negative.
+    let phi = plant.phi;
+    let arm_dir = phi[0] + phi[1];
+    let e_d = LineFrame::new(0.0).e_d();
+    assert!(2.90 * (arm_dir.cos() * e_d.x + arm_dir.sin() * e_d.y) < -0.1);
+    let mut c = Controller::new(cfg).unwrap();
+    let out = c.step(&input(Mode::SemiAuto, 0.0, 0.0, plant.measurement()));
+    let Setpoints::Actuator { phi_rad, z_m } = out.setpoints else {
+        panic!("{:?}", out.setpoints)
+    };
+    assert!(
+        (phi_rad[1] - phi[1]).abs() < 1e-9,
+        "φ2^d {} against measured {}",
+        phi_rad[1],
+        phi[1]
+    );
+    let z = plant.measurement().cylinder_length_m;
+    assert!((z_m[1] - z[1]).abs() < 1e-9, "{z_m:?} vs {z:?}");
+    assert!(out.reach.is_ok(), "{:?}", out.reach);
+    assert!(
+        out.valve_ma.iter().all(|i| i.abs() < 1e-3),
+        "{:?}",
+        out.valve_ma
+    );
+}
+
+#[test]
+fn semi_auto_on_stroke_b_follows_the_up_branch_to_the_branch_point_without_a_jump() {
+    // The operator lowers P down the line from stroke B with the boom lever. The follower
+    // stays on the "+" branch it engaged on, keeps P on the line up to the branch point,
+    // reports the branch point before the arm can no longer reach the line, and never steps
+    // its setpoint (no jump to the "−" branch).
+    let cfg = ControllerConfig::default();
+    let line = LineFrame::new(0.0);
+    let start = posture(STROKE_B, 0.0);
+    let d0 = line.d_m(Plant::new(&cfg, start).p_m());
+    // Which lever sign moves P down the line.
+    let probe = |lever: f64| {
+        let mut plant = Plant::new(&cfg, start);
+        let mut c = Controller::new(cfg.clone()).unwrap();
+        for _ in 0..50 {
+            let mut inp = input(Mode::SemiAuto, 0.0, 0.0, plant.measurement());
+            inp.boom_lever = lever;
+            let o = c.step(&inp);
+            plant.step(o.valve_ma, DT);
+        }
+        line.d_m(plant.p_m()) - d0
+    };
+    let lever = if probe(0.3) > 0.0 { 0.3 } else { -0.3 };
+    let mut plant = Plant::new(&cfg, start);
+    let mut c = Controller::new(cfg.clone()).unwrap();
+    let s0 = line.s_m(plant.p_m());
+    let mut last_phi2_d: Option<f64> = None;
+    let (mut worst_step, mut worst_lateral): (f64, f64) = (0.0, 0.0);
+    let mut first_branch = None;
+    let mut first_blocking = None;
+    for k in 0..1500 {
+        let mut inp = input(Mode::SemiAuto, 0.0, 0.0, plant.measurement());
+        inp.boom_lever = lever;
+        let out = c.step(&inp);
+        if let Setpoints::Actuator { phi_rad, .. } = out.setpoints {
+            if let Some(prev) = last_phi2_d {
+                worst_step = worst_step.max((phi_rad[1] - prev).abs());
+            }
+            last_phi2_d = Some(phi_rad[1]);
+        }
+        match out.reach {
+            Reachability::Ok => {}
+            Reachability::BranchPointAhead { arm_along_line_m } => {
+                // Reported on the "+" side: the arm still points up the line.
+                assert!(arm_along_line_m < 0.0, "{arm_along_line_m}");
+                first_branch.get_or_insert(k);
+            }
+            other => {
+                first_blocking.get_or_insert((k, other));
+            }
+        }
+        plant.step(out.valve_ma, DT);
+        if first_blocking.is_none() {
+            worst_lateral = worst_lateral.max((line.s_m(plant.p_m()) - s0).abs());
+        }
+    }
+    let first_branch = first_branch.expect("branch point reported");
+    if let Some((k, finding)) = first_blocking {
+        assert!(
+            first_branch < k,
+            "{finding:?} at {k} before the branch point"
+        );
+    }
+    assert!(worst_step < 1f64.to_radians(), "φ2^d step {worst_step} rad");
+    assert!(worst_lateral < 0.01, "lateral {worst_lateral} m");
+}
+
+#[test]
+fn angular_engagement_has_no_branch_to_choose_on_either_side_of_the_line_normal() {
+    // Align/Feed solve eq 11 (elbow up, the only solution inside the arm's working range)
+    // and the corrected eq 13 (σ from the feed coordinate, not a choice): engaging with the
+    // arm pointing up the line (stroke B) or down it (stroke A) starts at the posture.
+    let cfg = ControllerConfig::default();
+    for (start, theta_d) in [
+        (STROKE_B, 0.0),
+        ([5.5, 2.5], 0.0),
+        ([5.8, 2.0], 6f64.to_radians()),
+    ] {
+        for mode in [Mode::Align, Mode::Feed] {
+            let plant = Plant::new(&cfg, posture(start, theta_d));
+            let mut c = Controller::new(cfg.clone()).unwrap();
+            let out = c.step(&input(mode, theta_d, 0.0, plant.measurement()));
+            assert!(
+                out.errors.iter().all(|e| e.abs() < 1e-9),
+                "{start:?} {mode:?}: {:?}",
+                out.errors
+            );
+        }
+    }
+}
+
+#[test]
+fn a_far_first_setpoint_refuses_the_engagement_in_every_mode() {
+    let cfg = ControllerConfig::default();
+    // Piler 12° off θd: beyond the 10° tilt bound, in Align, Feed and SemiAuto.
+    for mode in [Mode::Align, Mode::Feed, Mode::SemiAuto] {
+        let mut phi = posture([5.5, 2.5], 0.0);
+        phi[2] += 12f64.to_radians();
+        let plant = Plant::new(&cfg, phi);
+        let mut c = Controller::new(cfg.clone()).unwrap();
+        let out = c.step(&input(mode, 0.0, 0.05, plant.measurement()));
+        assert_eq!(out.valve_ma, [0.0; 3], "{mode:?}");
+        let r = out.engagement_refused.expect("refused");
+        assert_eq!(r.joint, Joint::Tilt, "{mode:?}");
+        assert!((r.step_rad - 12f64.to_radians()).abs() < 1e-6, "{r:?}");
+        // It stays refused, whatever the posture does, until Standby/Hold.
+        let aligned = Plant::new(&cfg, posture([5.5, 2.5], 0.0));
+        let out = c.step(&input(mode, 0.0, 0.05, aligned.measurement()));
+        assert_eq!(out.valve_ma, [0.0; 3]);
+        assert!(out.engagement_refused.is_some());
+        assert!(!c.is_engaged());
+        c.step(&input(Mode::Standby, 0.0, 0.0, aligned.measurement()));
+        let out = c.step(&input(mode, 0.0, 0.0, aligned.measurement()));
+        assert!(out.engagement_refused.is_none(), "{mode:?}");
+        assert!(c.is_engaged());
+    }
+    // An elbow-down posture (arm angle positive, outside its working range): the angular law
+    // solves elbow up, far from the posture on the boom: refused, not driven there.
+    let k = Linkage::new(5.70, 2.90).unwrap();
+    let up = k.inverse_m(Vector2::new(5.5, 2.5)).unwrap();
+    let (p1, p2) = up.to_relative();
+    // Mirror the elbow about O→P: φ1' = φ1 + 2·(angle between boom and O→P), φ2' = −φ2.
+    let to_p = 2.5f64.atan2(5.5);
+    let down = [to_p - (p1 - to_p), -p2, -(to_p - (p1 - to_p)) + p2];
+    assert!((k.boom_end_m(down[0], down[1]) - Vector2::new(5.5, 2.5)).norm() < 1e-9);
+    let m = Measurement {
+        boom_angle_rad: down[0],
+        arm_angle_rad: down[0] + down[1],
+        piler_angle_rad: 0.0,
+        cylinder_length_m: [f64::NAN; 3],
+    };
+    let mut c = Controller::new(cfg).unwrap();
+    let out = c.step(&input(Mode::Align, 0.0, 0.0, m));
+    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.engagement_refused.map(|r| r.joint), Some(Joint::Boom));
 }

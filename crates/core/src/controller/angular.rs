@@ -11,7 +11,13 @@ use super::{
 };
 
 impl Controller {
-    pub(super) fn step_angular(&mut self, input: &ControlInput, out: &mut ControlOutput) {
+    /// Runs the angular law; returns the step of this cycle's setpoint from the measured
+    /// posture per joint (θ1, θ2, θ), rad, or `None` when there is no setpoint.
+    pub(super) fn step_angular(
+        &mut self,
+        input: &ControlInput,
+        out: &mut ControlOutput,
+    ) -> Option<[f64; 3]> {
         let m = &input.measurement;
         for (value, which) in [
             (m.boom_angle_rad, Sensor::BoomAngle),
@@ -20,7 +26,7 @@ impl Controller {
         ] {
             if !value.is_finite() {
                 out.reach = Reachability::InvalidMeasurement { which };
-                return;
+                return None;
             }
         }
         let measured = AbsAngles {
@@ -32,12 +38,16 @@ impl Controller {
 
         let mut st = match self.state {
             State::Angular(st) => st,
-            State::Idle | State::Actuator(_) => {
+            State::Idle | State::Actuator(_) | State::Held(_) => {
                 self.angular.iter_mut().for_each(Pid::reset);
                 self.actuator.iter_mut().for_each(Pid::reset);
+                // A resumed engagement holds (re-aligns onto) the kept point of the line.
+                let resume = self.kept_line(input.theta_d_rad);
                 AngularState {
-                    hold_p_m: p_meas,
+                    hold_p_m: resume.map_or(p_meas, |l| l.frame.point_m(l.s_i_m, l.d_m)),
                     line: None,
+                    resume,
+                    theta_d_rad: input.theta_d_rad,
                     aligned: false,
                     align_within_s: 0.0,
                 }
@@ -50,8 +60,10 @@ impl Controller {
         {
             st.hold_p_m = line.frame.point_m(line.s_i_m, line.d_m);
         }
-        let mut line = match (input.mode, st.line) {
-            (Mode::Feed, Some(line)) => line,
+        let mut line = match (input.mode, st.line, st.resume) {
+            (Mode::Feed, Some(line), _) => line,
+            // Resumed: the kept line, d_i and d included.
+            (_, None, Some(kept)) => kept,
             _ => {
                 let frame = LineFrame::new(input.theta_d_rad);
                 let d = frame.d_m(st.hold_p_m);
@@ -136,7 +148,9 @@ impl Controller {
             }
             line.moving = d_dot_applied != 0.0;
             st.line = Some(line);
+            st.resume = None;
         }
+        st.theta_d_rad = theta_d;
 
         let (sol, target_reach) = match self.target(&line.frame, line.s_i_m, line.d_m) {
             Ok(t) => t,
@@ -147,7 +161,7 @@ impl Controller {
                 out.reach = reach.worst(Reachability::Unreachable {
                     reason: UnreachableReason::from_kinematics(e),
                 });
-                return;
+                return None;
             }
         };
         reach = reach.worst(target_reach);
@@ -206,5 +220,6 @@ impl Controller {
         out.feed_forward = ff.into();
         out.feed_withheld = withheld;
         self.state = State::Angular(st);
+        Some([e1, e2, e3])
     }
 }

@@ -2,7 +2,13 @@
 //! command to one current setpoint per valve channel plus diagnostics.
 //!
 //! # Modes
-//! - **Standby / Hold**: all currents exactly 0, integrators reset, disengaged.
+//! - **Standby / Hold**: all currents exactly 0, integrators reset, disengaged. Standby drops
+//!   the references; Hold keeps the pile line (θd, s_i, d_i and the feed coordinate d where
+//!   the stroke stopped; in SemiAuto the measured P's d; before the first Feed the held
+//!   point) until Standby. The next engagement from Hold with the same θd resumes it: Align
+//!   brings P back onto the kept point of the line and θ to θd, then Feed goes on along the
+//!   same line from d (the stroke length still counted from d_i), or SemiAuto follows the
+//!   same s_i. How long Hold may last is the supervisor's `resume_window_s`.
 //! - **Align** (angular space): P holds still at the point captured on engagement (or where
 //!   the feed stopped) while the tilt loop brings θ to θd; `aligned` reports |θd − θ| within
 //!   tolerance (with hysteresis).
@@ -19,8 +25,10 @@
 //!   the corrected eq 13 is exact through it.
 //! - **SemiAuto** (actuator space, the paper's semi-automatic mode): the operator's lever
 //!   drives the boom valve; on engagement θd and s_i are latched from the stroke sensors'
-//!   posture; each cycle φ2^d follows from eq 7 ("−" branch) and φ3^d = θd − φ1 − φ2 (eq 8
-//!   with the measured φ2), mapped to cylinder lengths by eq 9 for the stroke PID loops.
+//!   posture; each cycle φ2^d follows from eq 7 on the branch continuous with the measured
+//!   posture ("−" with the arm pointing down the line, "+" up it; chosen on engagement,
+//!   switched only at the branch point, see `actuator`) and φ3^d = θd − φ1 − φ2 (eq 8 with
+//!   the measured φ2), mapped to cylinder lengths by eq 9 for the stroke PID loops.
 //!   This mode uses the cylinder lengths only (φ from the corrected eq 10).
 //!
 //! # Feed-forward (beyond the paper; `feed_forward.enabled`, off = the PID-only baseline)
@@ -36,6 +44,12 @@
 //! current posture as the reference, so the position errors start at zero, and restarts the
 //! loops bumplessly (integral 0, derivative primed with the current error). Align ↔ Feed keeps
 //! the loops running.
+//!
+//! The first setpoint after an engagement is checked against the measured posture: if it lies
+//! farther than `engagement.*_max_step_deg` on any joint (the boom and arm loop angles, the
+//! pile orientation |θd − θ|), the engagement is refused: zero current from that cycle on,
+//! [`ControlOutput::engagement_refused`] names the joint, until the next Standby/Hold. The
+//! daemon raises `engagement_setpoint_jump` (fault 38) in that cycle.
 //!
 //! # Signs
 //! Loop outputs are spool fractions that increase the loop's variable. θ2 is clockwise, so
@@ -71,7 +85,8 @@ pub enum Mode {
     /// Off: zero current, loops reset.
     #[default]
     Standby,
-    /// Stopped by the supervisor: zero current, loops reset (same outputs as Standby).
+    /// Stopped by the supervisor: zero current, loops reset (same outputs as Standby); the
+    /// pile line is kept for a resumed engagement.
     Hold,
     /// Angular space: hold P, bring θ to θd.
     Align,
@@ -173,6 +188,21 @@ pub struct ControlOutput {
     /// Feed mode with a non-zero feed command that this cycle did not apply, and why
     /// (`None` while feeding, or with no feed asked).
     pub feed_withheld: Option<FeedWithheld>,
+    /// The engagement was refused because its first setpoint lay too far from the measured
+    /// posture: every current is zero until the next Standby/Hold.
+    pub engagement_refused: Option<EngagementRefused>,
+}
+
+/// Why an engagement was refused: the first joint (in channel order) whose first setpoint
+/// lay beyond the configured bound from the measured posture.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngagementRefused {
+    /// The joint.
+    pub joint: Joint,
+    /// |setpoint − measured| of its loop angle, rad.
+    pub step_rad: f64,
+    /// The configured bound, rad.
+    pub bound_rad: f64,
 }
 
 /// Why the feed the operator asks for is not applied (the reason code on the bus and in the
@@ -235,10 +265,26 @@ struct Line {
     moving: bool,
 }
 
+/// The pile line Hold keeps for a resumed engagement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldLine {
+    /// θd of the line, rad.
+    pub theta_d_rad: f64,
+    /// Normal distance s_i of the line, m.
+    pub s_i_m: f64,
+    /// Feed coordinate at the start of the stroke, m.
+    pub d_i_m: f64,
+    /// Feed coordinate where the stroke stopped (the point a resume re-aligns onto), m.
+    pub d_m: f64,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct AngularState {
     hold_p_m: Vector2<f64>,
     line: Option<Line>,
+    /// The kept line of a resumed engagement, until Feed latches it.
+    resume: Option<Line>,
+    theta_d_rad: f64,
     aligned: bool,
     align_within_s: f64,
 }
@@ -250,6 +296,7 @@ struct ActuatorState {
     d_i_m: f64,
     d_prev_m: f64,
     phi2_d_rad: f64,
+    branch: actuator::Eq7Branch,
     aligned: bool,
     align_within_s: f64,
 }
@@ -259,6 +306,8 @@ enum State {
     Idle,
     Angular(AngularState),
     Actuator(ActuatorState),
+    /// Hold: zero current, the pile line kept.
+    Held(Line),
 }
 
 /// The control core. Build with [`Controller::new`], call [`Controller::step`] every cycle.
@@ -288,6 +337,11 @@ pub struct Controller {
     deadband_tuning: DeadbandTuning,
     last_ma: [f64; 3],
     state: State,
+    engage_max_step_rad: [f64; 3],
+    /// The first setpoint of the running engagement has been checked.
+    first_checked: bool,
+    /// The running engagement was refused (until Standby/Hold).
+    refused: Option<EngagementRefused>,
 }
 
 impl Controller {
@@ -359,6 +413,13 @@ impl Controller {
             deadband_tuning: DeadbandTuning::default(),
             last_ma: [0.0; 3],
             state: State::Idle,
+            engage_max_step_rad: [
+                cfg.engagement.boom_max_step_deg.to_radians(),
+                cfg.engagement.arm_max_step_deg.to_radians(),
+                cfg.engagement.tilt_max_step_deg.to_radians(),
+            ],
+            first_checked: false,
+            refused: None,
         })
     }
 
@@ -399,7 +460,27 @@ impl Controller {
     /// ```
     #[must_use]
     pub fn is_engaged(&self) -> bool {
-        !matches!(self.state, State::Idle)
+        matches!(self.state, State::Angular(_) | State::Actuator(_))
+    }
+
+    /// The pile line Hold keeps (None while engaged, in Standby or after a refusal).
+    ///
+    /// ```
+    /// # use sheetpiler_core::{config::ControllerConfig, controller::Controller};
+    /// let c = Controller::new(ControllerConfig::default()).unwrap();
+    /// assert!(c.held_line().is_none());
+    /// ```
+    #[must_use]
+    pub fn held_line(&self) -> Option<HeldLine> {
+        match self.state {
+            State::Held(l) => Some(HeldLine {
+                theta_d_rad: l.frame.theta_d_rad(),
+                s_i_m: l.s_i_m,
+                d_i_m: l.d_i_m,
+                d_m: l.d_m,
+            }),
+            _ => None,
+        }
     }
 
     /// One control cycle. Pure: the result depends only on the configuration, the state left
@@ -436,10 +517,14 @@ impl Controller {
             ..ControlOutput::default()
         };
         match input.mode {
-            Mode::Standby | Mode::Hold => self.disengage(),
+            Mode::Standby => self.disengage(),
+            Mode::Hold => self.hold(),
             Mode::Align | Mode::Feed | Mode::SemiAuto => {
                 let dt = input.dt_s;
-                if !(dt.is_finite() && dt > 0.0 && dt <= self.max_dt_s) {
+                let family = self.family();
+                if let Some(refused) = self.refused {
+                    out.engagement_refused = Some(refused);
+                } else if !(dt.is_finite() && dt > 0.0 && dt <= self.max_dt_s) {
                     out.reach = Reachability::InvalidCommand { which: Command::Dt };
                 } else if !(input.theta_d_rad.is_finite()
                     && input.theta_d_rad.abs() <= self.theta_d_max_rad)
@@ -447,10 +532,22 @@ impl Controller {
                     out.reach = Reachability::InvalidCommand {
                         which: Command::ThetaD,
                     };
-                } else if input.mode == Mode::SemiAuto {
-                    self.step_actuator(input, &mut out);
                 } else {
-                    self.step_angular(input, &mut out);
+                    let step_rad = if input.mode == Mode::SemiAuto {
+                        self.step_actuator(input, &mut out)
+                    } else {
+                        self.step_angular(input, &mut out)
+                    };
+                    if self.family() != family {
+                        // An engagement: its first setpoint is checked.
+                        self.first_checked = false;
+                    }
+                    if let Some(step_rad) = step_rad
+                        && !self.first_checked
+                    {
+                        self.first_checked = true;
+                        self.check_first_step(step_rad, &mut out);
+                    }
                 }
             }
         }
@@ -458,9 +555,83 @@ impl Controller {
         out
     }
 
+    /// Which law family the state belongs to (0 idle, 1 angular, 2 actuator).
+    fn family(&self) -> u8 {
+        match self.state {
+            State::Idle => 0,
+            State::Angular(_) => 1,
+            State::Actuator(_) => 2,
+            State::Held(_) => 3,
+        }
+    }
+
+    /// Hold: zero current, loops reset like [`Self::disengage`], the pile line kept.
+    fn hold(&mut self) {
+        let kept = match self.state {
+            State::Angular(st) => Some(st.line.or(st.resume).unwrap_or_else(|| {
+                let frame = LineFrame::new(st.theta_d_rad);
+                let d = frame.d_m(st.hold_p_m);
+                Line {
+                    frame,
+                    s_i_m: frame.s_m(st.hold_p_m),
+                    d_i_m: d,
+                    d_m: d,
+                    moving: false,
+                }
+            })),
+            State::Actuator(st) => Some(Line {
+                frame: st.frame,
+                s_i_m: st.s_i_m,
+                d_i_m: st.d_i_m,
+                d_m: st.d_prev_m,
+                moving: false,
+            }),
+            State::Held(l) => Some(l),
+            State::Idle => None,
+        };
+        self.disengage();
+        if let Some(mut l) = kept {
+            l.moving = false;
+            self.state = State::Held(l);
+        }
+    }
+
+    /// The kept line a new engagement at `theta_d_rad` resumes, if any (same θd only).
+    fn kept_line(&self, theta_d_rad: f64) -> Option<Line> {
+        match self.state {
+            State::Held(l) if (l.frame.theta_d_rad() - theta_d_rad).abs() <= 1e-9 => Some(l),
+            State::Angular(st) => st.resume,
+            _ => None,
+        }
+    }
+
+    /// Refuses the engagement if the first setpoint's step from the posture (per joint, rad)
+    /// exceeds its bound: zero current now and until Standby/Hold.
+    fn check_first_step(&mut self, step_rad: [f64; 3], out: &mut ControlOutput) {
+        let beyond = Joint::ALL
+            .into_iter()
+            .zip(step_rad.into_iter().zip(self.engage_max_step_rad))
+            .find(|(_, (step, bound))| step.is_nan() || step.abs() > *bound);
+        if let Some((joint, (step, bound))) = beyond {
+            let refused = EngagementRefused {
+                joint,
+                step_rad: step.abs(),
+                bound_rad: bound,
+            };
+            self.disengage();
+            self.refused = Some(refused);
+            out.valve_ma = [0.0; 3];
+            out.feed_forward = [0.0; 3];
+            out.feed_withheld = None;
+            out.engagement_refused = Some(refused);
+        }
+    }
+
     /// Back to Standby: loops reset, references dropped.
     fn disengage(&mut self) {
         self.state = State::Idle;
+        self.refused = None;
+        self.first_checked = false;
         self.last_ma = [0.0; 3];
         self.deadband
             .each_mut()

@@ -24,6 +24,7 @@ pub struct Supervisor {
     active: FaultSet,
     latched: FaultSet,
     align_start_us: u64,
+    hold_start_us: u64,
     feed_withheld_since_us: Option<u64>,
     freeze: PerJoint<FreezeTracker>,
     plausibility: PerJoint<Debounce>,
@@ -31,6 +32,11 @@ pub struct Supervisor {
     bus_errors: LeakyBucket,
     decode_errors: LeakyBucket,
     overruns: LeakyBucket,
+}
+
+/// Seconds from `since_us` to `now_us` (0 if the clock went backwards).
+fn now_s_since(now_us: u64, since_us: u64) -> f64 {
+    now_us.saturating_sub(since_us) as f64 * 1e-6
 }
 
 impl Supervisor {
@@ -47,6 +53,7 @@ impl Supervisor {
             active: FaultSet::EMPTY,
             latched: FaultSet::EMPTY,
             align_start_us: 0,
+            hold_start_us: 0,
             feed_withheld_since_us: None,
             freeze: PerJoint::default(),
             plausibility: PerJoint::default(),
@@ -162,6 +169,7 @@ impl Supervisor {
             f.set_if(Fault::TargetUnreachable, r.unreachable);
             f.set_if(Fault::BranchPointAhead, r.branch_ahead);
             f.set_if(Fault::NearEndStop, r.near_end_stop);
+            f.set_if(Fault::EngagementSetpointJump, r.engagement_refused);
         }
         if matches!(self.mode, Mode::Feed | Mode::SemiAuto) {
             f.set_if(
@@ -230,6 +238,37 @@ impl Supervisor {
         f
     }
 
+    /// Raises `fault` after this cycle's [`Supervisor::step`], for a condition only the
+    /// control law sees in the cycle it sees it (a refused engagement): the fault becomes
+    /// active (latched if it latches), the mode Fault, and `out` is rewritten so that this
+    /// very cycle sends zero current and DM1 names the fault.
+    pub fn raise_now(&mut self, fault: Fault, out: &mut SupervisorOutput) {
+        if self.active.contains(fault) {
+            return;
+        }
+        self.active.insert(fault);
+        if fault.is_latching() {
+            self.latched.insert(fault);
+        }
+        out.faults = self.active;
+        out.faults_raised.insert(fault);
+        out.faults_cleared.remove(fault);
+        out.dm1 = self.active.most_severe();
+        if self.mode != Mode::Fault {
+            let from = out.mode_change.map_or(self.mode, |c| c.from);
+            self.mode = Mode::Fault;
+            out.mode_change = Some(ModeChange {
+                from,
+                to: Mode::Fault,
+                cause: Cause::FaultDetected(fault),
+            });
+        }
+        out.mode = Mode::Fault;
+        out.valves_enabled = false;
+        out.feed_rate_m_per_s = 0.0;
+        out.boom_command = 0.0;
+    }
+
     /// Runs one supervision cycle. Call once per control cycle, before the control law.
     pub fn step(&mut self, input: &SupervisorInput) -> SupervisorOutput {
         if self.start_us.is_none() {
@@ -290,10 +329,20 @@ impl Supervisor {
                 Mode::Hold if request != self.target => {
                     Some((Mode::Standby, Cause::ModeRequestChanged))
                 }
-                // Levers are neutral here: otherwise a fault was raised above.
-                Mode::Standby | Mode::Hold => {
-                    (self.armed && pressed).then_some((Mode::Align, Cause::Engaged))
+                // Hold keeps the pile line for the resume window; then it is Standby.
+                Mode::Hold if now_s_since(input.now_us, self.hold_start_us) > c.resume_window_s => {
+                    Some((Mode::Standby, Cause::LineExpired))
                 }
+                // Levers are neutral here: otherwise a fault was raised above. From Hold the
+                // stroke resumes on the kept line.
+                Mode::Standby | Mode::Hold => (self.armed && pressed).then_some((
+                    Mode::Align,
+                    if from == Mode::Hold {
+                        Cause::Resumed
+                    } else {
+                        Cause::Engaged
+                    },
+                )),
                 Mode::Align | Mode::Feed | Mode::SemiAuto => {
                     if !pressed {
                         Some((Mode::Hold, Cause::EnableReleased))
@@ -316,6 +365,9 @@ impl Supervisor {
 
         let mut mode_change = None;
         if let Some((to, cause)) = next {
+            if to == Mode::Hold {
+                self.hold_start_us = input.now_us;
+            }
             if to == Mode::Align {
                 self.armed = false;
                 self.align_start_us = input.now_us;
