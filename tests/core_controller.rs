@@ -293,7 +293,7 @@ fn engagement_captures_the_posture_bumplessly() {
     assert!((kept.s_i_m - line.s_m(plant.p_m())).abs() < 1e-12);
     assert!((kept.d_i_m - line.d_m(plant.p_m())).abs() < 1e-12);
     let out = c.step(&input(Mode::Standby, 0.0, 0.0, plant.measurement()));
-    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.valve_ma, PerJoint::splat(0.0));
     assert!(c.held_line().is_none());
 }
 
@@ -327,7 +327,7 @@ fn a_stroke_held_half_way_resumes_on_the_same_line_after_a_re_alignment() {
             (out.s_i_m, out.d_i_m, out.d_m),
             (last.s_i_m, last.d_i_m, last.d_m)
         );
-        plant.step(out.valve_ma, DT);
+        plant.step(out.valve_ma.into(), DT);
     }
     assert!(out.aligned);
     let target = line.point_m(last.s_i_m, last.d_m);
@@ -341,7 +341,7 @@ fn a_stroke_held_half_way_resumes_on_the_same_line_after_a_re_alignment() {
     for _ in 0..1000 {
         out = c.step(&input(Mode::Feed, theta_d, 0.05, plant.measurement()));
         assert_eq!((out.s_i_m, out.d_i_m), (last.s_i_m, last.d_i_m));
-        plant.step(out.valve_ma, DT);
+        plant.step(out.valve_ma.into(), DT);
         worst = worst.max((line.s_m(plant.p_m()) - last.s_i_m).abs());
     }
     assert!(out.d_m > last.d_m + 0.4, "{} → {}", last.d_m, out.d_m);
@@ -355,7 +355,7 @@ fn a_stroke_held_half_way_resumes_on_the_same_line_after_a_re_alignment() {
     plant.phi[0] += 3f64.to_radians();
     let out = c.step(&input(Mode::Align, 0.0, 0.0, plant.measurement()));
     assert_eq!(out.engagement_refused.map(|r| r.joint), Some(Joint::Boom));
-    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.valve_ma, PerJoint::splat(0.0));
 }
 
 #[test]
@@ -675,13 +675,13 @@ fn semi_auto_engages_bumplessly_with_the_arm_pointing_up_the_line() {
         panic!("{:?}", out.setpoints)
     };
     assert!(
-        (phi_rad[1] - phi[1]).abs() < 1e-9,
+        (phi_rad.arm - phi[1]).abs() < 1e-9,
         "φ2^d {} against measured {}",
-        phi_rad[1],
+        phi_rad.arm,
         phi[1]
     );
     let z = plant.measurement().cylinder_length_m;
-    assert!((z_m[1] - z[1]).abs() < 1e-9, "{z_m:?} vs {z:?}");
+    assert!((z_m.arm - z.arm).abs() < 1e-9, "{z_m:?} vs {z:?}");
     assert!(out.reach.is_ok(), "{:?}", out.reach);
     assert!(
         out.valve_ma.iter().all(|i| i.abs() < 1e-3),
@@ -708,7 +708,7 @@ fn semi_auto_on_stroke_b_follows_the_up_branch_to_the_branch_point_without_a_jum
             let mut inp = input(Mode::SemiAuto, 0.0, 0.0, plant.measurement());
             inp.boom_lever = lever;
             let o = c.step(&inp);
-            plant.step(o.valve_ma, DT);
+            plant.step(o.valve_ma.into(), DT);
         }
         line.d_m(plant.p_m()) - d0
     };
@@ -726,9 +726,9 @@ fn semi_auto_on_stroke_b_follows_the_up_branch_to_the_branch_point_without_a_jum
         let out = c.step(&inp);
         if let Setpoints::Actuator { phi_rad, .. } = out.setpoints {
             if let Some(prev) = last_phi2_d {
-                worst_step = worst_step.max((phi_rad[1] - prev).abs());
+                worst_step = worst_step.max((phi_rad.arm - prev).abs());
             }
-            last_phi2_d = Some(phi_rad[1]);
+            last_phi2_d = Some(phi_rad.arm);
         }
         match out.reach {
             Reachability::Ok => {}
@@ -741,7 +741,7 @@ fn semi_auto_on_stroke_b_follows_the_up_branch_to_the_branch_point_without_a_jum
                 first_blocking.get_or_insert((k, other));
             }
         }
-        plant.step(out.valve_ma, DT);
+        plant.step(out.valve_ma.into(), DT);
         if first_blocking.is_none() {
             worst_lateral = worst_lateral.max((line.s_m(plant.p_m()) - s0).abs());
         }
@@ -791,14 +791,14 @@ fn a_far_first_setpoint_refuses_the_engagement_in_every_mode() {
         let plant = Plant::new(&cfg, phi);
         let mut c = Controller::new(cfg.clone()).unwrap();
         let out = c.step(&input(mode, 0.0, 0.05, plant.measurement()));
-        assert_eq!(out.valve_ma, [0.0; 3], "{mode:?}");
+        assert_eq!(out.valve_ma, PerJoint::splat(0.0), "{mode:?}");
         let r = out.engagement_refused.expect("refused");
         assert_eq!(r.joint, Joint::Tilt, "{mode:?}");
         assert!((r.step_rad - 12f64.to_radians()).abs() < 1e-6, "{r:?}");
         // It stays refused, whatever the posture does, until Standby/Hold.
         let aligned = Plant::new(&cfg, posture([5.5, 2.5], 0.0));
         let out = c.step(&input(mode, 0.0, 0.05, aligned.measurement()));
-        assert_eq!(out.valve_ma, [0.0; 3]);
+        assert_eq!(out.valve_ma, PerJoint::splat(0.0));
         assert!(out.engagement_refused.is_some());
         assert!(!c.is_engaged());
         c.step(&input(Mode::Standby, 0.0, 0.0, aligned.measurement()));
@@ -819,10 +819,10 @@ fn a_far_first_setpoint_refuses_the_engagement_in_every_mode() {
         boom_angle_rad: down[0],
         arm_angle_rad: down[0] + down[1],
         piler_angle_rad: 0.0,
-        cylinder_length_m: [f64::NAN; 3],
+        cylinder_length_m: PerJoint::splat(f64::NAN),
     };
     let mut c = Controller::new(cfg).unwrap();
     let out = c.step(&input(Mode::Align, 0.0, 0.0, m));
-    assert_eq!(out.valve_ma, [0.0; 3]);
+    assert_eq!(out.valve_ma, PerJoint::splat(0.0));
     assert_eq!(out.engagement_refused.map(|r| r.joint), Some(Joint::Boom));
 }

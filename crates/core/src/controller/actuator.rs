@@ -268,7 +268,7 @@ mod tests {
                 boom_angle_rad: phi[0],
                 arm_angle_rad: phi[0] + phi[1],
                 piler_angle_rad: phi[0] + phi[1] + phi[2],
-                cylinder_length_m: z,
+                cylinder_length_m: z.into(),
             },
             ..ControlInput::default()
         }
@@ -337,7 +337,7 @@ mod tests {
         let Setpoints::Actuator { phi_rad, .. } = out.setpoints else {
             unreachable!()
         };
-        assert!((phi_rad[1] - plus.phi2_rad).abs() < 1e-9);
+        assert!((phi_rad.arm - plus.phi2_rad).abs() < 1e-9);
 
         // Near the branch point: find φ1 where |arm along| is inside the margin.
         let mut phi1 = phi[0];
@@ -374,8 +374,8 @@ mod tests {
         let Setpoints::Actuator { phi_rad, .. } = out.setpoints else {
             unreachable!()
         };
-        assert!((phi_rad[1] - minus.phi2_rad).abs() < 1e-9);
-        assert!((phi_rad[1] - meas).abs() < (near.phi2_rad - meas).abs());
+        assert!((phi_rad.arm - minus.phi2_rad).abs() < 1e-9);
+        assert!((phi_rad.arm - meas).abs() < (near.phi2_rad - meas).abs());
         assert!(matches!(out.reach, Reachability::BranchPointAhead { .. }));
     }
 }

@@ -620,8 +620,8 @@ impl Controller {
             };
             self.disengage();
             self.refused = Some(refused);
-            out.valve_ma = [0.0; 3];
-            out.feed_forward = [0.0; 3];
+            out.valve_ma = PerJoint::splat(0.0);
+            out.feed_forward = PerJoint::splat(0.0);
             out.feed_withheld = None;
             out.engagement_refused = Some(refused);
         }
