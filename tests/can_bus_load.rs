@@ -36,8 +36,9 @@ fn bus_load_is_under_forty_percent() {
 #[test]
 fn bus_load_matches_a_hand_count() {
     // Periodic on-machine frames per second, all 8 bytes (163 worst-case bits each):
-    // 10 messages at 10 ms, joystick and setpoints at 20 ms, DM1 at 1 s.
-    let frames_per_s = 10.0 * 100.0 + 2.0 * 50.0 + 1.0;
+    // 10 messages at 10 ms, joystick and setpoints at 20 ms, DaemonDiag at 100 ms,
+    // DM1 and DaemonErrorCounts at 1 s.
+    let frames_per_s = 10.0 * 100.0 + 2.0 * 50.0 + 10.0 + 2.0;
     let expected = frames_per_s * 163.0 / 500_000.0;
     let machine = bus_load::worst_case_load(500_000, Scope::OnMachine);
     assert!(

@@ -404,6 +404,25 @@ fn every_message_of_the_dbc_is_covered() {
             line_angle_deg: 0.0,
             line_normal_distance_mm: 0.0,
         }),
+        Message::DaemonDiag(sheetpiler::can::DaemonDiag {
+            can_state: sheetpiler::can::CanControllerState::BusOff,
+            link_up: false,
+            error_counters: Some((255, 3)),
+            decode_rate_held_past_cause: true,
+            bus_error_rate_held_past_cause: false,
+            overrun_rate_held_past_cause: true,
+            feed_withheld: sheetpiler::can::FeedWithheldReason::Reach,
+            counter: 7,
+            decode_bucket_level: 12.5,
+            rate_fault_clear_s: 127.5,
+            decode_errors: 9,
+            bus_down_events: 2,
+        }),
+        Message::DaemonErrorCounts(sheetpiler::can::DaemonErrorCounts {
+            bus_off: 1,
+            protocol: 255,
+            ..sheetpiler::can::DaemonErrorCounts::default()
+        }),
         Message::Dm1(Dm1 {
             lamps: Dm1Lamps::OFF,
             spn: 0,

@@ -20,10 +20,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sheetpiler::can::spec::{self, MessageSpec, SignalSpec};
 use sheetpiler::can::{
-    Addresses, Button, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1,
-    Dm1Lamps, DriverState, FaultKind, FaultTarget, FigureOfMerit, Inclination,
-    JOYSTICK_NEUTRAL_TOLERANCE, JoystickState, LampStatus, Link, Message, ReachStatus, ReasonCode,
-    SimFaultCmd, SimSync, Stroke, StrokeStatus, ValveCommand, ValveStatus, encode,
+    Addresses, Button, CanControllerState, Cylinder, DaemonDiag, DaemonErrorCounts, DaemonMode,
+    DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps, DriverState, FaultKind,
+    FaultTarget, FeedWithheldReason, FigureOfMerit, Inclination, JOYSTICK_NEUTRAL_TOLERANCE,
+    JoystickState, LampStatus, Link, Message, ReachStatus, ReasonCode, SimFaultCmd, SimSync,
+    Stroke, StrokeStatus, ValveCommand, ValveStatus, encode,
 };
 
 const INSTALL_HINT: &str = "pip install cantools==45.1.0";
@@ -268,6 +269,70 @@ fn sample(rng: &mut ChaCha8Rng, which: usize) -> (Message, Vec<(&'static str, f6
                 ("SimTime", f64::from(v.sim_time_ms)),
             ]);
             Message::SimSync(v)
+        }
+        14 => {
+            let counters_valid: bool = rng.random();
+            let v = DaemonDiag {
+                can_state: pick(rng, CanControllerState::ALL),
+                link_up: rng.random(),
+                error_counters: counters_valid.then(|| (rng.random(), rng.random())),
+                decode_rate_held_past_cause: rng.random(),
+                bus_error_rate_held_past_cause: rng.random(),
+                overrun_rate_held_past_cause: rng.random(),
+                feed_withheld: pick(rng, FeedWithheldReason::ALL),
+                counter: rng.random_range(0..16),
+                decode_bucket_level: uniform(rng, &spec::daemon_diag::DECODE_BUCKET_LEVEL),
+                rate_fault_clear_s: uniform(rng, &spec::daemon_diag::RATE_FAULT_CLEAR_TIME),
+                decode_errors: rng.random(),
+                bus_down_events: rng.random(),
+            };
+            let (tx, rx) = v.error_counters.unwrap_or((0, 0));
+            s.extend([
+                ("CanState", f64::from(v.can_state.raw())),
+                ("LinkUp", b(v.link_up)),
+                ("ErrorCountersValid", b(counters_valid)),
+                ("TxErrorCounter", f64::from(tx)),
+                ("RxErrorCounter", f64::from(rx)),
+                ("DecodeRateHeldPastCause", b(v.decode_rate_held_past_cause)),
+                (
+                    "BusErrorRateHeldPastCause",
+                    b(v.bus_error_rate_held_past_cause),
+                ),
+                (
+                    "OverrunRateHeldPastCause",
+                    b(v.overrun_rate_held_past_cause),
+                ),
+                ("FeedWithheldReason", f64::from(v.feed_withheld.raw())),
+                ("MessageCounter", f64::from(v.counter)),
+                ("DecodeBucketLevel", v.decode_bucket_level),
+                ("RateFaultClearTime", v.rate_fault_clear_s),
+                ("DecodeErrors", f64::from(v.decode_errors)),
+                ("BusDownEvents", f64::from(v.bus_down_events)),
+            ]);
+            Message::DaemonDiag(v)
+        }
+        15 => {
+            let v = DaemonErrorCounts {
+                bus_off: rng.random(),
+                error_passive: rng.random(),
+                warning: rng.random(),
+                protocol: rng.random(),
+                ack: rng.random(),
+                lost_arbitration: rng.random(),
+                overflow: rng.random(),
+                restarted: rng.random(),
+            };
+            s.extend([
+                ("BusOffCount", f64::from(v.bus_off)),
+                ("ErrorPassiveCount", f64::from(v.error_passive)),
+                ("WarningCount", f64::from(v.warning)),
+                ("ProtocolCount", f64::from(v.protocol)),
+                ("AckCount", f64::from(v.ack)),
+                ("LostArbitrationCount", f64::from(v.lost_arbitration)),
+                ("OverflowCount", f64::from(v.overflow)),
+                ("RestartedCount", f64::from(v.restarted)),
+            ]);
+            Message::DaemonErrorCounts(v)
         }
         _ => {
             let v = SimFaultCmd {

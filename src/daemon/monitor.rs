@@ -6,7 +6,8 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use crate::can::{
-    self, Addresses, DaemonStatus, DaemonTracking, Dm1, Frame, Message, ValveCommand, ValveStatus,
+    self, Addresses, DaemonDiag, DaemonErrorCounts, DaemonStatus, DaemonTracking, Dm1,
+    FeedWithheldReason, Frame, Message, ValveCommand, ValveStatus,
 };
 use crate::core::fault::Fault;
 
@@ -37,6 +38,8 @@ pub struct MonitorState {
     valve_cmd: Option<ValveCommand>,
     valve_status: Option<ValveStatus>,
     dm1: Option<Dm1>,
+    diag: Option<DaemonDiag>,
+    error_counts: Option<DaemonErrorCounts>,
     undecoded: u64,
     recent_bits: VecDeque<(u64, u32)>,
     mode_changes: VecDeque<String>,
@@ -92,6 +95,12 @@ pub struct MonitorView {
     pub bus_load_pct: f64,
     /// Frames that did not decode.
     pub undecoded: u64,
+    /// CAN controller state, link, TX/RX error counters (DaemonDiag; empty before the first).
+    pub can_state: String,
+    /// The daemon's error counters: decode errors, link-down events, error frames per class.
+    pub error_counters: String,
+    /// Rate faults held by their leaky bucket after their cause ended, with the clear time.
+    pub rate_holds: Vec<String>,
     /// The last mode changes, newest last.
     pub mode_changes: Vec<String>,
     /// The view's time, s.
@@ -115,6 +124,8 @@ impl MonitorState {
             valve_cmd: None,
             valve_status: None,
             dm1: None,
+            diag: None,
+            error_counts: None,
             undecoded: 0,
             recent_bits: VecDeque::new(),
             mode_changes: VecDeque::new(),
@@ -185,6 +196,8 @@ impl MonitorState {
             Message::ValveCommand(c) => self.valve_cmd = Some(c),
             Message::ValveStatus(s) => self.valve_status = Some(s),
             Message::Dm1(d) => self.dm1 = Some(d),
+            Message::DaemonDiag(d) => self.diag = Some(d),
+            Message::DaemonErrorCounts(c) => self.error_counts = Some(c),
             _ => {}
         }
         self.prune();
@@ -219,6 +232,9 @@ impl MonitorState {
                 }
                 if !matches!(s.reach_status, can::ReachStatus::Ok) {
                     withheld.push("reach limit");
+                }
+                if let Some(d) = self.diag {
+                    withheld.extend(withheld_reason_text(d.feed_withheld));
                 }
             }
         }
@@ -272,7 +288,52 @@ impl MonitorState {
         let bits: u64 = self.recent_bits.iter().map(|(_, b)| u64::from(*b)).sum();
         #[allow(clippy::cast_precision_loss)]
         let bus_load_pct = bits as f64 / BITRATE_BIT_PER_S * 100.0;
+        let (can_state, rate_holds) = self.diag.map_or_else(
+            || (String::new(), Vec::new()),
+            |d| {
+                let counters = d.error_counters.map_or_else(
+                    || "TEC/REC n/a".to_owned(),
+                    |(tx, rx)| format!("TEC {tx} REC {rx}"),
+                );
+                let state = format!(
+                    "CAN {}   link {}   {counters}",
+                    can_state_text(d.can_state),
+                    if d.link_up { "up" } else { "DOWN" }
+                );
+                let mut holds = Vec::new();
+                for (held, fault) in [
+                    (d.decode_rate_held_past_cause, Fault::DecodeErrorRate),
+                    (d.bus_error_rate_held_past_cause, Fault::BusErrorRate),
+                    (d.overrun_rate_held_past_cause, Fault::CycleOverrun),
+                ] {
+                    if held {
+                        holds.push(format!(
+                            "{}: cause ended, held by its rate limit (clears in ≤ {:.1} s)",
+                            fault.name(),
+                            d.rate_fault_clear_s
+                        ));
+                    }
+                }
+                (state, holds)
+            },
+        );
+        let mut error_counters = self.diag.map_or_else(String::new, |d| {
+            format!(
+                "decode errors {}   link-down {}   decode bucket {:.1}",
+                d.decode_errors, d.bus_down_events, d.decode_bucket_level
+            )
+        });
+        if let Some(c) = self.error_counts {
+            error_counters.push_str(&format!(
+                "   error frames: bus-off {} passive {} warning {} protocol {} ack {} lost-arb {} overflow {} restarted {}",
+                c.bus_off, c.error_passive, c.warning, c.protocol, c.ack, c.lost_arbitration,
+                c.overflow, c.restarted
+            ));
+        }
         MonitorView {
+            can_state,
+            error_counters,
+            rate_holds,
             mode: status.map_or_else(|| "no DaemonStatus".into(), |s| format!("{:?}", s.mode)),
             withheld,
             bits: status.map_or([false; 4], |s| {
@@ -305,6 +366,27 @@ impl MonitorState {
 }
 
 #[allow(clippy::cast_precision_loss)]
+/// The controller's feed-withheld reason in words (None when not withheld).
+fn withheld_reason_text(reason: FeedWithheldReason) -> Option<&'static str> {
+    match reason {
+        FeedWithheldReason::None => None,
+        FeedWithheldReason::NotAligned => Some("controller: not aligned"),
+        FeedWithheldReason::Settling => Some("controller: settling before restart"),
+        FeedWithheldReason::Reach => Some("controller: reach limit ahead"),
+        FeedWithheldReason::InvalidCommand => Some("controller: invalid feed command"),
+        FeedWithheldReason::StrokeComplete => Some("controller: stroke complete"),
+    }
+}
+
+fn can_state_text(state: can::CanControllerState) -> &'static str {
+    match state {
+        can::CanControllerState::ErrorActive => "error-active",
+        can::CanControllerState::Warning => "WARNING",
+        can::CanControllerState::ErrorPassive => "ERROR-PASSIVE",
+        can::CanControllerState::BusOff => "BUS-OFF",
+    }
+}
+
 fn us_to_s(t_us: u64) -> f64 {
     t_us as f64 / 1e6
 }
@@ -412,6 +494,65 @@ mod tests {
             .find(|l| l.name == "DaemonTracking")
             .unwrap();
         assert!(tracking.stale && tracking.age_ms.unwrap() > 100.0);
+    }
+
+    #[test]
+    fn daemon_diag_shows_can_state_counters_holds_and_the_withheld_reason() {
+        let mut m = MonitorState::new(Addresses::default(), 1.0);
+        // Feed with the lever pushed but ḋ = 0: the controller says why.
+        m.on_frame(0, &frame(&status(DaemonMode::Feed, 0, 0.0)));
+        let diag = DaemonDiag {
+            can_state: can::CanControllerState::ErrorPassive,
+            link_up: true,
+            error_counters: Some((130, 4)),
+            decode_rate_held_past_cause: true,
+            bus_error_rate_held_past_cause: false,
+            overrun_rate_held_past_cause: false,
+            feed_withheld: FeedWithheldReason::NotAligned,
+            counter: 0,
+            decode_bucket_level: 42.5,
+            rate_fault_clear_s: 6.5,
+            decode_errors: 255,
+            bus_down_events: 1,
+        };
+        m.on_frame(0, &frame(&Message::DaemonDiag(diag)));
+        m.on_frame(
+            0,
+            &frame(&Message::DaemonErrorCounts(DaemonErrorCounts {
+                error_passive: 2,
+                protocol: 17,
+                ..DaemonErrorCounts::default()
+            })),
+        );
+        let v = m.view();
+        assert!(
+            v.withheld.contains(&"controller: not aligned"),
+            "{:?}",
+            v.withheld
+        );
+        assert_eq!(v.can_state, "CAN ERROR-PASSIVE   link up   TEC 130 REC 4");
+        assert_eq!(v.rate_holds.len(), 1);
+        assert!(
+            v.rate_holds[0].starts_with("decode_error_rate: cause ended")
+                && v.rate_holds[0].contains("6.5 s"),
+            "{:?}",
+            v.rate_holds
+        );
+        assert!(
+            v.error_counters.contains("decode errors 255"),
+            "{}",
+            v.error_counters
+        );
+        assert!(
+            v.error_counters.contains("passive 2 "),
+            "{}",
+            v.error_counters
+        );
+        assert!(
+            v.error_counters.contains("protocol 17 "),
+            "{}",
+            v.error_counters
+        );
     }
 
     #[test]

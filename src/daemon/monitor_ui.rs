@@ -249,7 +249,7 @@ fn draw(f: &mut ratatui::Frame, v: &MonitorView, title: &str, panel: usize, paus
 
 fn draw_overview(f: &mut ratatui::Frame, v: &MonitorView, area: ratatui::layout::Rect) {
     let [state_area, gauges, valves, faults] = Layout::vertical([
-        Constraint::Length(6),
+        Constraint::Length(8),
         Constraint::Length(6),
         Constraint::Length(5),
         Constraint::Min(3),
@@ -281,6 +281,12 @@ fn draw_overview(f: &mut ratatui::Frame, v: &MonitorView, area: ratatui::layout:
             v.bus_load_pct,
             v.undecoded
         )),
+        Line::from(format!(
+            "bus: {}   {}",
+            v.can_state,
+            v.rate_holds.join(" | ")
+        )),
+        Line::from(format!("counters: {}", v.error_counters)),
         Line::from(format!("mode changes: {}", v.mode_changes.join(" | "))),
     ];
     f.render_widget(

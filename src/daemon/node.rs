@@ -12,9 +12,9 @@
 //! cycle and every current is finite.
 
 use crate::can::{
-    self, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, DecodeError, Dm1,
-    Frame, Inclination, JoystickState, Link, Message, ReachStatus, RxCounter, Stroke, TxCounter,
-    ValveCommand, ValveStatus,
+    self, CanControllerState, Cylinder, DaemonDiag, DaemonErrorCounts, DaemonMode, DaemonSetpoints,
+    DaemonStatus, DaemonTracking, DecodeError, Dm1, Frame, Inclination, JoystickState, Link,
+    Message, ReachStatus, RxCounter, Stroke, TxCounter, ValveCommand, ValveStatus,
 };
 use crate::core::supervisor::{
     self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint, SensorInput,
@@ -64,6 +64,8 @@ pub struct RxStats {
     pub error_frames: ErrorCounts,
     /// The CAN controller's state as its error frames last reported it.
     pub can_state: CanState,
+    /// The controller's (TX, RX) error counters as an error frame last reported them.
+    pub error_counters: Option<(u8, u8)>,
 }
 
 /// One cycle's result for the runtime.
@@ -118,6 +120,9 @@ pub struct DaemonNode {
     dm1_occurrences: u8,
     last_dm1: Option<supervisor_fault::Fault>,
     valve_command_not_encoded: bool,
+    diag_counter: TxCounter,
+    /// Per rate bucket (decode, bus error, overrun): "held past its cause" already logged.
+    held_past_cause_logged: [bool; 3],
 }
 
 use crate::bus::{CanState, ErrorCounts, ErrorFrame};
@@ -155,6 +160,8 @@ impl DaemonNode {
             dm1_occurrences: 0,
             last_dm1: None,
             valve_command_not_encoded: false,
+            diag_counter: TxCounter::default(),
+            held_past_cause_logged: [false; 3],
         })
     }
 
@@ -293,6 +300,9 @@ impl DaemonNode {
     /// (bus-off and error-passive are faults in the next cycle; see [`RxStats::can_state`]).
     pub fn on_error_frame(&mut self, error: &ErrorFrame) {
         self.rx.error_frames.count(error);
+        if let (Some(tx), Some(rx)) = (error.tx_errors, error.rx_errors) {
+            self.rx.error_counters = Some((tx, rx));
+        }
         if let Some(state) = error.state()
             && state != self.rx.can_state
         {
@@ -380,6 +390,19 @@ impl DaemonNode {
             .is_multiple_of(cycles_per_message(&can::spec::dm1::MESSAGE, period_ms))
         {
             frames.extend(self.dm1_frame(&sup));
+        }
+        self.log_held_past_cause(&sup);
+        if self.cycles.is_multiple_of(cycles_per_message(
+            &can::spec::daemon_diag::MESSAGE,
+            period_ms,
+        )) {
+            frames.extend(self.diag_frame(&sup, &control));
+        }
+        if self.cycles.is_multiple_of(cycles_per_message(
+            &can::spec::daemon_error_counts::MESSAGE,
+            period_ms,
+        )) {
+            frames.extend(self.error_counts_frame());
         }
         self.cycles += 1;
 
@@ -524,6 +547,80 @@ impl DaemonNode {
             },
         };
         self.encode_diag(&Message::Dm1(dm1))
+    }
+
+    /// DaemonDiag: CAN state and counters, link, the rate buckets, the feed-withheld reason.
+    fn diag_frame(&mut self, sup: &SupervisorOutput, control: &ControlOutput) -> Option<Frame> {
+        let b = &sup.rate_buckets;
+        let diag = DaemonDiag {
+            can_state: match self.rx.can_state {
+                CanState::ErrorActive => CanControllerState::ErrorActive,
+                CanState::Warning => CanControllerState::Warning,
+                CanState::ErrorPassive => CanControllerState::ErrorPassive,
+                CanState::BusOff => CanControllerState::BusOff,
+            },
+            link_up: self.bus_up,
+            error_counters: self.rx.error_counters,
+            decode_rate_held_past_cause: b.decode_errors.held_past_cause,
+            bus_error_rate_held_past_cause: b.bus_errors.held_past_cause,
+            overrun_rate_held_past_cause: b.overruns.held_past_cause,
+            feed_withheld: feed_withheld_reason(control.feed_withheld),
+            counter: self.diag_counter.next(),
+            decode_bucket_level: saturate(
+                b.decode_errors.level,
+                &can::spec::daemon_diag::DECODE_BUCKET_LEVEL,
+            ),
+            rate_fault_clear_s: saturate(
+                b.clear_in_s(),
+                &can::spec::daemon_diag::RATE_FAULT_CLEAR_TIME,
+            ),
+            decode_errors: saturate_u8(self.rx.decode_errors + self.rx.counter_errors),
+            bus_down_events: saturate_u8(self.rx.bus_down_events),
+        };
+        self.encode_diag(&Message::DaemonDiag(diag))
+    }
+
+    /// DaemonErrorCounts: the CAN error frames per class, saturating.
+    fn error_counts_frame(&self) -> Option<Frame> {
+        let e = &self.rx.error_frames;
+        let counts = DaemonErrorCounts {
+            bus_off: saturate_u8(e.bus_off),
+            error_passive: saturate_u8(e.error_passive),
+            warning: saturate_u8(e.warning),
+            protocol: saturate_u8(e.protocol),
+            ack: saturate_u8(e.ack),
+            lost_arbitration: saturate_u8(e.lost_arbitration),
+            overflow: saturate_u8(e.overflow),
+            restarted: saturate_u8(e.restarted),
+        };
+        self.encode_diag(&Message::DaemonErrorCounts(counts))
+    }
+
+    /// Warns once per episode when a rate fault's bucket still holds the fault although its
+    /// events have stopped, with the time until it clears (it is in DaemonDiag as well).
+    fn log_held_past_cause(&mut self, sup: &SupervisorOutput) {
+        let b = &sup.rate_buckets;
+        let buckets = [
+            (supervisor_fault::Fault::DecodeErrorRate, b.decode_errors),
+            (supervisor_fault::Fault::BusErrorRate, b.bus_errors),
+            (supervisor_fault::Fault::CycleOverrun, b.overruns),
+        ];
+        for ((fault, state), logged) in buckets
+            .into_iter()
+            .zip(self.held_past_cause_logged.iter_mut())
+        {
+            if state.held_past_cause && !*logged {
+                tracing::warn!(
+                    fault = fault.name(),
+                    clears_in_s = format_args!("{:.1}", state.clear_in_s),
+                    bucket_level = format_args!("{:.1}", state.level),
+                    "the cause has ended but the rate limit still holds the fault"
+                );
+                *logged = true;
+            } else if !state.holding {
+                *logged = false;
+            }
+        }
     }
 
     fn encode_diag(&self, message: &Message) -> Option<Frame> {
@@ -732,6 +829,32 @@ fn measurement_is_finite(m: &Measurement) -> bool {
         && m.cylinder_length_m.iter().all(|z| z.is_finite())
 }
 
+/// A count on an 8-bit saturating signal.
+fn saturate_u8(n: u64) -> u8 {
+    u8::try_from(n).unwrap_or(u8::MAX)
+}
+
+/// A non-negative value clamped into its signal's range (NaN → 0, +inf → max).
+fn saturate(value: f64, sig: &can::spec::SignalSpec) -> f64 {
+    if value.is_nan() {
+        0.0
+    } else {
+        value.clamp(sig.min.max(0.0), sig.max)
+    }
+}
+
+fn feed_withheld_reason(reason: Option<crate::core::FeedWithheld>) -> can::FeedWithheldReason {
+    use crate::core::FeedWithheld as W;
+    match reason {
+        None => can::FeedWithheldReason::None,
+        Some(W::NotAligned) => can::FeedWithheldReason::NotAligned,
+        Some(W::Settling) => can::FeedWithheldReason::Settling,
+        Some(W::Reach) => can::FeedWithheldReason::Reach,
+        Some(W::InvalidCommand) => can::FeedWithheldReason::InvalidCommand,
+        Some(W::StrokeComplete) => can::FeedWithheldReason::StrokeComplete,
+    }
+}
+
 fn clamp_finite(value: f64, limit: f64) -> f64 {
     if value.is_finite() {
         value.clamp(-limit, limit)
@@ -784,6 +907,22 @@ fn reach_status(reach: &Reachability) -> ReachStatus {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn feed_withheld_reasons_keep_their_codes_on_the_bus() {
+        use crate::core::FeedWithheld as W;
+        assert_eq!(feed_withheld_reason(None).raw(), 0);
+        for w in [
+            W::NotAligned,
+            W::Settling,
+            W::Reach,
+            W::InvalidCommand,
+            W::StrokeComplete,
+        ] {
+            let bus = feed_withheld_reason(Some(w));
+            assert_eq!(bus.raw(), w.code(), "{}", w.name());
+        }
+    }
 
     #[test]
     fn diagnostic_cadences_follow_the_cycle_period() {

@@ -13,8 +13,9 @@ use super::messages as dbc;
 use super::scale::{check_raw, decode_physical, int_to_raw, to_raw};
 use super::spec::{self, MessageSpec, SignalSpec};
 use super::values::{
-    Button, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps,
-    DriverState, FaultKind, FaultTarget, FigureOfMerit, Inclination, JOYSTICK_NEUTRAL_TOLERANCE,
+    Button, CanControllerState, Cylinder, DaemonDiag, DaemonErrorCounts, DaemonMode,
+    DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps, DriverState, FaultKind,
+    FaultTarget, FeedWithheldReason, FigureOfMerit, Inclination, JOYSTICK_NEUTRAL_TOLERANCE,
     JoystickState, LampStatus, Link, ReachStatus, ReasonCode, SimFaultCmd, SimSync, Stroke,
     StrokeStatus, ValveCommand, ValveStatus,
 };
@@ -38,6 +39,10 @@ pub enum Message {
     DaemonTracking(DaemonTracking),
     /// Daemon setpoints (diagnostics).
     DaemonSetpoints(DaemonSetpoints),
+    /// Daemon bus diagnostics.
+    DaemonDiag(DaemonDiag),
+    /// Daemon CAN error-frame counts.
+    DaemonErrorCounts(DaemonErrorCounts),
     /// Daemon DM1.
     Dm1(Dm1),
     /// Lock-step simulation clock (bench only).
@@ -58,6 +63,8 @@ impl Message {
             Message::DaemonStatus(_) => &spec::daemon_status::MESSAGE,
             Message::DaemonTracking(_) => &spec::daemon_tracking::MESSAGE,
             Message::DaemonSetpoints(_) => &spec::daemon_setpoints::MESSAGE,
+            Message::DaemonDiag(_) => &spec::daemon_diag::MESSAGE,
+            Message::DaemonErrorCounts(_) => &spec::daemon_error_counts::MESSAGE,
             Message::Dm1(_) => &spec::dm1::MESSAGE,
             Message::SimSync(_) => &spec::sim_sync::MESSAGE,
             Message::SimFaultCmd(_) => &spec::sim_fault_cmd::MESSAGE,
@@ -79,6 +86,8 @@ impl Message {
             | Message::DaemonStatus(_)
             | Message::DaemonTracking(_)
             | Message::DaemonSetpoints(_)
+            | Message::DaemonDiag(_)
+            | Message::DaemonErrorCounts(_)
             | Message::Dm1(_) => addrs.daemon,
             Message::SimSync(_) => addrs.sim_clock,
             Message::SimFaultCmd(_) => addrs.service_tool,
@@ -625,6 +634,94 @@ fn decode_daemon_setpoints(payload: &[u8]) -> Result<DaemonSetpoints, DecodeErro
     })
 }
 
+fn encode_daemon_diag(v: &DaemonDiag) -> Result<[u8; 8], EncodeError> {
+    use spec::daemon_diag as s;
+    let mut m: dbc::DaemonDiag = blank(&s::MESSAGE)?;
+    m.set_can_state_raw_val(int(&s::CAN_STATE, v.can_state.raw())?);
+    m.set_link_up_raw_val(u8::from(v.link_up));
+    let (tx, rx) = v.error_counters.unwrap_or((0, 0));
+    m.set_error_counters_valid_raw_val(u8::from(v.error_counters.is_some()));
+    m.set_tx_error_counter_raw_val(tx);
+    m.set_rx_error_counter_raw_val(rx);
+    m.set_decode_rate_held_past_cause_raw_val(u8::from(v.decode_rate_held_past_cause));
+    m.set_bus_error_rate_held_past_cause_raw_val(u8::from(v.bus_error_rate_held_past_cause));
+    m.set_overrun_rate_held_past_cause_raw_val(u8::from(v.overrun_rate_held_past_cause));
+    m.set_feed_withheld_reason_raw_val(int(&s::FEED_WITHHELD_REASON, v.feed_withheld.raw())?);
+    m.set_message_counter_raw_val(int(&s::MESSAGE_COUNTER, v.counter)?);
+    m.set_decode_bucket_level_raw_val(phys(&s::DECODE_BUCKET_LEVEL, v.decode_bucket_level)?);
+    m.set_rate_fault_clear_time_raw_val(phys(&s::RATE_FAULT_CLEAR_TIME, v.rate_fault_clear_s)?);
+    m.set_decode_errors_raw_val(v.decode_errors);
+    m.set_bus_down_events_raw_val(v.bus_down_events);
+    Ok(*m.raw())
+}
+
+fn decode_daemon_diag(payload: &[u8]) -> Result<DaemonDiag, DecodeError> {
+    use spec::daemon_diag as s;
+    let m: dbc::DaemonDiag = generated(&s::MESSAGE, payload)?;
+    let counters_valid = dbit(&s::ERROR_COUNTERS_VALID, m.error_counters_valid_raw_val())?;
+    Ok(DaemonDiag {
+        can_state: denum(
+            &s::CAN_STATE,
+            m.can_state_raw_val(),
+            CanControllerState::from_raw,
+        )?,
+        link_up: dbit(&s::LINK_UP, m.link_up_raw_val())?,
+        error_counters: counters_valid
+            .then(|| (m.tx_error_counter_raw_val(), m.rx_error_counter_raw_val())),
+        decode_rate_held_past_cause: dbit(
+            &s::DECODE_RATE_HELD_PAST_CAUSE,
+            m.decode_rate_held_past_cause_raw_val(),
+        )?,
+        bus_error_rate_held_past_cause: dbit(
+            &s::BUS_ERROR_RATE_HELD_PAST_CAUSE,
+            m.bus_error_rate_held_past_cause_raw_val(),
+        )?,
+        overrun_rate_held_past_cause: dbit(
+            &s::OVERRUN_RATE_HELD_PAST_CAUSE,
+            m.overrun_rate_held_past_cause_raw_val(),
+        )?,
+        feed_withheld: denum(
+            &s::FEED_WITHHELD_REASON,
+            m.feed_withheld_reason_raw_val(),
+            FeedWithheldReason::from_raw,
+        )?,
+        counter: dint(&s::MESSAGE_COUNTER, m.message_counter_raw_val())?,
+        decode_bucket_level: dphys(&s::DECODE_BUCKET_LEVEL, m.decode_bucket_level_raw_val())?,
+        rate_fault_clear_s: dphys(&s::RATE_FAULT_CLEAR_TIME, m.rate_fault_clear_time_raw_val())?,
+        decode_errors: m.decode_errors_raw_val(),
+        bus_down_events: m.bus_down_events_raw_val(),
+    })
+}
+
+fn encode_daemon_error_counts(v: &DaemonErrorCounts) -> Result<[u8; 8], EncodeError> {
+    use spec::daemon_error_counts as s;
+    let mut m: dbc::DaemonErrorCounts = blank(&s::MESSAGE)?;
+    m.set_bus_off_count_raw_val(v.bus_off);
+    m.set_error_passive_count_raw_val(v.error_passive);
+    m.set_warning_count_raw_val(v.warning);
+    m.set_protocol_count_raw_val(v.protocol);
+    m.set_ack_count_raw_val(v.ack);
+    m.set_lost_arbitration_count_raw_val(v.lost_arbitration);
+    m.set_overflow_count_raw_val(v.overflow);
+    m.set_restarted_count_raw_val(v.restarted);
+    Ok(*m.raw())
+}
+
+fn decode_daemon_error_counts(payload: &[u8]) -> Result<DaemonErrorCounts, DecodeError> {
+    use spec::daemon_error_counts as s;
+    let m: dbc::DaemonErrorCounts = generated(&s::MESSAGE, payload)?;
+    Ok(DaemonErrorCounts {
+        bus_off: m.bus_off_count_raw_val(),
+        error_passive: m.error_passive_count_raw_val(),
+        warning: m.warning_count_raw_val(),
+        protocol: m.protocol_count_raw_val(),
+        ack: m.ack_count_raw_val(),
+        lost_arbitration: m.lost_arbitration_count_raw_val(),
+        overflow: m.overflow_count_raw_val(),
+        restarted: m.restarted_count_raw_val(),
+    })
+}
+
 /// Bits of the SPN carried in `Dtc1SpnLow`; the rest go into `Dtc1SpnHigh`.
 const SPN_LOW_BITS: u32 = spec::dm1::DTC1_SPN_LOW.bits;
 /// Largest SPN the two fields can carry (19 bits).
@@ -763,6 +860,8 @@ pub fn encode(msg: &Message, addrs: &Addresses) -> Result<Frame, EncodeError> {
         Message::DaemonStatus(v) => encode_daemon_status(v)?,
         Message::DaemonTracking(v) => encode_daemon_tracking(v)?,
         Message::DaemonSetpoints(v) => encode_daemon_setpoints(v)?,
+        Message::DaemonDiag(v) => encode_daemon_diag(v)?,
+        Message::DaemonErrorCounts(v) => encode_daemon_error_counts(v)?,
         Message::Dm1(v) => encode_dm1(v)?,
         Message::SimSync(v) => encode_sim_sync(v)?,
         Message::SimFaultCmd(v) => encode_sim_fault_cmd(v)?,
@@ -781,6 +880,8 @@ enum Kind {
     DaemonStatus,
     DaemonTracking,
     DaemonSetpoints,
+    DaemonDiag,
+    DaemonErrorCounts,
     Dm1,
     SimSync,
     SimFaultCmd,
@@ -797,6 +898,8 @@ impl Kind {
             Kind::DaemonStatus => &spec::daemon_status::MESSAGE,
             Kind::DaemonTracking => &spec::daemon_tracking::MESSAGE,
             Kind::DaemonSetpoints => &spec::daemon_setpoints::MESSAGE,
+            Kind::DaemonDiag => &spec::daemon_diag::MESSAGE,
+            Kind::DaemonErrorCounts => &spec::daemon_error_counts::MESSAGE,
             Kind::Dm1 => &spec::dm1::MESSAGE,
             Kind::SimSync => &spec::sim_sync::MESSAGE,
             Kind::SimFaultCmd => &spec::sim_fault_cmd::MESSAGE,
@@ -809,7 +912,7 @@ fn classify(id: u32, addrs: &Addresses) -> Result<Kind, DecodeError> {
     let pgn = j1939::pgn(id);
     let sa = j1939::source_address(id);
     // Every (message, configured sender); the SSI2 and stroke PGNs appear three times.
-    let senders: [(Kind, u8); 15] = [
+    let senders: [(Kind, u8); 17] = [
         (Kind::Incl(Link::Boom), addrs.boom_incl),
         (Kind::Incl(Link::Arm), addrs.arm_incl),
         (Kind::Incl(Link::Piler), addrs.piler_incl),
@@ -822,6 +925,8 @@ fn classify(id: u32, addrs: &Addresses) -> Result<Kind, DecodeError> {
         (Kind::DaemonStatus, addrs.daemon),
         (Kind::DaemonTracking, addrs.daemon),
         (Kind::DaemonSetpoints, addrs.daemon),
+        (Kind::DaemonDiag, addrs.daemon),
+        (Kind::DaemonErrorCounts, addrs.daemon),
         (Kind::Dm1, addrs.daemon),
         (Kind::SimSync, addrs.sim_clock),
         (Kind::SimFaultCmd, addrs.service_tool),
@@ -889,6 +994,8 @@ pub fn decode(frame: &Frame, addrs: &Addresses) -> Result<Message, DecodeError> 
         Kind::DaemonStatus => Message::DaemonStatus(decode_daemon_status(payload)?),
         Kind::DaemonTracking => Message::DaemonTracking(decode_daemon_tracking(payload)?),
         Kind::DaemonSetpoints => Message::DaemonSetpoints(decode_daemon_setpoints(payload)?),
+        Kind::DaemonDiag => Message::DaemonDiag(decode_daemon_diag(payload)?),
+        Kind::DaemonErrorCounts => Message::DaemonErrorCounts(decode_daemon_error_counts(payload)?),
         Kind::Dm1 => Message::Dm1(decode_dm1(payload)?),
         Kind::SimSync => Message::SimSync(decode_sim_sync(payload)?),
         Kind::SimFaultCmd => Message::SimFaultCmd(decode_sim_fault_cmd(payload)?),

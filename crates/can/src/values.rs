@@ -367,6 +367,89 @@ pub struct DaemonStatus {
     pub valves_enabled: bool,
 }
 
+raw_enum! {
+    /// The CAN controller's fault-confinement state as DaemonDiag reports it.
+    CanControllerState {
+        /// Error-active: normal operation.
+        ErrorActive = 0,
+        /// An error counter reached the warning level (96).
+        Warning = 1,
+        /// An error counter reached error-passive (128).
+        ErrorPassive = 2,
+        /// Bus-off: the controller has left the bus.
+        BusOff = 3,
+    }
+}
+
+raw_enum! {
+    /// Why Feed does not apply the operator's feed command (the controller's
+    /// `FeedWithheld`, 0 = not withheld).
+    FeedWithheldReason {
+        /// The feed is not withheld.
+        None = 0,
+        /// θ has not (or no longer) counted as aligned.
+        NotAligned = 1,
+        /// Aligned, but a stopped stroke restarts only within the alignment tolerance.
+        Settling = 2,
+        /// The next step would enter a blocking reachability finding.
+        Reach = 3,
+        /// The feed rate command is not finite.
+        InvalidCommand = 4,
+        /// The stroke has reached its configured length.
+        StrokeComplete = 5,
+    }
+}
+
+/// The daemon's bus diagnostics (DaemonDiag).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DaemonDiag {
+    /// CAN controller state.
+    pub can_state: CanControllerState,
+    /// The CAN interface is up.
+    pub link_up: bool,
+    /// The controller's TX and RX error counters, when the kernel has reported them.
+    pub error_counters: Option<(u8, u8)>,
+    /// `decode_error_rate` held by its bucket after decode errors stopped.
+    pub decode_rate_held_past_cause: bool,
+    /// `bus_error_rate` held by its bucket after error frames stopped.
+    pub bus_error_rate_held_past_cause: bool,
+    /// `cycle_overrun` held by its bucket after overruns stopped.
+    pub overrun_rate_held_past_cause: bool,
+    /// Why the feed is withheld.
+    pub feed_withheld: FeedWithheldReason,
+    /// 4-bit rolling counter.
+    pub counter: u8,
+    /// Decode-error bucket level, events (0..127.5, 0.5 steps).
+    pub decode_bucket_level: f64,
+    /// Seconds until the last held rate fault is let go (0..127.5, 0.5 s steps).
+    pub rate_fault_clear_s: f64,
+    /// Decode and counter errors since start (saturating).
+    pub decode_errors: u8,
+    /// Link-down events since start (saturating).
+    pub bus_down_events: u8,
+}
+
+/// CAN error frames per class since start, each saturating at 255 (DaemonErrorCounts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DaemonErrorCounts {
+    /// Bus-off reports.
+    pub bus_off: u8,
+    /// Error-passive reports.
+    pub error_passive: u8,
+    /// Warning-level reports.
+    pub warning: u8,
+    /// Protocol violations and bus errors.
+    pub protocol: u8,
+    /// Missing acknowledgements.
+    pub ack: u8,
+    /// Lost arbitrations.
+    pub lost_arbitration: u8,
+    /// Controller RX/TX overflows.
+    pub overflow: u8,
+    /// Controller restarts.
+    pub restarted: u8,
+}
+
 /// The daemon's tracking errors (diagnostics).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DaemonTracking {
@@ -498,6 +581,11 @@ mod tests {
         assert_matches_table(&spec::valve_status::REASON_CODE, &pairs!(ReasonCode));
         assert_matches_table(&spec::daemon_status::MODE, &pairs!(DaemonMode));
         assert_matches_table(&spec::daemon_status::REACH_STATUS, &pairs!(ReachStatus));
+        assert_matches_table(&spec::daemon_diag::CAN_STATE, &pairs!(CanControllerState));
+        assert_matches_table(
+            &spec::daemon_diag::FEED_WITHHELD_REASON,
+            &pairs!(FeedWithheldReason),
+        );
         for sig in [
             spec::dm1::PROTECT_LAMP_STATUS,
             spec::dm1::AMBER_WARNING_LAMP_STATUS,

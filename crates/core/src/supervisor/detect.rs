@@ -3,7 +3,7 @@
 
 use crate::fault::Fault;
 
-use super::io::StrokeInput;
+use super::io::{BucketState, StrokeInput};
 
 /// (timeout, error) faults of the inclinometers in joint order.
 pub(super) const INCLINOMETER_FAULTS: [(Fault, Fault); 3] = [
@@ -74,6 +74,10 @@ impl Debounce {
 pub(super) struct LeakyBucket {
     level: f64,
     last_total: u64,
+    /// Seconds since the last new event (0 in the cycle of an event).
+    since_event_s: f64,
+    /// The last update's result, for [`LeakyBucket::state`].
+    state: BucketState,
 }
 
 impl LeakyBucket {
@@ -83,7 +87,41 @@ impl LeakyBucket {
         self.last_total = total;
         // u64 → f64 rounds above 2^53 events; irrelevant for a rate check.
         self.level = (self.level - rate_per_s * dt_s).max(0.0) + new as f64;
-        self.level > burst
+        self.since_event_s = if new > 0 {
+            0.0
+        } else {
+            self.since_event_s + dt_s
+        };
+        let holding = self.level > burst;
+        let clear_in_s = if !holding {
+            0.0
+        } else if rate_per_s > 0.0 {
+            (self.level - burst) / rate_per_s
+        } else {
+            f64::INFINITY
+        };
+        self.state = BucketState {
+            level: self.level,
+            holding,
+            clear_in_s,
+            held_past_cause: holding && self.since_event_s >= cause_quiet_s(rate_per_s),
+        };
+        holding
+    }
+
+    pub(super) const fn state(&self) -> BucketState {
+        self.state
+    }
+}
+
+/// How long a rate fault's events must have stopped before its cause counts as ended: twice
+/// the gap the sustained rate allows between two events, at least 1 s.
+#[must_use]
+pub fn cause_quiet_s(rate_per_s: f64) -> f64 {
+    if rate_per_s > 0.0 {
+        (2.0 / rate_per_s).max(1.0)
+    } else {
+        1.0
     }
 }
 
@@ -229,6 +267,32 @@ mod tests {
         // A counter reset adds nothing.
         assert!(!b.update(0, 0.0, 2.0, 4.0));
         assert!(b.level.abs() < 1e-12);
+    }
+
+    #[test]
+    fn leaky_bucket_says_when_it_holds_past_its_cause() {
+        // Rate 5/s, burst 10: 30 events at once hold the fault for (30 − 10)/5 = 4 s.
+        let mut b = LeakyBucket::default();
+        assert!(b.update(30, 0.0, 5.0, 10.0));
+        let s = b.state();
+        assert!(s.holding && !s.held_past_cause);
+        assert!((s.clear_in_s - 4.0).abs() < 1e-9);
+        // Quiet for less than cause_quiet_s(5) = 1 s: not yet "past the cause".
+        for _ in 0..9 {
+            b.update(30, 0.1, 5.0, 10.0);
+        }
+        assert!(!b.state().held_past_cause);
+        b.update(30, 0.2, 5.0, 10.0);
+        let s = b.state();
+        assert!(s.holding && s.held_past_cause, "{s:?}");
+        assert!((s.clear_in_s - 2.9).abs() < 1e-6, "{s:?}");
+        // A new event: the cause is back.
+        b.update(31, 0.1, 5.0, 10.0);
+        assert!(!b.state().held_past_cause);
+        // Drained: neither holding nor held.
+        b.update(31, 10.0, 5.0, 10.0);
+        assert!(b.state().clear_in_s.abs() < 1e-12);
+        assert!(!b.state().holding && !b.state().held_past_cause);
     }
 
     #[test]

@@ -313,4 +313,43 @@ pub struct SupervisorOutput {
     pub faults_raised: FaultSet,
     /// Faults that stopped being active this cycle.
     pub faults_cleared: FaultSet,
+    /// The leaky buckets of the rate faults, for diagnostics (DaemonDiag, the log).
+    pub rate_buckets: RateBuckets,
+}
+
+/// The state of one rate fault's leaky bucket after this cycle's update.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BucketState {
+    /// Level, events (drains at the configured rate).
+    pub level: f64,
+    /// The level exceeds the burst: the bucket holds its fault.
+    pub holding: bool,
+    /// Seconds until the level drains to the burst and the bucket lets its fault go, if no
+    /// new event arrives (0 when not holding; infinite with a zero drain rate).
+    pub clear_in_s: f64,
+    /// The bucket holds its fault although its events have stopped (none for
+    /// [`super::detect::cause_quiet_s`]): the recovery outlasts the cause.
+    pub held_past_cause: bool,
+}
+
+/// The three rate faults' buckets.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RateBuckets {
+    /// `decode_error_rate`.
+    pub decode_errors: BucketState,
+    /// `bus_error_rate`.
+    pub bus_errors: BucketState,
+    /// `cycle_overrun`.
+    pub overruns: BucketState,
+}
+
+impl RateBuckets {
+    /// Seconds until the last holding bucket lets its fault go (0 when none holds).
+    #[must_use]
+    pub fn clear_in_s(&self) -> f64 {
+        [self.decode_errors, self.bus_errors, self.overruns]
+            .iter()
+            .map(|b| b.clear_in_s)
+            .fold(0.0, f64::max)
+    }
 }

@@ -354,6 +354,11 @@ impl Supervisor {
             mode_change,
             faults_raised: raised,
             faults_cleared: cleared,
+            rate_buckets: RateBuckets {
+                decode_errors: self.decode_errors.state(),
+                bus_errors: self.bus_errors.state(),
+                overruns: self.overruns.state(),
+            },
         }
     }
 }

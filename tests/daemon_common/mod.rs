@@ -1,0 +1,217 @@
+//! A scripted machine (sensor frames of a fixed posture) around the sans-I/O daemon node,
+//! shared by the daemon-level tests (the same rig as `daemon_cycle.rs`).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic,
+    dead_code
+)]
+
+use sheetpiler::can::{
+    self, Addresses, Button, Cylinder, DriverState, FigureOfMerit, Frame, Inclination,
+    JoystickState, Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand, ValveStatus,
+};
+use sheetpiler::core::{Controller, Joint};
+use sheetpiler::daemon::config::DaemonConfig;
+use sheetpiler::daemon::node::{CycleReport, DaemonNode};
+
+pub const PERIOD_US: u64 = 10_000;
+
+/// The sensors of a machine standing still in one posture, as frames.
+pub struct Machine {
+    pub addrs: Addresses,
+    pub phi_deg: [f64; 3],
+    pub lengths_m: [f64; 3],
+    pub retracted_m: [f64; 3],
+    pub counters: [u8; 4],
+    pub joystick: JoystickState,
+    pub silent: Option<usize>,
+    pub valve_state: DriverState,
+    /// Figure of merit each inclinometer reports.
+    pub incl_fom: [FigureOfMerit; 3],
+    /// Status each stroke sensor reports.
+    pub stroke_status: [StrokeStatus; 3],
+    /// Added to each inclinometer's absolute pitch, degrees.
+    pub incl_bias_deg: [f64; 3],
+    /// Added to each stroke sensor's position, mm.
+    pub stroke_bias_mm: [f64; 3],
+}
+
+impl Machine {
+    pub fn new(config: &DaemonConfig) -> Self {
+        let controller = Controller::new(config.controller.clone()).unwrap();
+        // Boom 35°, arm −100°, piler 1° off vertical: alignment has work to do.
+        let phi_deg: [f64; 3] = [35.0, -100.0, 66.0];
+        let lengths_m = [Joint::Boom, Joint::Arm, Joint::Tilt].map(|j| {
+            controller
+                .joint(j)
+                .length_m(phi_deg[j.index()].to_radians())
+                .unwrap()
+        });
+        let j = &config.controller.joints;
+        Self {
+            addrs: config.addresses,
+            phi_deg,
+            lengths_m,
+            retracted_m: [
+                j.boom.cylinder.retracted_m,
+                j.arm.cylinder.retracted_m,
+                j.tilt.cylinder.retracted_m,
+            ],
+            counters: [0; 4],
+            joystick: JoystickState {
+                feed_axis: 0.0,
+                boom_axis: 0.0,
+                feed_neutral: true,
+                boom_neutral: true,
+                enable: Button::Released,
+            },
+            silent: None,
+            valve_state: DriverState::Active,
+            incl_fom: [FigureOfMerit::FullyFunctional; 3],
+            stroke_status: [StrokeStatus::Ok; 3],
+            incl_bias_deg: [0.0; 3],
+            stroke_bias_mm: [0.0; 3],
+        }
+    }
+
+    /// Puts the machine in another posture (joint angles, degrees), sensors consistent.
+    pub fn pose(&mut self, config: &DaemonConfig, phi_deg: [f64; 3]) {
+        let controller = Controller::new(config.controller.clone()).unwrap();
+        self.phi_deg = phi_deg;
+        self.lengths_m = [Joint::Boom, Joint::Arm, Joint::Tilt].map(|j| {
+            controller
+                .joint(j)
+                .length_m(phi_deg[j.index()].to_radians())
+                .unwrap()
+        });
+    }
+
+    /// The frames of one 10 ms period; index 0..=7 = boom/arm/piler incl, boom/arm/tilt
+    /// stroke, joystick, valve status (`silent` suppresses one of them).
+    pub fn frames(&mut self) -> Vec<Frame> {
+        let abs = [
+            self.phi_deg[0],
+            self.phi_deg[0] + self.phi_deg[1],
+            self.phi_deg.iter().sum::<f64>(),
+        ];
+        let mut messages = Vec::new();
+        for (i, link) in Link::ALL.into_iter().enumerate() {
+            messages.push(Message::Inclination(
+                link,
+                Inclination {
+                    pitch_deg: abs[i] + self.incl_bias_deg[i],
+                    roll_deg: 0.0,
+                    pitch_compensation: 1,
+                    pitch_fom: self.incl_fom[i],
+                    roll_fom: FigureOfMerit::FullyFunctional,
+                    latency_ms: 1.0,
+                },
+            ));
+        }
+        for (i, cylinder) in [Cylinder::Boom, Cylinder::Arm, Cylinder::Tilt]
+            .into_iter()
+            .enumerate()
+        {
+            self.counters[i] = (self.counters[i] + 1) % 16;
+            messages.push(Message::Stroke(
+                cylinder,
+                Stroke {
+                    position_mm: (self.lengths_m[i] - self.retracted_m[i]) * 1000.0
+                        + self.stroke_bias_mm[i],
+                    speed_mm_per_s: 0.0,
+                    status: self.stroke_status[i],
+                    error_code: 0,
+                    counter: self.counters[i],
+                },
+            ));
+        }
+        messages.push(Message::Joystick(self.joystick));
+        self.counters[3] = (self.counters[3] + 1) % 16;
+        messages.push(Message::ValveStatus(ValveStatus {
+            measured_ma: [0.0; 3],
+            state: self.valve_state,
+            reason: ReasonCode::None,
+            counter: self.counters[3],
+        }));
+        messages
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| Some(*i) != self.silent)
+            .map(|(_, m)| can::encode(m, &self.addrs).unwrap())
+            .collect()
+    }
+}
+
+pub struct Rig {
+    pub node: DaemonNode,
+    pub machine: Machine,
+    pub now_us: u64,
+    /// Cycle overruns the runtime would report (the node faults on their rate).
+    pub overruns_total: u64,
+}
+
+impl Rig {
+    pub fn new() -> Self {
+        Self::with_config(DaemonConfig::embedded_default().unwrap())
+    }
+
+    pub fn with_config(config: DaemonConfig) -> Self {
+        let machine = Machine::new(&config);
+        Self {
+            node: DaemonNode::new(config).unwrap(),
+            machine,
+            now_us: 0,
+            overruns_total: 0,
+        }
+    }
+
+    /// One period: the machine's frames arrive, then the cycle runs.
+    pub fn step(&mut self) -> CycleReport {
+        self.now_us += PERIOD_US;
+        for frame in self.machine.frames() {
+            self.node.on_frame(&frame, self.now_us);
+        }
+        self.node.cycle(self.now_us, self.overruns_total)
+    }
+
+    pub fn steps(&mut self, n: usize) -> CycleReport {
+        let mut last = self.step();
+        for _ in 1..n {
+            last = self.step();
+        }
+        last
+    }
+
+    /// Engages: released and neutral for a while, then enable pressed; returns the first
+    /// cycle that drives the valves.
+    pub fn engage(&mut self) -> CycleReport {
+        self.steps(20);
+        self.machine.joystick.enable = Button::Pressed;
+        for _ in 0..10 {
+            let r = self.step();
+            if r.supervisor.valves_enabled {
+                return r;
+            }
+        }
+        panic!("no engagement");
+    }
+}
+
+pub fn valve_command(report: &CycleReport) -> ValveCommand {
+    let cmd_id = can::spec::valve_cmd::MESSAGE.id;
+    let frame = report
+        .frames
+        .iter()
+        .find(|f| f.id == cmd_id)
+        .expect("every cycle writes a valve command");
+    match can::decode(frame, &Addresses::default()).unwrap() {
+        Message::ValveCommand(cmd) => cmd,
+        other => panic!("{other:?}"),
+    }
+}
+
+pub fn is_zero(cmd: &ValveCommand) -> bool {
+    cmd.current_ma == [0.0; 3] && cmd.enabled == [false; 3]
+}
