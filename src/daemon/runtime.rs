@@ -1,8 +1,12 @@
 //! The daemon's asynchronous shell around [`DaemonNode`]: it owns the bus, the cycle clock,
 //! the signals and systemd; the node owns every decision.
 //!
-//! One task runs the loop `select { frame | cycle tick | shutdown }`. Frames are handed to the
-//! node as they arrive (it keeps the latest value of each sensor with its arrival time); on a
+//! One task runs the loop `select { shutdown | frame | cycle tick }`. Frames are handed to the
+//! node as they arrive (it keeps the latest value of each sensor with its receive time: the
+//! kernel's timestamp mapped onto the monotonic clock, see [`crate::bus::Stamped`], never the
+//! time the loop got round to reading it). Frames already received are read before a due
+//! tick (at most [`MAX_FRAMES_BEFORE_TICK`] in a row, so a babbling node cannot starve the
+//! cycle), so a cycle never judges a sensor by a table older than the socket's queue; on a
 //! tick (a 10 ms timer on the machine, or the plant's SimSync frame in lock-step simulation)
 //! the node runs read → supervise → compute and returns the frames to write. The loop is on a
 //! current-thread runtime in a thread of its own, so nothing else competes with it.
@@ -17,6 +21,10 @@ use super::config::CycleTrigger;
 use super::node::{DaemonNode, FrameEvent};
 use super::service::Notifier;
 use crate::bus::{Bus, BusError, Received};
+
+/// Frames read in a row before a due timer tick gets its turn: the queue of a healthy bus
+/// holds a few periods' frames (9 per period), a flood is cut off here.
+pub const MAX_FRAMES_BEFORE_TICK: usize = 64;
 
 /// Why the loop ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -79,6 +87,7 @@ pub async fn run<B: Bus>(
     let mut shutdown = pin!(shutdown);
     let period_us = u64::try_from(period.as_micros()).unwrap_or(u64::MAX);
     let mut sim_now_us: Option<u64> = None;
+    let mut frames_in_a_row = 0usize;
     let mut ready_sent = false;
     let mut last_status = String::new();
     let mut pile_log = super::pilelog::PileLog::start(node.config());
@@ -86,39 +95,49 @@ pub async fn run<B: Bus>(
         let tick = tokio::select! {
             biased;
             () = &mut shutdown => break StopReason::Shutdown,
+            received = bus.recv_stamped(),
+                if trigger == CycleTrigger::SimSync || frames_in_a_row < MAX_FRAMES_BEFORE_TICK =>
+            {
+                frames_in_a_row += 1;
+                match received {
+                    Ok(stamped) => match stamped.received {
+                        Received::Error(error) => {
+                            node.on_error_frame(&error);
+                            None
+                        }
+                        Received::Frame(frame) => {
+                            // In lock-step the clock is the plant's: a frame belongs to the cycle
+                            // the next SimSync closes, one period after the last one.
+                            let stamp_us = match trigger {
+                                CycleTrigger::Timer => micros_since(start, stamped.at),
+                                CycleTrigger::SimSync => sim_now_us.map_or(0, |t| t + period_us),
+                            };
+                            match node.on_frame(&frame, stamp_us) {
+                                FrameEvent::SimSync { sim_time_us }
+                                    if trigger == CycleTrigger::SimSync =>
+                                {
+                                    sim_now_us = Some(sim_time_us);
+                                    Some((Instant::now(), Duration::ZERO))
+                                }
+                                _ => None,
+                            }
+                        }
+                    },
+                    Err(BusError::Closed) => break StopReason::BusClosed,
+                    Err(error) => {
+                        stats.bus_errors += 1;
+                        node.on_bus_error(&error);
+                        // The link is down: keep cycling (the supervisor holds) and retry later.
+                        tokio::time::sleep(period).await;
+                        None
+                    }
+                }
+            }
             scheduled = interval.tick(), if trigger == CycleTrigger::Timer => {
+                frames_in_a_row = 0;
                 let now = Instant::now();
                 Some((now, now.saturating_duration_since(scheduled)))
             }
-            received = bus.recv_any() => match received {
-                Ok(Received::Error(error)) => {
-                    node.on_error_frame(&error);
-                    None
-                }
-                Ok(Received::Frame(frame)) => {
-                    // In lock-step the clock is the plant's: a frame belongs to the cycle the
-                    // next SimSync closes, one period after the last one.
-                    let stamp_us = match trigger {
-                        CycleTrigger::Timer => micros_since(start, Instant::now()),
-                        CycleTrigger::SimSync => sim_now_us.map_or(0, |t| t + period_us),
-                    };
-                    match node.on_frame(&frame, stamp_us) {
-                        FrameEvent::SimSync { sim_time_us } if trigger == CycleTrigger::SimSync => {
-                            sim_now_us = Some(sim_time_us);
-                            Some((Instant::now(), Duration::ZERO))
-                        }
-                        _ => None,
-                    }
-                }
-                Err(BusError::Closed) => break StopReason::BusClosed,
-                Err(error) => {
-                    stats.bus_errors += 1;
-                    node.on_bus_error(&error);
-                    // The link is down: keep cycling (the supervisor holds) and retry later.
-                    tokio::time::sleep(period).await;
-                    None
-                }
-            },
         };
         let Some(now) = tick else { continue };
 

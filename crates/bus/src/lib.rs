@@ -6,6 +6,10 @@
 //! tests prove about the cycle holds on the real bus. Besides data frames a bus delivers
 //! the controller's error frames ([`error_frame`], the kernel's layout) as
 //! [`Received::Error`], so bus-off and error-passive reach the daemon on both adapters.
+//!
+//! Every item comes with the time it reached the host ([`Stamped::at`], on tokio's monotonic
+//! clock): the kernel's receive timestamp on SocketCAN, the send time on the in-memory bus.
+//! The daemon judges freshness and rates by it, not by when it got round to reading.
 
 pub mod error_frame;
 pub mod memory;
@@ -68,14 +72,28 @@ pub enum Received {
     Error(ErrorFrame),
 }
 
+/// A received item with the time it reached this host, on tokio's monotonic clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stamped {
+    /// The data frame or error frame.
+    pub received: Received,
+    /// When it was received: the kernel's receive timestamp mapped onto the monotonic clock
+    /// (SocketCAN), or the send time (in-memory bus). Never later than the read.
+    pub at: tokio::time::Instant,
+}
+
 /// A CAN bus endpoint: receive any frame that passes the endpoint's filter, send frames.
 ///
 /// Implementations keep their own receive queue so that a reader that is briefly slow loses
 /// nothing; frames lost anyway show up as gaps in the senders' rolling counters.
 #[allow(async_fn_in_trait)]
 pub trait Bus {
+    /// Waits for the next received data frame or error frame, with its receive time.
+    async fn recv_stamped(&mut self) -> Result<Stamped, BusError>;
     /// Waits for the next received data frame or error frame.
-    async fn recv_any(&mut self) -> Result<Received, BusError>;
+    async fn recv_any(&mut self) -> Result<Received, BusError> {
+        Ok(self.recv_stamped().await?.received)
+    }
     /// Waits for the next received data frame, skipping error frames (for nodes that do not
     /// judge the bus, such as the plant model).
     async fn recv(&mut self) -> Result<Frame, BusError> {

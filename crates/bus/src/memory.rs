@@ -21,11 +21,11 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use tokio::sync::mpsc;
 
-use super::{Bus, BusError, ErrorFrame, Received};
+use super::{Bus, BusError, ErrorFrame, Received, Stamped};
 use sheetpiler_can::Frame;
 
 /// The receive queues of the attached endpoints, each with its endpoint number.
-type Taps = Vec<(usize, mpsc::UnboundedSender<Received>)>;
+type Taps = Vec<(usize, mpsc::UnboundedSender<Stamped>)>;
 
 /// The shared medium; create endpoints from it.
 #[derive(Clone, Default)]
@@ -64,7 +64,12 @@ impl MemoryBus {
         self.deliver(Some(from), Received::Frame(*frame));
     }
 
-    fn deliver(&self, from: Option<usize>, item: Received) {
+    fn deliver(&self, from: Option<usize>, received: Received) {
+        // Stamped when sent: the medium has no delay, so that is when every tap receives it.
+        let item = Stamped {
+            received,
+            at: tokio::time::Instant::now(),
+        };
         let mut taps = self.taps.lock().unwrap_or_else(PoisonError::into_inner);
         // Endpoints that were dropped are forgotten, like a node unplugged from the bus.
         taps.retain(|(id, tx)| Some(*id) == from || tx.send(item).is_ok());
@@ -75,7 +80,7 @@ impl MemoryBus {
 pub struct MemoryEndpoint {
     id: usize,
     bus: MemoryBus,
-    rx: mpsc::UnboundedReceiver<Received>,
+    rx: mpsc::UnboundedReceiver<Stamped>,
 }
 
 impl MemoryEndpoint {
@@ -83,7 +88,7 @@ impl MemoryEndpoint {
     /// queued before it are skipped).
     pub fn try_recv(&mut self) -> Option<Frame> {
         loop {
-            match self.rx.try_recv().ok()? {
+            match self.rx.try_recv().ok()?.received {
                 Received::Frame(frame) => return Some(frame),
                 Received::Error(_) => {}
             }
@@ -97,7 +102,7 @@ impl MemoryEndpoint {
 }
 
 impl Bus for MemoryEndpoint {
-    async fn recv_any(&mut self) -> Result<Received, BusError> {
+    async fn recv_stamped(&mut self) -> Result<Stamped, BusError> {
         self.rx.recv().await.ok_or(BusError::Closed)
     }
 
@@ -126,5 +131,19 @@ mod tests {
         assert_eq!(c.try_recv(), Some(f1));
         assert_eq!(c.try_recv(), Some(f2));
         assert_eq!(a.try_recv(), None);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_frame_read_late_keeps_its_send_time() {
+        let bus = MemoryBus::new();
+        let a = bus.endpoint();
+        let mut b = bus.endpoint();
+        let f = Frame::new(0x18FF_30A0, &[1]).unwrap();
+        let sent = tokio::time::Instant::now();
+        a.send_now(&f);
+        tokio::time::sleep(std::time::Duration::from_millis(25)).await;
+        let got = b.recv_stamped().await.unwrap();
+        assert_eq!(got.received, Received::Frame(f));
+        assert_eq!(got.at, sent);
     }
 }

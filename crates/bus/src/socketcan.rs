@@ -6,11 +6,23 @@
 //! up as gaps in the senders' rolling counters, which the daemon counts. The error mask is
 //! open for every class, so the controller's error frames (bus-off, error-passive, warning,
 //! protocol, ACK, lost arbitration, overflow, restarted) arrive as [`Received::Error`].
+//!
+//! **Receive time.** `SO_TIMESTAMPNS` is on: each frame comes with the kernel's software
+//! receive timestamp (taken when the frame entered the network stack), read atomically with
+//! the frame through `recvmsg` by the `socketcan` crate. That stamp is `CLOCK_REALTIME`; the
+//! daemon's clock is monotonic. [`monotonic_receive_time`] maps it by the frame's age: realtime
+//! now − stamp, read right after the frame, subtracted from the monotonic now. A realtime step
+//! between the stamp and the read cannot make a frame look fresher than its read (a negative
+//! age counts as 0, which is what judging at the read did), and a forward step makes it look
+//! older (a spurious timeout: the safe side). `SO_TIMESTAMPING` could give the same stamp; the
+//! kernel has no monotonic receive stamp for CAN, so the mapping would be the same.
 
 use embedded_can::ExtendedId;
 use socketcan::{CanFilter, CanFrame, EmbeddedFrame, Frame as _, SocketOptions};
 
-use super::{Bus, BusError, ErrorFrame, Received, error_frame};
+use std::time::{Duration, SystemTime};
+
+use super::{Bus, BusError, ErrorFrame, Received, Stamped, error_frame};
 use sheetpiler_can::Frame;
 
 /// Bits of `can_id` in the kernel's representation.
@@ -56,6 +68,8 @@ impl SocketCanBus {
         socket
             .set_error_filter(error_frame::CAN_ERR_MASK)
             .map_err(open_err)?;
+        // The kernel's receive timestamp with every frame (see the module docs).
+        socket.set_recv_timestamp(true).map_err(open_err)?;
         let rcvbuf = i32::try_from(rx_buffer_bytes).unwrap_or(i32::MAX);
         socket
             .set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUF, rcvbuf)
@@ -91,17 +105,42 @@ fn from_kernel(frame: &CanFrame) -> Option<Received> {
     }
 }
 
+/// Largest age a receive stamp may give a frame; beyond it the realtime clock has stepped
+/// (the frame counts as this old, which is older than any timeout).
+const MAX_AGE: Duration = Duration::from_secs(60);
+
+/// Maps the kernel's `CLOCK_REALTIME` receive stamp onto the monotonic clock: the frame's
+/// age on the realtime clock (`wall_now` − `stamp`, clamped to 0..=[`MAX_AGE`]) before
+/// `mono_now`, where `wall_now` and `mono_now` are read together after the frame.
+#[must_use]
+pub fn monotonic_receive_time(
+    stamp: SystemTime,
+    wall_now: SystemTime,
+    mono_now: tokio::time::Instant,
+) -> tokio::time::Instant {
+    let age = wall_now
+        .duration_since(stamp)
+        .unwrap_or(Duration::ZERO)
+        .min(MAX_AGE);
+    mono_now.checked_sub(age).unwrap_or(mono_now)
+}
+
 fn to_kernel(frame: &Frame) -> Option<CanFrame> {
     let id = ExtendedId::new(frame.id)?;
     CanFrame::new(id, frame.payload())
 }
 
 impl Bus for SocketCanBus {
-    async fn recv_any(&mut self) -> Result<Received, BusError> {
+    async fn recv_stamped(&mut self) -> Result<Stamped, BusError> {
         loop {
-            let kernel = self.socket.read_frame().await.map_err(|e| self.io_err(e))?;
+            let (kernel, stamp) = self
+                .socket
+                .read_frame_with_timestamp()
+                .await
+                .map_err(|e| self.io_err(e))?;
+            let at = monotonic_receive_time(stamp, SystemTime::now(), tokio::time::Instant::now());
             if let Some(received) = from_kernel(&kernel) {
-                return Ok(received);
+                return Ok(Stamped { received, at });
             }
         }
     }
@@ -117,5 +156,28 @@ impl Bus for SocketCanBus {
             .write_frame(kernel)
             .await
             .map_err(|e| self.io_err(e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn the_kernel_stamp_maps_by_its_age_and_never_past_the_read() {
+        let mono = tokio::time::Instant::now();
+        let wall = SystemTime::UNIX_EPOCH + Duration::from_secs(1_800_000_000);
+        let ms = Duration::from_millis;
+        // Received 25 ms before the read.
+        assert_eq!(
+            monotonic_receive_time(wall - ms(25), wall, mono),
+            mono - ms(25)
+        );
+        // Realtime stepped back after the stamp: never fresher than the read.
+        assert_eq!(monotonic_receive_time(wall + ms(500), wall, mono), mono);
+        // Realtime stepped forward by hours: as old as MAX_AGE, older than any timeout.
+        let at = monotonic_receive_time(wall - Duration::from_secs(7200), wall, mono);
+        assert!(mono.duration_since(at) == MAX_AGE || at == mono);
     }
 }
