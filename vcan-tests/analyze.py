@@ -15,6 +15,7 @@ Commands (each prints its figures; exit status 1 = the check failed, with the re
   valvecmds LOG [--out F] [--exclude F]  the ValveCmd payloads in order, one hex a line
   cycles LOG [--trailing K]     every SimSync cycle has exactly one ValveCmd; K more at the end
   tracking LOG TRACE CONFIG     tracking over the Feed phase, on the plant's true state
+                                (figures by `sheetpilerd metrics`, $VCAN_BIN_DIR/sheetpilerd)
   events LOG MESSAGE...         decoded MESSAGE frames with their cycle, one a line
   first-zero-after-release LOG  the first ValveCmd after the first joystick release is zero
   fault LOG --code N (--silent MESSAGE | --from-cycle C) [--max-cycles K]
@@ -25,21 +26,20 @@ Commands (each prints its figures; exit status 1 = the check failed, with the re
 """
 
 import argparse
+import json
 import math
+import os
+import subprocess
 import sys
-import tomllib
 
 import cantools
 
 # The issue's bounds for the nominal stroke (grip point off the line, orientation error),
-# judged over the Feed phase on the plant's true state.
+# judged over the Feed phase on the plant's true state (the figures: `sheetpilerd metrics`).
 LATERAL_MAX_M = 0.020
 LATERAL_RMS_M = 0.005
 ORIENTATION_MAX_DEG = 0.15
 ORIENTATION_RMS_DEG = 0.05
-
-# DaemonStatus.Mode values (DBC value table).
-MODE_FEED = 2
 
 
 def read_log(path):
@@ -184,56 +184,55 @@ def cmd_cycles(bus, args):
     return 1 if failed else 0
 
 
-def cmd_tracking(bus, args):
-    with open(args.config, "rb") as f:
-        theta_d = math.radians(tomllib.load(f)["operator"]["line_angle_deg"])
-    # The stroke, as `sheetpilerd simulate` judges it: from the first to the last cycle that
-    # feeds (Feed mode with a non-zero feed rate); the bounds are about the pile being driven.
-    feeding = sorted(c for _, c, s in bus.messages("DaemonStatus")
-                     if s["Mode"] == MODE_FEED and s["FeedRate"] != 0)
-    if not feeding:
+def sheetpilerd():
+    """The daemon binary under test: $SHEETPILERD, else $VCAN_BIN_DIR/sheetpilerd (the suite
+    exports VCAN_BIN_DIR, see run and lib.sh)."""
+    path = os.environ.get("SHEETPILERD")
+    if not path:
+        path = os.path.join(os.environ.get("VCAN_BIN_DIR", "target/debug"), "sheetpilerd")
+    return path
+
+
+def cmd_tracking(_bus, args):
+    """Tracking over the Feed phase on the plant's true state. The figures come from
+    `sheetpilerd metrics` (sheetpiler_core::metrics, the code simulate and the pile log use):
+    the window from the first to the last cycle whose DaemonStatus says Feed with a non-zero
+    feed rate, the line through the grip point at its first cycle, at θd of the config."""
+    cmd = [sheetpilerd(), "metrics", "--json", "--log", args.log, "--trace", args.trace,
+           "--config", args.config]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        print(f"FAIL: {' '.join(cmd)} exited with {proc.returncode}: {proc.stderr.strip()}")
+        return 1
+    report = json.loads(proc.stdout)
+    if report["feed_window"] is None:
         print("the daemon never fed")
         return 1
-    feed_cycles = set(range(feeding[0], feeding[-1] + 1))
-    # The line: through the grip point at the first Feed cycle, along E_d (pile tip
-    # direction); lateral = the component across it, along D_d.
-    e_d = (math.sin(theta_d), -math.cos(theta_d))
-    d_d = (math.cos(theta_d), math.sin(theta_d))
-    g0 = None
-    lat, ori, fed = [], [], 0.0
-    with open(args.trace, encoding="ascii") as f:
-        header = f.readline().strip().split(",")
-        col = {name: i for i, name in enumerate(header)}
-        for line in f:
-            v = line.strip().split(",")
-            # The row of time t is the state the daemon saw in the cycle of SimTime t.
-            cycle = round(float(v[col["time_s"]]) * 100)
-            if cycle not in feed_cycles:
-                continue
-            g = (float(v[col["grip_x_m"]]), float(v[col["grip_y_m"]]))
-            if g0 is None:
-                g0 = g
-            dx = (g[0] - g0[0], g[1] - g0[1])
-            lat.append(dx[0] * d_d[0] + dx[1] * d_d[1])
-            fed = max(fed, dx[0] * e_d[0] + dx[1] * e_d[1])
-            e = float(v[col["theta_rad"]]) - theta_d
-            ori.append(math.degrees(math.atan2(math.sin(e), math.cos(e))))
-    if not lat:
+    truth = report["truth"]
+    if not truth or truth["samples"] == 0:
         print("no trace row in a Feed cycle")
         return 1
-    rms = lambda xs: math.sqrt(sum(x * x for x in xs) / len(xs))  # noqa: E731
     figures = [
-        ("grip point off the line, max (mm)", max(abs(x) for x in lat) * 1e3, LATERAL_MAX_M * 1e3),
-        ("grip point off the line, RMS (mm)", rms(lat) * 1e3, LATERAL_RMS_M * 1e3),
-        ("orientation error, max (deg)", max(abs(x) for x in ori), ORIENTATION_MAX_DEG),
-        ("orientation error, RMS (deg)", rms(ori), ORIENTATION_RMS_DEG),
+        ("grip point off the line, max (mm)", truth["lateral_max_m"] * 1e3, LATERAL_MAX_M * 1e3),
+        ("grip point off the line, RMS (mm)", truth["lateral_rms_m"] * 1e3, LATERAL_RMS_M * 1e3),
+        ("orientation error, max (deg)", math.degrees(truth["orientation_max_rad"]),
+         ORIENTATION_MAX_DEG),
+        ("orientation error, RMS (deg)", math.degrees(truth["orientation_rms_rad"]),
+         ORIENTATION_RMS_DEG),
     ]
-    print(f"Feed phase: {len(lat)} cycles, fed {fed:.3f} m along the line")
+    first, last = report["feed_window"]
+    print(f"Feed phase: {truth['samples']} cycles ({first}..{last}), fed {truth['fed_m']:.3f} m "
+          f"along the line (sheetpilerd metrics)")
     failed = 0
     for what, value, bound in figures:
         ok = value <= bound
         failed += not ok
         print(f"{'ok' if ok else 'FAIL'}: {what} = {value:.4f} (bound {bound})")
+    m = report["measured"]
+    print(f"as the daemon measured it: {m['samples']} cycles, off the line max "
+          f"{m['lateral_max_m'] * 1e3:.2f} mm, RMS {m['lateral_rms_m'] * 1e3:.2f} mm; orientation "
+          f"max {math.degrees(m['orientation_max_rad']):.3f}°, RMS "
+          f"{math.degrees(m['orientation_rms_rad']):.3f}°")
     return 1 if failed else 0
 
 

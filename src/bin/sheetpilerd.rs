@@ -80,6 +80,22 @@ enum Command {
         #[arg(long, hide = true)]
         append_forever: bool,
     },
+    /// The tracking figures of a recorded stroke (sheetpiler_core::metrics): the daemon's
+    /// measured ones from a candump -L log, the true ones from the plant's trace of the run.
+    Metrics {
+        /// The candump -L log (lock-step: SimSync frames mark the cycles).
+        #[arg(long)]
+        log: PathBuf,
+        /// The plant's trace CSV of the same run (true state).
+        #[arg(long)]
+        trace: Option<PathBuf>,
+        /// Configuration file (θd, cycle period, addresses); the embedded default when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Run the daemon's node on a recorded candump -L log (its timestamps, or its SimSync
     /// frames, as the clock) and report where its valve commands differ from the logged ones.
     Replay {
@@ -267,6 +283,18 @@ fn main() -> ExitCode {
             })
             .map(|_| ()),
         },
+        Command::Metrics {
+            log,
+            trace,
+            config,
+            json,
+        } => daemon::metrics_cmd::run(&daemon::metrics_cmd::MetricsOptions {
+            log,
+            trace,
+            config,
+            json,
+        })
+        .map(|_| ()),
         Command::Replay { log, config } => {
             daemon::replay::run(&daemon::replay::ReplayOptions { log, config }).map(|_| ())
         }

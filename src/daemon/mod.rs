@@ -2,6 +2,8 @@
 //!
 //! - [`candump`]: the `candump -L` log format (read and written).
 //! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
+//! - [`metrics_cmd`]: `sheetpilerd metrics`, the tracking figures of a recorded stroke (a
+//!   candump log and the plant's trace) by `sheetpiler_core::metrics`.
 //! - [`monitor`]: `sheetpilerd monitor`'s state and view model (sans-I/O); [`monitor_ui`]
 //!   (feature `monitor`) its ratatui terminal, receive-only.
 //! - [`node`]: the daemon as a sans-I/O state machine (frames in, frames out).
@@ -21,6 +23,7 @@ pub mod candump;
 pub mod config;
 #[cfg(feature = "sim")]
 pub mod matrix;
+pub mod metrics_cmd;
 pub mod monitor;
 #[cfg(feature = "monitor")]
 pub mod monitor_ui;
