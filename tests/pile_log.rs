@@ -1,7 +1,8 @@
 //! The pile log: a simulated stroke yields one record whose figures equal the daemon-measured
 //! figures `simulate` reports (from the DaemonTracking frames on the bus, so equal to their
-//! resolution: 0.01 mm, 0.001°); kill -9 while records are being written leaves a log whose
-//! every line parses.
+//! resolution: 0.01 mm, 0.001°) and whose trace, merged by `sheetpiler_core::metrics`, gives
+//! the record's figures; `sheetpilerd plot --pile` renders it; kill -9 while records are being
+//! written leaves a log whose every line parses and every named trace is whole.
 #![cfg(feature = "sim")]
 #![allow(
     clippy::unwrap_used,
@@ -10,19 +11,15 @@
     clippy::panic
 )]
 
+mod common;
+
 use std::process::Command;
 use std::time::Duration;
 
+use common::fresh_dir;
+use sheetpiler::core::metrics::TrackingMetrics;
 use sheetpiler::daemon::config::DaemonConfig;
 use sheetpiler::daemon::pilelog::{self, PileRecord};
-use sheetpiler::daemon::simulate;
-use sheetpiler::plant::{OperatorScript, PlantParams};
-
-fn fresh_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 #[test]
 fn a_simulated_stroke_yields_one_record_with_the_daemon_measured_figures() {
@@ -32,10 +29,7 @@ fn a_simulated_stroke_yields_one_record_with_the_daemon_measured_figures() {
     // The hash is of the configuration the daemon ran (lock-step sets the SimSync trigger).
     config.cycle.trigger = sheetpiler::daemon::config::CycleTrigger::SimSync;
     let hash = pilelog::config_hash(&config);
-    let script = OperatorScript::default();
-    let duration_s = script.end_s() + 2.0;
-    let result =
-        simulate::run_lockstep(config, PlantParams::default(), script, duration_s).unwrap();
+    let result = common::nominal_run(config);
     let (records, bad) = pilelog::read_dir(&dir).unwrap();
     assert_eq!(bad, 0);
     assert_eq!(records.len(), 1, "{records:?}");
@@ -80,6 +74,111 @@ fn a_simulated_stroke_yields_one_record_with_the_daemon_measured_figures() {
     assert_eq!(r.config_hash, hash);
     assert!(r.end_unix_s - r.start_unix_s > 40.0, "{r:?}");
 
+    // Its trace, beside it: what the daemon saw at 10 Hz; its rows' feed cycles merged by
+    // core::metrics are the record's figures (to rounding: the file holds RMS, not sums).
+    assert_eq!(r.id, Some(1));
+    assert_eq!(r.trace.as_deref(), Some("pile-1.csv"));
+    let rows = pilelog::read_trace(&dir.join("pile-1.csv")).unwrap();
+    let stroke_s = (r.end_cycle_us - r.start_cycle_us) as f64 / 1e6;
+    assert!(rows.len() as f64 >= stroke_s * 10.0, "{} rows", rows.len());
+    assert!(
+        rows.len() as f64 <= stroke_s * 10.0 + 3.0,
+        "{} rows",
+        rows.len()
+    );
+    assert!(
+        rows.windows(2)
+            .all(|w| w[1].t_s > w[0].t_s && w[1].t_s - w[0].t_s <= 0.1 + 1e-9)
+    );
+    let f = pilelog::trace_figures(&rows);
+    assert_eq!(f.samples, r.feed_cycles);
+    let same = |a: f64, b: f64, what: &str| {
+        assert!(
+            (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+            "{what}: trace {a} vs record {b}"
+        );
+    };
+    same(f.lateral_max_m * 1e3, r.lateral_max_mm, "lateral max");
+    same(f.lateral_rms_m * 1e3, r.lateral_rms_mm, "lateral RMS");
+    same(
+        f.orientation_max_rad.to_degrees(),
+        r.orientation_max_deg,
+        "orientation max",
+    );
+    same(
+        f.orientation_rms_rad.to_degrees(),
+        r.orientation_rms_deg,
+        "orientation RMS",
+    );
+    // The rows' own samples over the feed (one cycle in ten) are the same stroke: below the
+    // record's maxima, their RMS near the record's.
+    let mut sampled = TrackingMetrics::new();
+    for row in rows.iter().filter(|row| row.feeding) {
+        sampled.push(row.lateral_m, row.orientation_rad);
+    }
+    let s = sampled.figures();
+    assert!(s.samples * 10 >= r.feed_cycles - 10, "{s:?}");
+    assert!(s.lateral_max_m * 1e3 <= r.lateral_max_mm + 1e-9, "{s:?}");
+    assert!(s.orientation_max_rad.to_degrees() <= r.orientation_max_deg + 1e-9);
+    assert!(
+        (s.lateral_rms_m * 1e3 / r.lateral_rms_mm - 1.0).abs() < 0.1,
+        "{s:?} {r:?}"
+    );
+    assert!((s.orientation_rms_rad.to_degrees() / r.orientation_rms_deg - 1.0).abs() < 0.1);
+    let depth = rows.iter().rev().find(|row| row.feeding).unwrap().d_m - r.start_d_m;
+    assert!(
+        (depth - r.depth_driven_m).abs() < 0.01,
+        "{depth} vs {}",
+        r.depth_driven_m
+    );
+
+    // `sheetpilerd plot --pile 1` draws it: phases shaded, bounds as bands, axes with units.
+    let svg = dir.join("pile-1.svg");
+    let out = Command::new(env!("CARGO_BIN_EXE_sheetpilerd"))
+        .args(["plot", "--pile", "1", "--state-dir"])
+        .arg(&dir)
+        .arg("--out")
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for want in [
+        "phase: align",
+        "phase: feed",
+        "RMS bound ±5 mm",
+        "max bound ±20 mm",
+        "bound ±0.15° (feed)",
+        "lateral deviation (measured, mm)",
+        "θd − θ (measured, deg)",
+        "boom valve (mA)",
+        "tilt valve (mA)",
+        "d − d_i (m)",
+        "time (s)",
+        "lateral (mm)",
+        "current (mA)",
+        "depth (m)",
+    ] {
+        assert!(text.contains(want), "plot lacks {want:?}");
+    }
+    // The shading: the align and feed colours fill rectangles.
+    for fill in ["#FFECB3", "#C8E6C9"] {
+        assert!(
+            text.contains(&format!("fill=\"{fill}\"")),
+            "no {fill} shading"
+        );
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_sheetpilerd"))
+        .args(["plot", "--pile", "2", "--state-dir"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(66), "no pile 2");
+
     // `sheetpilerd piles --csv` lists it.
     let out = Command::new(env!("CARGO_BIN_EXE_sheetpilerd"))
         .args(["piles", "--csv", "--dir"])
@@ -116,6 +215,9 @@ fn kill_9_during_writes_leaves_a_log_whose_every_line_parses() {
         let mut lines = 0;
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "jsonl") {
+                continue;
+            }
             let text = std::fs::read_to_string(&path).unwrap();
             assert!(
                 text.is_empty() || text.ends_with('\n'),
@@ -123,8 +225,13 @@ fn kill_9_during_writes_leaves_a_log_whose_every_line_parses() {
                 path.display()
             );
             for line in text.lines() {
-                serde_json::from_str::<PileRecord>(line)
+                let record = serde_json::from_str::<PileRecord>(line)
                     .unwrap_or_else(|e| panic!("round {i}: {}: {e}: {line}", path.display()));
+                // The trace it names is there and whole (written before the record).
+                let trace = dir.join(record.trace.as_deref().unwrap());
+                let rows = pilelog::read_trace(&trace)
+                    .unwrap_or_else(|e| panic!("round {i}: {}: {e}", trace.display()));
+                assert_eq!(rows.len(), 20, "round {i}: {}", trace.display());
                 lines += 1;
             }
         }
@@ -134,4 +241,18 @@ fn kill_9_during_writes_leaves_a_log_whose_every_line_parses() {
     // Rotation by size kept the files bounded (8 KiB each, three rotated files).
     assert!(total_lines < 200, "{total_lines}");
     assert!(dir.join("piles.1.jsonl").exists());
+    // The traces of the records rotated out went with them (a kill in the middle of that
+    // leaves a few, removed on the next start).
+    let traces = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            let name = e.as_ref().unwrap().file_name();
+            let name = name.to_string_lossy();
+            name.starts_with("pile-") && name.ends_with(".csv")
+        })
+        .count();
+    assert!(
+        traces <= total_lines + 8,
+        "{traces} traces, {total_lines} records"
+    );
 }

@@ -9,33 +9,17 @@
     clippy::panic
 )]
 
+mod common;
+
 use std::process::Command;
 
 use sheetpiler::can;
 use sheetpiler::daemon::candump;
 use sheetpiler::daemon::config::DaemonConfig;
 use sheetpiler::daemon::replay;
-use sheetpiler::daemon::simulate;
-use sheetpiler::plant::{OperatorScript, PlantParams};
-
-fn out_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 fn simulated_log(name: &str) -> (std::path::PathBuf, String) {
-    let script = OperatorScript::default();
-    let duration_s = script.end_s() + 2.0;
-    let result = simulate::run_lockstep(
-        DaemonConfig::embedded_default().unwrap(),
-        PlantParams::default(),
-        script,
-        duration_s,
-    )
-    .unwrap();
-    let dir = out_dir(name);
-    simulate::write_outputs(&dir, &result).unwrap();
+    let (_, dir) = common::nominal_outputs(name);
     let log = dir.join("frames.log");
     let text = std::fs::read_to_string(&log).unwrap();
     (log, text)

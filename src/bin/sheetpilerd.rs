@@ -105,6 +105,23 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// The tracking plot (SVG) of a recorded stroke from its pile-log trace: phases, lateral
+    /// deviation during the feed, orientation error, bounds, valve currents, depth.
+    #[cfg(feature = "sim")]
+    Plot {
+        /// The pile record's id (`sheetpilerd piles` lists them).
+        #[arg(long)]
+        pile: u64,
+        /// The pile log directory; else the config's `pile_log.dir`, else $STATE_DIRECTORY.
+        #[arg(long)]
+        state_dir: Option<PathBuf>,
+        /// Configuration file whose `pile_log.dir` to read.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output SVG (default pile-ID.svg).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Run the daemon against the in-process plant model: engage, align, feed a 2 m stroke at
     /// 3 m/min, release; print a tracking summary and write the trace and an SVG plot.
     #[cfg(feature = "sim")]
@@ -298,6 +315,19 @@ fn main() -> ExitCode {
         Command::Replay { log, config } => {
             daemon::replay::run(&daemon::replay::ReplayOptions { log, config }).map(|_| ())
         }
+        #[cfg(feature = "sim")]
+        Command::Plot {
+            pile,
+            state_dir,
+            config,
+            out,
+        } => daemon::plot::run(&daemon::plot::PlotOptions {
+            pile,
+            state_dir,
+            config,
+            out,
+        })
+        .map(|_| ()),
         #[cfg(feature = "sim")]
         Command::Matrix(args) => matrix::run(&MatrixOptions {
             config: args.config,

@@ -8,7 +8,7 @@
 //! - [`line_offsets_m`]: a point's lateral and along-line offset from the line through an
 //!   origin point with direction E_d (θd).
 //! - [`TrackingMetrics`]: the running accumulator (max and RMS of both errors, distance fed).
-//! - [`TrackingFigures`]: its result.
+//! - [`TrackingFigures`]: its result (and, stored per part, the way back: [`TrackingMetrics::from_figures`]).
 
 use crate::geometry::wrap_angle_rad;
 
@@ -94,6 +94,23 @@ impl TrackingMetrics {
         let (lateral, along) = line_offsets_m(theta_d_rad, origin_m, point_m);
         self.fed_m = self.fed_m.max(along);
         self.push(lateral, theta_rad - theta_d_rad);
+    }
+
+    /// An accumulator holding stored `figures` as if their samples had been pushed: count,
+    /// maxima and distance exactly, the sums of squares from the RMS (exact up to rounding).
+    /// Merging these restores the figures of a whole from stored parts (a pile's trace rows).
+    #[must_use]
+    pub fn from_figures(figures: &TrackingFigures) -> Self {
+        #[allow(clippy::cast_precision_loss)]
+        let n = figures.samples as f64;
+        Self {
+            n: figures.samples,
+            lateral_max_m: figures.lateral_max_m,
+            lateral_sq: figures.lateral_rms_m * figures.lateral_rms_m * n,
+            orientation_max_rad: figures.orientation_max_rad,
+            orientation_sq: figures.orientation_rms_rad * figures.orientation_rms_rad * n,
+            fed_m: figures.fed_m,
+        }
     }
 
     /// Adds every sample of `other` (as if they had been pushed here).
@@ -194,6 +211,31 @@ mod tests {
         }
         a.merge(&b);
         assert_eq!(a.figures(), all.figures());
+    }
+
+    #[test]
+    fn parts_stored_as_figures_merge_to_the_figures_of_the_whole() {
+        let samples = [
+            (0.001, 0.0001),
+            (-0.003, 0.0),
+            (0.002, -0.0004),
+            (0.0005, 0.0002),
+        ];
+        let mut all = TrackingMetrics::new();
+        let mut restored = TrackingMetrics::new();
+        for part in samples.chunks(3) {
+            let mut m = TrackingMetrics::new();
+            for (l, o) in part {
+                m.push(*l, *o);
+                all.push(*l, *o);
+            }
+            restored.merge(&TrackingMetrics::from_figures(&m.figures()));
+        }
+        let (a, b) = (all.figures(), restored.figures());
+        assert_eq!(a.samples, b.samples);
+        assert!(close(a.lateral_max_m, b.lateral_max_m));
+        assert!(close(a.lateral_rms_m, b.lateral_rms_m));
+        assert!(close(a.orientation_rms_rad, b.orientation_rms_rad));
     }
 
     #[test]
