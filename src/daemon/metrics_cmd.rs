@@ -34,36 +34,6 @@ pub struct MetricsOptions {
     pub json: bool,
 }
 
-/// The figures of one source, in the units of the JSON output.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Figures {
-    /// Samples (cycles) in the feed window.
-    pub samples: u64,
-    /// Largest |lateral deviation| of the grip point from the line, m.
-    pub lateral_max_m: f64,
-    /// RMS lateral deviation, m.
-    pub lateral_rms_m: f64,
-    /// Largest |θ − θd|, rad.
-    pub orientation_max_rad: f64,
-    /// RMS of θ − θd, rad.
-    pub orientation_rms_rad: f64,
-    /// Distance the grip point moved along the line, m (0 for the measured figures).
-    pub fed_m: f64,
-}
-
-impl From<TrackingFigures> for Figures {
-    fn from(f: TrackingFigures) -> Self {
-        Self {
-            samples: f.samples,
-            lateral_max_m: f.lateral_max_m,
-            lateral_rms_m: f.lateral_rms_m,
-            orientation_max_rad: f.orientation_max_rad,
-            orientation_rms_rad: f.orientation_rms_rad,
-            fed_m: f.fed_m,
-        }
-    }
-}
-
 /// What `sheetpilerd metrics` found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MetricsReport {
@@ -72,9 +42,10 @@ pub struct MetricsReport {
     /// Line angle θd used, degrees.
     pub theta_d_deg: f64,
     /// From the daemon's DaemonTracking frames (its measurements, at the frames' resolution).
-    pub measured: Figures,
-    /// From the plant's trace (true state), when one was given.
-    pub truth: Option<Figures>,
+    pub measured: TrackingFigures,
+    /// From the plant's trace (true state), when one was given (`fed_m` is the distance
+    /// the grip point moved along the line; 0 in the measured figures).
+    pub truth: Option<TrackingFigures>,
     /// Log lines that were not classic data frames (skipped).
     pub skipped_lines: usize,
 }
@@ -214,17 +185,16 @@ pub fn compute(options: &MetricsOptions) -> Result<MetricsReport, DaemonError> {
                     config.cycle.period_ms,
                     theta_d_deg.to_radians(),
                 )
-                .map_err(|e| input_err(path, e))?
-                .into(),
+                .map_err(|e| input_err(path, e))?,
             )
         }
-        (Some(_), None) => Some(TrackingFigures::default().into()),
+        (Some(_), None) => Some(TrackingFigures::default()),
         (None, _) => None,
     };
     Ok(MetricsReport {
         feed_window,
         theta_d_deg,
-        measured: measured.figures().into(),
+        measured: measured.figures(),
         truth,
         skipped_lines,
     })
@@ -250,7 +220,7 @@ pub fn render(report: &MetricsReport) -> String {
         "{:<10} {:>8} {:>10} {:>10} {:>10} {:>10} {:>8}",
         "source", "cycles", "lat max mm", "lat RMS mm", "ori max °", "ori RMS °", "fed m"
     );
-    let mut row = |name: &str, f: &Figures| {
+    let mut row = |name: &str, f: &TrackingFigures| {
         let _ = writeln!(
             s,
             "{name:<10} {:>8} {:>10.3} {:>10.3} {:>10.4} {:>10.4} {:>8.3}",

@@ -176,10 +176,7 @@ pub fn run_lockstep_with(
     duration_s: f64,
 ) -> Result<SimulationResult, DaemonError> {
     config.cycle.trigger = CycleTrigger::SimSync;
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
-    runtime.block_on(run_in_process(
+    run_on_own_runtime(
         config,
         params,
         script,
@@ -191,7 +188,29 @@ pub fn run_lockstep_with(
             max_cycles: None,
             stall_after_cycles: None,
         },
-    ))
+    )
+}
+
+/// [`run_in_process`] on a current-thread tokio runtime of its own.
+fn run_on_own_runtime(
+    config: DaemonConfig,
+    params: PlantParams,
+    script: Operator,
+    duration_s: f64,
+    clock: Clock,
+    daemon_options: RunOptions,
+) -> Result<SimulationResult, DaemonError> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?
+        .block_on(run_in_process(
+            config,
+            params,
+            script,
+            duration_s,
+            clock,
+            daemon_options,
+        ))
 }
 
 async fn run_in_process(
@@ -422,10 +441,7 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
             let cycles = n as u64;
             cycles
         });
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()?;
-        runtime.block_on(run_in_process(
+        run_on_own_runtime(
             config,
             params,
             Operator::Script(script),
@@ -435,7 +451,7 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
                 max_cycles: None,
                 stall_after_cycles: stall,
             },
-        ))?
+        )?
     } else {
         run_lockstep(config, params, script, duration_s)?
     };

@@ -25,8 +25,8 @@ pub fn line_offsets_m(theta_d_rad: f64, origin_m: [f64; 2], point_m: [f64; 2]) -
     (dx[0] * d_d.0 + dx[1] * d_d.1, dx[0] * e_d.0 + dx[1] * e_d.1)
 }
 
-/// The figures of one feed phase.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// The figures of one feed phase (serialised as they are: m, rad, samples).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrackingFigures {
     /// Samples (control cycles) in the feed phase.
     pub samples: u64,
