@@ -80,6 +80,22 @@ enum Command {
         #[arg(long, hide = true)]
         append_forever: bool,
     },
+    /// The tracking figures of a recorded stroke (sheetpiler_core::metrics): the daemon's
+    /// measured ones from a candump -L log, the true ones from the plant's trace of the run.
+    Metrics {
+        /// The candump -L log (lock-step: SimSync frames mark the cycles).
+        #[arg(long)]
+        log: PathBuf,
+        /// The plant's trace CSV of the same run (true state).
+        #[arg(long)]
+        trace: Option<PathBuf>,
+        /// Configuration file (θd, cycle period, addresses); the embedded default when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Run the daemon's node on a recorded candump -L log (its timestamps, or its SimSync
     /// frames, as the clock) and report where its valve commands differ from the logged ones.
     Replay {
@@ -88,6 +104,23 @@ enum Command {
         /// Configuration file (TOML); the embedded default when omitted.
         #[arg(long)]
         config: Option<PathBuf>,
+    },
+    /// The tracking plot (SVG) of a recorded stroke from its pile-log trace: phases, lateral
+    /// deviation during the feed, orientation error, bounds, valve currents, depth.
+    #[cfg(feature = "sim")]
+    Plot {
+        /// The pile record's id (`sheetpilerd piles` lists them).
+        #[arg(long)]
+        pile: u64,
+        /// The pile log directory; else the config's `pile_log.dir`, else $STATE_DIRECTORY.
+        #[arg(long)]
+        state_dir: Option<PathBuf>,
+        /// Configuration file whose `pile_log.dir` to read.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output SVG (default pile-ID.svg).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Run the daemon against the in-process plant model: engage, align, feed a 2 m stroke at
     /// 3 m/min, release; print a tracking summary and write the trace and an SVG plot.
@@ -267,9 +300,34 @@ fn main() -> ExitCode {
             })
             .map(|_| ()),
         },
+        Command::Metrics {
+            log,
+            trace,
+            config,
+            json,
+        } => daemon::metrics_cmd::run(&daemon::metrics_cmd::MetricsOptions {
+            log,
+            trace,
+            config,
+            json,
+        })
+        .map(|_| ()),
         Command::Replay { log, config } => {
             daemon::replay::run(&daemon::replay::ReplayOptions { log, config }).map(|_| ())
         }
+        #[cfg(feature = "sim")]
+        Command::Plot {
+            pile,
+            state_dir,
+            config,
+            out,
+        } => daemon::plot::run(&daemon::plot::PlotOptions {
+            pile,
+            state_dir,
+            config,
+            out,
+        })
+        .map(|_| ()),
         #[cfg(feature = "sim")]
         Command::Matrix(args) => matrix::run(&MatrixOptions {
             config: args.config,
