@@ -347,6 +347,18 @@ fn provoke(fault: Fault) -> Option<(CycleReport, usize, usize)> {
             // the previous cycle's report), a fault once strictly more than 5 s have passed.
             (r, n, 2 + 501)
         }
+        Fault::EngagementSetpointJump => {
+            // The piler stands 15° off the vertical line, beyond the 10° an engagement may
+            // start from: the engaging cycle itself is refused.
+            let c = config();
+            let mut rig = Rig::with_config(c.clone());
+            rig.machine
+                .pose(&c, [VERTICAL[0], VERTICAL[1], VERTICAL[2] + 15.0]);
+            rig.steps(20);
+            rig.machine.joystick.enable = Button::Pressed;
+            let (r, n) = until(&mut rig, fault, 5, |_| {});
+            (r, n, 1)
+        }
         // Every fault has a case today; a fault added to the catalogue lands here and fails
         // the walk until it gets one.
         #[allow(unreachable_patterns)]
