@@ -411,6 +411,7 @@ fn every_message_of_the_dbc_is_covered() {
             decode_rate_held_past_cause: true,
             bus_error_rate_held_past_cause: false,
             overrun_rate_held_past_cause: true,
+            link_watched: true,
             feed_withheld: sheetpiler::can::FeedWithheldReason::Reach,
             counter: 7,
             decode_bucket_level: 12.5,

@@ -279,6 +279,7 @@ fn sample(rng: &mut ChaCha8Rng, which: usize) -> (Message, Vec<(&'static str, f6
                 decode_rate_held_past_cause: rng.random(),
                 bus_error_rate_held_past_cause: rng.random(),
                 overrun_rate_held_past_cause: rng.random(),
+                link_watched: rng.random(),
                 feed_withheld: pick(rng, FeedWithheldReason::ALL),
                 counter: rng.random_range(0..16),
                 decode_bucket_level: uniform(rng, &spec::daemon_diag::DECODE_BUCKET_LEVEL),
@@ -298,6 +299,7 @@ fn sample(rng: &mut ChaCha8Rng, which: usize) -> (Message, Vec<(&'static str, f6
                     "BusErrorRateHeldPastCause",
                     b(v.bus_error_rate_held_past_cause),
                 ),
+                ("LinkWatched", b(v.link_watched)),
                 (
                     "OverrunRateHeldPastCause",
                     b(v.overrun_rate_held_past_cause),

@@ -222,3 +222,58 @@ fn a_rate_fault_held_past_its_cause_says_so_once_and_when_it_clears() {
     );
     assert!(warnings[0].contains("clears_in_s=5.0"), "{}", warnings[0]);
 }
+
+#[test]
+fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_bus() {
+    use sheetpiler::bus::{CanState, LinkStatus};
+    let mut rig = Rig::new();
+    rig.engage();
+    let r = rig.steps(3);
+    assert!(r.supervisor.valves_enabled);
+    let (_, d) = next_diag(&mut rig);
+    assert!(
+        !d.link_watched,
+        "no watch on the in-memory bus until it reports"
+    );
+
+    // Netlink says bus-off with the kernel's counters (no error frame came): zero current,
+    // fault bus_off, and DaemonDiag shows the state, the counters and the watch.
+    rig.node.on_link_status(&LinkStatus {
+        up: true,
+        can_state: Some(CanState::BusOff),
+        error_counters: Some((256, 0)),
+    });
+    let r = rig.step();
+    assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
+    assert!(
+        r.supervisor.faults.contains(Fault::BusOff),
+        "{:?}",
+        r.supervisor.faults
+    );
+    let (_, d) = next_diag(&mut rig);
+    assert_eq!(d.can_state, CanControllerState::BusOff);
+    assert_eq!(d.error_counters, Some((255, 0)), "256 saturates in 8 bits");
+    assert!(d.link_watched);
+
+    // A link that netlink reports down is a bus loss, even with no read or write failing.
+    let mut rig = Rig::new();
+    rig.engage();
+    rig.steps(3);
+    rig.node.on_link_status(&LinkStatus::DOWN);
+    let r = rig.step();
+    assert!(is_zero(&valve_command(&r)));
+    assert!(
+        r.supervisor.faults.contains(Fault::BusDown),
+        "{:?}",
+        r.supervisor.faults
+    );
+    let (_, d) = next_diag(&mut rig);
+    assert!(d.link_watched);
+    assert_eq!(d.bus_down_events, 1);
+
+    // A watch that cannot read says so on the bus.
+    rig.node
+        .on_link_unwatched("Address family not supported by protocol");
+    let (_, d) = next_diag(&mut rig);
+    assert!(!d.link_watched);
+}

@@ -2,6 +2,7 @@
 //!
 //! - [`candump`]: the `candump -L` log format (read and written).
 //! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
+//! - [`linkwatch`]: the thread that reads the CAN interface's state over netlink for the loop.
 //! - [`metrics_cmd`]: `sheetpilerd metrics`, the tracking figures of a recorded stroke (a
 //!   candump log and the plant's trace) by `sheetpiler_core::metrics`.
 //! - [`monitor`]: `sheetpilerd monitor`'s state and view model (sans-I/O); [`monitor_ui`]
@@ -23,6 +24,7 @@
 
 pub mod candump;
 pub mod config;
+pub mod linkwatch;
 #[cfg(feature = "sim")]
 pub mod matrix;
 pub mod metrics_cmd;

@@ -297,9 +297,10 @@ impl MonitorState {
                     |(tx, rx)| format!("TEC {tx} REC {rx}"),
                 );
                 let state = format!(
-                    "CAN {}   link {}   {counters}",
+                    "CAN {}   link {}{}   {counters}",
                     can_state_text(d.can_state),
-                    if d.link_up { "up" } else { "DOWN" }
+                    if d.link_up { "up" } else { "DOWN" },
+                    if d.link_watched { "" } else { " (not watched)" }
                 );
                 let mut holds = Vec::new();
                 for (held, fault) in [
@@ -514,6 +515,7 @@ mod tests {
             decode_rate_held_past_cause: true,
             bus_error_rate_held_past_cause: false,
             overrun_rate_held_past_cause: false,
+            link_watched: true,
             feed_withheld: FeedWithheldReason::NotAligned,
             counter: 0,
             decode_bucket_level: 42.5,

@@ -123,9 +123,11 @@ pub struct DaemonNode {
     diag_counter: TxCounter,
     /// Per rate bucket (decode, bus error, overrun): "held past its cause" already logged.
     held_past_cause_logged: [bool; 3],
+    /// The link watch (netlink) reports the interface's state to this node.
+    link_watched: bool,
 }
 
-use crate::bus::{CanState, ErrorCounts, ErrorFrame};
+use crate::bus::{CanState, ErrorCounts, ErrorFrame, LinkStatus};
 use crate::core::fault as supervisor_fault;
 
 /// Every how many cycles a diagnostic message goes out: its DBC `GenMsgCycleTime` over the
@@ -162,6 +164,7 @@ impl DaemonNode {
             valve_command_not_encoded: false,
             diag_counter: TxCounter::default(),
             held_past_cause_logged: [false; 3],
+            link_watched: false,
         })
     }
 
@@ -316,6 +319,52 @@ impl DaemonNode {
             self.rx.can_state = state;
         }
         tracing::debug!(class_bits = format_args!("{:#05X}", error.class_bits), counts = ?self.rx.error_frames, "CAN error frame");
+    }
+
+    /// Takes one reading of the link watch (netlink): a link that is down counts as a bus
+    /// loss like a failed read (the next cycle holds, `bus_down`), the controller state it
+    /// reports is followed like an error frame's (bus-off and error-passive are faults), and
+    /// its error counters replace the last ones.
+    pub fn on_link_status(&mut self, status: &LinkStatus) {
+        if !self.link_watched {
+            tracing::info!(
+                up = status.up,
+                can_state = status.can_state.map(CanState::name),
+                "link watch (netlink) on"
+            );
+        }
+        self.link_watched = true;
+        if !status.up {
+            if self.bus_up {
+                self.rx.bus_down_events += 1;
+                tracing::warn!("CAN interface down (netlink link watch)");
+            }
+            self.bus_up = false;
+        }
+        if let Some((tx, rx)) = status.error_counters {
+            self.rx.error_counters = Some((saturate_u16(tx), saturate_u16(rx)));
+        }
+        if let Some(state) = status.can_state
+            && state != self.rx.can_state
+        {
+            tracing::warn!(
+                from = self.rx.can_state.name(),
+                to = state.name(),
+                error_counters = ?status.error_counters,
+                "CAN controller state changed (netlink link watch)"
+            );
+            self.rx.can_state = state;
+        }
+    }
+
+    /// The link watch cannot read the interface's state: the link is judged by reads, writes
+    /// and error frames only; logged with the reason and shown in DaemonDiag (`LinkWatched` 0).
+    pub fn on_link_unwatched(&mut self, reason: &str) {
+        tracing::warn!(
+            reason,
+            "link watch (netlink) off: the CAN link is judged by reads, writes and error frames only"
+        );
+        self.link_watched = false;
     }
 
     /// Records that the bus failed (the interface went down); the next cycle holds.
@@ -581,6 +630,7 @@ impl DaemonNode {
             decode_rate_held_past_cause: b.decode_errors.held_past_cause,
             bus_error_rate_held_past_cause: b.bus_errors.held_past_cause,
             overrun_rate_held_past_cause: b.overruns.held_past_cause,
+            link_watched: self.link_watched,
             feed_withheld: feed_withheld_reason(control.feed_withheld),
             counter: self.diag_counter.next(),
             decode_bucket_level: saturate(
@@ -841,6 +891,11 @@ fn measurement_is_finite(m: &Measurement) -> bool {
 
 /// A count on an 8-bit saturating signal.
 fn saturate_u8(n: u64) -> u8 {
+    u8::try_from(n).unwrap_or(u8::MAX)
+}
+
+/// A kernel error counter (0..=256 and beyond at bus-off) in DaemonDiag's 8 bits.
+fn saturate_u16(n: u16) -> u8 {
     u8::try_from(n).unwrap_or(u8::MAX)
 }
 

@@ -91,6 +91,18 @@ pub async fn run<B: Bus>(
     let mut ready_sent = false;
     let mut last_status = String::new();
     let mut pile_log = super::pilelog::PileLog::start(node.config());
+    // The link watch (netlink) beside the loop, for a bus on a kernel interface.
+    let mut link_rx = bus.interface().and_then(|interface| {
+        match super::linkwatch::spawn(interface.to_owned(), period * super::linkwatch::POLL_CYCLES)
+        {
+            Ok(rx) => Some(rx),
+            Err(error) => {
+                node.on_link_unwatched(&format!("cannot start the link-watch thread: {error}"));
+                None
+            }
+        }
+    });
+    let mut link_open = link_rx.is_some();
     let reason = loop {
         let tick = tokio::select! {
             biased;
@@ -132,6 +144,14 @@ pub async fn run<B: Bus>(
                         None
                     }
                 }
+            }
+            report = next_link_report(link_rx.as_mut()), if link_open => {
+                match report {
+                    Some(super::linkwatch::LinkReport::Status(status)) => node.on_link_status(&status),
+                    Some(super::linkwatch::LinkReport::Unwatched(why)) => node.on_link_unwatched(&why),
+                    None => link_open = false,
+                }
+                None
             }
             scheduled = interval.tick(), if trigger == CycleTrigger::Timer => {
                 frames_in_a_row = 0;
@@ -206,4 +226,14 @@ pub async fn run<B: Bus>(
 
 fn micros_since(start: Instant, now: Instant) -> u64 {
     u64::try_from(now.saturating_duration_since(start).as_micros()).unwrap_or(u64::MAX)
+}
+
+/// The link watch's next report (`None` once it has ended, or without a watch).
+async fn next_link_report(
+    rx: Option<&mut tokio::sync::mpsc::Receiver<super::linkwatch::LinkReport>>,
+) -> Option<super::linkwatch::LinkReport> {
+    match rx {
+        Some(rx) => rx.recv().await,
+        None => None,
+    }
 }

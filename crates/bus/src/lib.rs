@@ -10,12 +10,17 @@
 //! Every item comes with the time it reached the host ([`Stamped::at`], on tokio's monotonic
 //! clock): the kernel's receive timestamp on SocketCAN, the send time on the in-memory bus.
 //! The daemon judges freshness and rates by it, not by when it got round to reading.
+//!
+//! [`link`] reads the interface's state over netlink (up/down, the controller's state and
+//! error counters), for the daemon's link watch beside the bus.
 
 pub mod error_frame;
+pub mod link;
 pub mod memory;
 pub mod socketcan;
 
 pub use error_frame::{CanState, ErrorCounts, ErrorFrame};
+pub use link::{LinkQueryError, LinkStatus};
 
 use sheetpiler_can::Frame;
 
@@ -105,4 +110,9 @@ pub trait Bus {
     }
     /// Sends one frame (waits for room in the transmit queue, never drops silently).
     async fn send(&mut self, frame: &Frame) -> Result<(), BusError>;
+    /// The kernel interface behind this bus, whose state [`link::query`] can read; `None`
+    /// for a bus without one (in-memory).
+    fn interface(&self) -> Option<&str> {
+        None
+    }
 }

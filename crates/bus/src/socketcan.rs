@@ -131,6 +131,10 @@ fn to_kernel(frame: &Frame) -> Option<CanFrame> {
 }
 
 impl Bus for SocketCanBus {
+    fn interface(&self) -> Option<&str> {
+        Some(&self.interface)
+    }
+
     async fn recv_stamped(&mut self) -> Result<Stamped, BusError> {
         loop {
             let (kernel, stamp) = self

@@ -646,6 +646,7 @@ fn encode_daemon_diag(v: &DaemonDiag) -> Result<[u8; 8], EncodeError> {
     m.set_decode_rate_held_past_cause_raw_val(u8::from(v.decode_rate_held_past_cause));
     m.set_bus_error_rate_held_past_cause_raw_val(u8::from(v.bus_error_rate_held_past_cause));
     m.set_overrun_rate_held_past_cause_raw_val(u8::from(v.overrun_rate_held_past_cause));
+    m.set_link_watched_raw_val(u8::from(v.link_watched));
     m.set_feed_withheld_reason_raw_val(int(&s::FEED_WITHHELD_REASON, v.feed_withheld.raw())?);
     m.set_message_counter_raw_val(int(&s::MESSAGE_COUNTER, v.counter)?);
     m.set_decode_bucket_level_raw_val(phys(&s::DECODE_BUCKET_LEVEL, v.decode_bucket_level)?);
@@ -680,6 +681,7 @@ fn decode_daemon_diag(payload: &[u8]) -> Result<DaemonDiag, DecodeError> {
             &s::OVERRUN_RATE_HELD_PAST_CAUSE,
             m.overrun_rate_held_past_cause_raw_val(),
         )?,
+        link_watched: dbit(&s::LINK_WATCHED, m.link_watched_raw_val())?,
         feed_withheld: denum(
             &s::FEED_WITHHELD_REASON,
             m.feed_withheld_reason_raw_val(),

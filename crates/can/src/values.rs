@@ -415,6 +415,9 @@ pub struct DaemonDiag {
     pub bus_error_rate_held_past_cause: bool,
     /// `cycle_overrun` held by its bucket after overruns stopped.
     pub overrun_rate_held_past_cause: bool,
+    /// The daemon reads the interface's state over netlink (false: in-memory bus, or netlink
+    /// unavailable, which the log names).
+    pub link_watched: bool,
     /// Why the feed is withheld.
     pub feed_withheld: FeedWithheldReason,
     /// 4-bit rolling counter.
