@@ -1,7 +1,8 @@
 # shellcheck shell=bash
 # 09-link-down: vcan0 goes down mid-stroke and comes back.
 #
-# `ip link set down`, VCAN_LINK_DOWN_S of wall clock, `ip link set up`, in the Feed phase.
+# `ip link set down`, VCAN_LINK_DOWN_S of wall clock, `ip link set up`, in the Feed phase
+# (seen by the failed reads and writes and by the netlink link watch, whichever is first).
 # The daemon must go to hold or fault, report it (DaemonStatus mode, its log), and stay at
 # zero current while the operator keeps enable held; it resumes only after a new
 # engagement. The operator script holds enable through the link loss, releases it at
@@ -84,3 +85,7 @@ analyze link "$(candump_log bus)" | tee -a "$SCENARIO_DIR/link.txt" ||
     fail "after the link loss the daemon did not hold at zero until a new engagement, or did not resume (link.txt)"
 sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -q 'mode change.*to=\(hold\|fault\)' ||
     fail "the daemon's log reports no change to hold or fault"
+# The link watch read the interface over netlink on a real kernel (a vcan has no controller
+# state, so only up/down): its first reading is logged.
+sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -q 'link watch (netlink) on' ||
+    fail "the daemon's log shows no link watch reading (netlink)"
