@@ -37,6 +37,9 @@
 
 # Cargo profile of the binaries under test (debug or release).
 : "${VCAN_PROFILE:=debug}"
+# 1: scenarios.sh copies the binaries under test to a local directory first (in the VM a
+# start from the 9p share took 4-5 s); 0: they run where cargo put them.
+: "${VCAN_COPY_BINARIES:=1}"
 
 # Pinned versions of the Python tools, installed into a private venv by run.
 : "${VCAN_VIRTME_NG_VERSION:=1.42}"
@@ -44,7 +47,7 @@
 
 export VCAN_IFACE VCAN_READY_TIMEOUT_S VCAN_FRAME_TIMEOUT_S VCAN_EXIT_TIMEOUT_S \
     VCAN_SCENARIO_TIMEOUT_S VCAN_POLL_S VCAN_VM_TIMEOUT_S VCAN_VM_MEMORY VCAN_VM_CPUS VCAN_VM_MODULE_BLACKLIST \
-    VCAN_PROFILE VCAN_VIRTME_NG_VERSION VCAN_CANTOOLS_VERSION
+    VCAN_PROFILE VCAN_COPY_BINARIES VCAN_VIRTME_NG_VERSION VCAN_CANTOOLS_VERSION
 
 # --- daemon and plant scenarios ------------------------------------------------
 # Lock-step: the plant's longest wait (wall clock) for the daemon's valve command per

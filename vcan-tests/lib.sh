@@ -354,3 +354,41 @@ wait_for_frame() {
 _frames_at_least() {
     (($(count_frames "$1" "$2") >= $3))
 }
+
+# --- live part and judgement ------------------------------------------------
+# A scenario file defines live() (the part that needs the interface: start the processes,
+# inject, wait, stop) and, when it has checks that only read its logs, judge(). In the
+# emulated VM, Python with cantools takes 15-20 s just to start, so run sets VCAN_JUDGE=host
+# there: the VM runs live() only and leaves SCENARIO_DIR/judge.pending, and run calls judge()
+# on the host after the VM, on the same files (the results folder is shared). Natively,
+# judge() follows live() in the same process. A file without live() is a plain script (the
+# systemd suite's scenarios): sourcing it is running it.
+
+# keep NAME...: variables of live() that judge() needs (SCENARIO_DIR/kept.sh).
+keep() {
+    declare -p "$@" | sed 's/^declare -\([a-zA-Z-]*\) /declare -g\1 /; s/^declare -g- /declare -g /' \
+        >>"$SCENARIO_DIR/kept.sh"
+}
+
+# run_scenario: live(), then judge() here or (VCAN_JUDGE=host) on the host later.
+run_scenario() {
+    rm -f "$SCENARIO_DIR/kept.sh" "$SCENARIO_DIR/judge.pending"
+    live
+    declare -F judge >/dev/null || return 0
+    if [[ "${VCAN_JUDGE:-here}" == host ]]; then
+        : >"$SCENARIO_DIR/judge.pending"
+        log "live part done; judged on the host after the VM"
+    else
+        judge
+    fi
+}
+
+# judge_scenario: on the host, judge() with the variables live() kept.
+judge_scenario() {
+    if [[ -f "$SCENARIO_DIR/kept.sh" ]]; then
+        # shellcheck source=/dev/null
+        source "$SCENARIO_DIR/kept.sh"
+    fi
+    judge
+    rm -f "$SCENARIO_DIR/judge.pending"
+}

@@ -38,6 +38,16 @@ CREATED_IFACE=0
 # the host's read-only one; /run is a tmpfs there.
 VCAN_LIVE_DIR="$(mktemp -d 2>/dev/null || mktemp -d /run/vcan-live.XXXXXX 2>/dev/null || true)"
 export VCAN_LIVE_DIR
+# The binaries under test, copied next to the live logs once: in the VM they are on the 9p
+# share, where every start of a 20 MB binary faulted its pages in over 9p (4-5 s a start).
+if [[ -n "$VCAN_LIVE_DIR" && -n "${VCAN_BIN_DIR:-}" && "${VCAN_COPY_BINARIES:-1}" == 1 ]]; then
+    mkdir -p "$VCAN_LIVE_DIR/bin"
+    for bin in sheetpilerd sheetpiler-plant; do
+        [[ ! -x "$VCAN_BIN_DIR/$bin" ]] || cp "$VCAN_BIN_DIR/$bin" "$VCAN_LIVE_DIR/bin/"
+    done
+    VCAN_BIN_DIR="$VCAN_LIVE_DIR/bin"
+    export VCAN_BIN_DIR
+fi
 # shellcheck disable=SC2317 # called by the EXIT trap
 finish() {
     local rc=$?
@@ -117,7 +127,7 @@ for file in "${VCAN_SCENARIOS_DIR:-$HERE/scenarios}"/[0-9][0-9]-*.sh; do
     # shellcheck disable=SC2016 # $1 and $2 are expanded by the inner bash
     SCENARIO_NAME="$name" SCENARIO_DIR="$dir" tee_wait "$dir/scenario.log" \
         timeout -k 10 "$VCAN_SCENARIO_TIMEOUT_S" \
-        bash -c 'set -euo pipefail; source "$1"; source "$2"' _ "$HERE/lib.sh" "$file" || rc=$?
+        bash -c 'set -euo pipefail; source "$1"; source "$2"; if declare -F live >/dev/null; then run_scenario; fi' _ "$HERE/lib.sh" "$file" || rc=$?
     secs="$(awk -v t0="$t0" -v t="$(date +%s.%N)" 'BEGIN { printf "%.1f", t - t0 }')"
     if ((rc == 0)); then
         result=PASS

@@ -110,6 +110,40 @@ to_us_examples() {
 }
 expect_out "_to_us" "50000 30000000 1500000" to_us_examples
 
+# Live part and judgement: in the VM (VCAN_JUDGE=host) run_scenario leaves judge() for later
+# and judge_scenario runs it, with what live() kept, as run does (its own bash, set -e);
+# natively judge() follows live(). A judge() that fails fails there.
+cat >"$SCENARIO_DIR/split.sh" <<'EOF'
+live() {
+    kept_list=(a "b c")
+    kept_n="$KEPT_N"
+    keep kept_list kept_n
+}
+judge() {
+    assert_eq "kept_n" 3 "$kept_n" >/dev/null
+    echo "judged ${kept_list[1]} $kept_n"
+}
+EOF
+# split_phase live|judge|both [VCAN_JUDGE]: one phase of split.sh, in its own bash.
+split_phase() {
+    # shellcheck disable=SC2016 # expanded by the inner bash
+    SCENARIO_DIR="$SCENARIO_DIR" VCAN_JUDGE="${2:-here}" bash -c 'set -euo pipefail; source "$1"; source "$2"
+        case "$3" in live | both) run_scenario ;; judge) judge_scenario ;; esac' \
+        _ "$HERE/lib.sh" "$SCENARIO_DIR/split.sh" "$1"
+}
+deferred() {
+    KEPT_N="$1" split_phase live host >/dev/null
+    [[ -f "$SCENARIO_DIR/judge.pending" ]] || return 1
+    KEPT_N=0 split_phase judge
+}
+native() {
+    KEPT_N=3 split_phase both | grep -v 'started\|ok:'
+}
+expect_out "judge() deferred to the host, with the kept variables" "judged b c 3" deferred 3
+expect_fail "a failing judge() fails on the host" deferred 4
+expect_out "judge() right after live() natively" "judged b c 3" native
+rm -f "$SCENARIO_DIR/kept.sh" "$SCENARIO_DIR/judge.pending" "$SCENARIO_DIR/split.sh"
+
 # dbc-check.sh: a DBC with one extended 8-byte and one standard 2-byte message.
 dbc="$SCENARIO_DIR/test.dbc"
 cat >"$dbc" <<'EOF'

@@ -100,16 +100,33 @@ stop_daemon() {
     wait_bg daemon "$VCAN_READY_TIMEOUT_S" || fail "the daemon did not exit 0 on SIGTERM"
 }
 
-# run_simulate OUT_DIR [DURATION]: `sheetpilerd simulate` with the scenario's config and
-# seed, the in-process reference run (lock-step, 51 s). Its exit status only says whether
-# the tracking bounds hold: the scenario judges that itself, so it is logged, not fatal.
+# run_simulate OUT_DIR: `sheetpilerd simulate` with the scenario's config and seed, the
+# in-process reference run (lock-step, 51 s). Its exit status only says whether the tracking
+# bounds hold: the scenario judges that itself, so it is logged, not fatal.
 run_simulate() {
     local out="$1" rc=0
+    mkdir -p "$out"
     timed simulate "$SHEETPILERD" simulate --config "$DAEMON_CONFIG" --out "$out" --seed "$VCAN_SEED" \
         >"$out.log" 2>&1 || rc=$?
     log "sheetpilerd simulate exited with status $rc (1 = its tracking bounds missed; see $(basename "$out").log)"
     ((rc == 0 || rc == 1)) || fail "sheetpilerd simulate failed with status $rc"
     [[ -s "$out/frames.log" ]] || fail "sheetpilerd simulate wrote no $out/frames.log"
+}
+
+# use_reference: REFERENCE = a directory with the reference run (frames.log, trace.csv) of
+# DAEMON_CONFIG and VCAN_SEED. run makes it once on the host before the scenarios
+# (VCAN_REFERENCE_DIR: the run takes 1 s there and 30-50 s in the emulated VM, and three
+# scenarios compare with it); when there is none, or it was made from another configuration,
+# the scenario runs simulate itself.
+use_reference() {
+    local ref="${VCAN_REFERENCE_DIR:-}"
+    if [[ -n "$ref" && -s "$ref/simulate/frames.log" ]] && cmp -s "$ref/sheetpilerd.toml" "$DAEMON_CONFIG"; then
+        REFERENCE="$ref/simulate"
+        log "reference run: $REFERENCE (made on the host before the scenarios, same config and seed)"
+    else
+        run_simulate "$SCENARIO_DIR/simulate"
+        REFERENCE="$SCENARIO_DIR/simulate"
+    fi
 }
 
 # sim_sync_frame CYCLE: the SimSync frame of lock-step cycle CYCLE (ID#DATA), for

@@ -8,63 +8,62 @@
 # - tracking within the issue's bounds over the Feed phase (the daemon's mode from its
 #   DaemonStatus frames), judged on the plant's true state (trace.csv) by analyze.py;
 # - the ValveCmd frames are byte-identical, cycle by cycle, to those of the in-process
-#   `sheetpilerd simulate` with the same seed and duration. Both runs end with one safe-state
+#   `sheetpilerd simulate` with the same seed and duration (the reference run: see use_reference). Both runs end with one safe-state
 #   frame after the last cycle (vcan: the daemon's answer to SIGTERM; simulate: the daemon's
 #   stop at the end of the run): it is checked apart (zero, counter advanced);
 # - trace.csv of both runs is identical.
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
 
-make_daemon_config
-run_simulate "$SCENARIO_DIR/simulate"
-
-start_bus_log bus
-start_daemon
-start_plant "$NOMINAL_DURATION_S"
-timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
-cycles=$((NOMINAL_DURATION_S * 100))
-# The last cycle's ValveCmd, then the safe-state frame after SIGTERM.
-wait_for_cycles "$cycles" bus
-stop_daemon
-wait_for_logged 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
-stop_candump bus
-
-failures=0
-check() {
-    if ! "$@"; then
-        failures=$((failures + 1))
-    fi
+live() {
+    make_daemon_config
+    use_reference
+    start_bus_log bus
+    start_daemon
+    start_plant "$NOMINAL_DURATION_S"
+    timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
+    cycles=$((NOMINAL_DURATION_S * 100))
+    # The last cycle's ValveCmd, then the safe-state frame after SIGTERM.
+    wait_for_cycles "$cycles" bus
+    stop_daemon
+    wait_for_logged 0CFF20A0 "$VCAN_FRAME_TIMEOUT_S" bus $((cycles + 1))
+    stop_candump bus
+    keep cycles REFERENCE
 }
 
-check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
-check assert_eq "valve commands the plant obeyed (one per cycle)" "$cycles" "$(plant_commands_accepted)"
-check assert_eq "SimSync frames logged (51 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
-# One analyze run for all checks (Python and cantools start slowly in the VM).
-analyze cycles --trailing 1 "$(candump_log bus)" \
-    + cycles --trailing 1 "$SCENARIO_DIR/simulate/frames.log" \
-    + tracking "$(candump_log bus)" "$SCENARIO_DIR/trace.csv" "$DAEMON_CONFIG" \
-    + valvecmds "$(candump_log bus)" --out "$SCENARIO_DIR/valvecmd-vcan.txt" \
-    + valvecmds "$SCENARIO_DIR/simulate/frames.log" --out "$SCENARIO_DIR/valvecmd-simulate.txt" |
-    tee "$SCENARIO_DIR/analysis.txt" ||
-    check fail "$(tail -n1 "$SCENARIO_DIR/analysis.txt") (a cycle without exactly one ValveCmd, a bad safe-state frame, or the tracking bounds missed: analysis.txt)"
-n_vcan="$(wc -l <"$SCENARIO_DIR/valvecmd-vcan.txt")"
-n_sim="$(wc -l <"$SCENARIO_DIR/valvecmd-simulate.txt")"
-check assert_eq "ValveCmd frames, vcan vs simulate (both: one per cycle + one safe-state)" "$n_sim" "$n_vcan"
-# Cycle by cycle: the frames answering the SimSync cycles (all but the safe-state frame).
-if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
-    log "ok: the $cycles ValveCmd frames of the cycles are byte-identical to simulate's"
-else
-    diff <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt" | nl) \
-        <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt" | nl) | head -10 >&2 || true
-    check fail "ValveCmd frames differ from simulate's (diff above: < simulate, > vcan; first column = cycle + 1)"
-fi
-log "safe-state frame: vcan (SIGTERM) $(tail -n1 "$SCENARIO_DIR/valvecmd-vcan.txt"), simulate (end of run) $(tail -n1 "$SCENARIO_DIR/valvecmd-simulate.txt")"
+judge() {
+    local failures=0
+    check() { "$@" || failures=$((failures + 1)); }
+    check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
+    check assert_eq "valve commands the plant obeyed (one per cycle)" "$cycles" "$(plant_commands_accepted)"
+    check assert_eq "SimSync frames logged (51 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
+    # One analyze run for all checks.
+    analyze cycles --trailing 1 "$(candump_log bus)" \
+        + cycles --trailing 1 "$REFERENCE/frames.log" \
+        + tracking "$(candump_log bus)" "$SCENARIO_DIR/trace.csv" "$DAEMON_CONFIG" \
+        + valvecmds "$(candump_log bus)" --out "$SCENARIO_DIR/valvecmd-vcan.txt" \
+        + valvecmds "$REFERENCE/frames.log" --out "$SCENARIO_DIR/valvecmd-simulate.txt" |
+        tee "$SCENARIO_DIR/analysis.txt" ||
+        check fail "$(tail -n1 "$SCENARIO_DIR/analysis.txt") (a cycle without exactly one ValveCmd, a bad safe-state frame, or the tracking bounds missed: analysis.txt)"
+    local n_vcan n_sim
+    n_vcan="$(wc -l <"$SCENARIO_DIR/valvecmd-vcan.txt")"
+    n_sim="$(wc -l <"$SCENARIO_DIR/valvecmd-simulate.txt")"
+    check assert_eq "ValveCmd frames, vcan vs simulate (both: one per cycle + one safe-state)" "$n_sim" "$n_vcan"
+    # Cycle by cycle: the frames answering the SimSync cycles (all but the safe-state frame).
+    if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
+        log "ok: the $cycles ValveCmd frames of the cycles are byte-identical to simulate's"
+    else
+        diff <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt" | nl) \
+            <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt" | nl) | head -10 >&2 || true
+        check fail "ValveCmd frames differ from simulate's (diff above: < simulate, > vcan; first column = cycle + 1)"
+    fi
+    log "safe-state frame: vcan (SIGTERM) $(tail -n1 "$SCENARIO_DIR/valvecmd-vcan.txt"), simulate (end of run) $(tail -n1 "$SCENARIO_DIR/valvecmd-simulate.txt")"
 
-if cmp -s "$SCENARIO_DIR/simulate/trace.csv" "$SCENARIO_DIR/trace.csv"; then
-    log "ok: trace.csv identical to simulate's"
-else
-    diff "$SCENARIO_DIR/simulate/trace.csv" "$SCENARIO_DIR/trace.csv" | head -4 >&2 || true
-    check fail "trace.csv differs from simulate's (diff above: < simulate, > vcan)"
-fi
-
-((failures == 0)) || fail "$failures checks failed (see above)"
+    if cmp -s "$REFERENCE/trace.csv" "$SCENARIO_DIR/trace.csv"; then
+        log "ok: trace.csv identical to simulate's"
+    else
+        diff "$REFERENCE/trace.csv" "$SCENARIO_DIR/trace.csv" | head -4 >&2 || true
+        check fail "trace.csv differs from simulate's (diff above: < simulate, > vcan)"
+    fi
+    ((failures == 0)) || fail "$failures checks failed (see above)"
+}

@@ -13,10 +13,10 @@
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
 
-DOWN_CYCLE=2000
-RELEASE_S=26
-REPRESS_S=27
-DURATION_S=32
+DOWN_CYCLE=1200
+RELEASE_S=15
+REPRESS_S=16
+DURATION_S=20
 
 cat >"$SCENARIO_DIR/operator.toml" <<TOML
 neutral_band_pct = 2.0
@@ -57,35 +57,39 @@ boom_axis_pct = 0.0
 enable = true
 TOML
 
-make_daemon_config
-# -D: candump keeps running while the interface is down.
-start_bus_log bus -D
-start_sync_watch -D
-start_daemon
-start_plant "$DURATION_S" "$VCAN_DEAD_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml"
-wait_for_cycle "$DOWN_CYCLE"
-ip link set down dev "$VCAN_IFACE"
-log "$VCAN_IFACE down"
-sleep "$VCAN_LINK_DOWN_S"
-ip link set up dev "$VCAN_IFACE"
-log "$VCAN_IFACE up"
-timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S" || fail "the plant did not survive the link loss"
-wait_for_logged "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
-stop_daemon
-stop_candump sync
-stop_candump bus
+live() {
+    make_daemon_config
+    # -D: candump keeps running while the interface is down.
+    start_bus_log bus -D
+    start_sync_watch -D
+    start_daemon
+    start_plant "$DURATION_S" "$VCAN_DEAD_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml"
+    wait_for_cycle "$DOWN_CYCLE"
+    ip link set down dev "$VCAN_IFACE"
+    log "$VCAN_IFACE down"
+    sleep "$VCAN_LINK_DOWN_S"
+    ip link set up dev "$VCAN_IFACE"
+    log "$VCAN_IFACE up"
+    timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S" || fail "the plant did not survive the link loss"
+    wait_for_logged "$(sim_sync_frame $((DURATION_S * 100 - 1)))" "$VCAN_FRAME_TIMEOUT_S" bus
+    stop_daemon
+    stop_candump sync
+    stop_candump bus
+}
 
-{
-    echo "daemon log:"
-    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log"
-    echo "plant log:"
-    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/plant.log"
-} >"$SCENARIO_DIR/link.txt"
-analyze link "$(candump_log bus)" | tee -a "$SCENARIO_DIR/link.txt" ||
-    fail "after the link loss the daemon did not hold at zero until a new engagement, or did not resume (link.txt)"
-sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -q 'mode change.*to=\(hold\|fault\)' ||
-    fail "the daemon's log reports no change to hold or fault"
-# The link watch read the interface over netlink on a real kernel (a vcan has no controller
-# state, so only up/down): its first reading is logged.
-sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -q 'link watch (netlink) on' ||
-    fail "the daemon's log shows no link watch reading (netlink)"
+judge() {
+    {
+        echo "daemon log:"
+        sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log"
+        echo "plant log:"
+        sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/plant.log"
+    } >"$SCENARIO_DIR/link.txt"
+    analyze link "$(candump_log bus)" | tee -a "$SCENARIO_DIR/link.txt" ||
+        fail "after the link loss the daemon did not hold at zero until a new engagement, or did not resume (link.txt)"
+    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -q 'mode change.*to=\(hold\|fault\)' ||
+        fail "the daemon's log reports no change to hold or fault"
+    # The link watch read the interface over netlink on a real kernel (a vcan has no controller
+    # state, so only up/down): its first reading is logged.
+    sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/daemon.log" | grep -q 'link watch (netlink) on' ||
+        fail "the daemon's log shows no link watch reading (netlink)"
+}

@@ -21,24 +21,29 @@ FOREIGN_STD=123#DEADBEEF
 FOREIGN_EXT=0CFF1055#0011223344556677
 MARKER=0CF02990#0011223344556677
 
-start_raw_dump all
-start_contract_log contract
-cansend "$VCAN_IFACE" "$FOREIGN_STD"
-cansend "$VCAN_IFACE" "$FOREIGN_EXT"
-cansend "$VCAN_IFACE" "$MARKER"
-wait_for_frame "$MARKER" "$VCAN_FRAME_TIMEOUT_S" contract
-wait_for_frame "$MARKER" "$VCAN_FRAME_TIMEOUT_S" "$(raw_dump_log all)"
-stop_candump contract
-stop_candump all
+live() {
+    start_raw_dump all
+    start_contract_log contract
+    cansend "$VCAN_IFACE" "$FOREIGN_STD"
+    cansend "$VCAN_IFACE" "$FOREIGN_EXT"
+    cansend "$VCAN_IFACE" "$MARKER"
+    wait_for_frame "$MARKER" "$VCAN_FRAME_TIMEOUT_S" contract
+    wait_for_frame "$MARKER" "$VCAN_FRAME_TIMEOUT_S" "$(raw_dump_log all)"
+    stop_candump contract
+    stop_candump all
 
-assert_eq "frames in the contract log (the marker alone)" "$MARKER" "$(frames contract)"
-assert_eq "frames in the raw dump" 3 "$(count_frames "$(raw_dump_log all)")"
-"$VCAN_TESTS_DIR/dbc-check.sh" "$VCAN_PYTHON" "$VCAN_DBC" "$(candump_log contract)" ||
-    fail "the contract log does not decode with the DBC"
-log "ok: the contract log decodes with the DBC"
-rc=0
-"$VCAN_TESTS_DIR/dbc-check.sh" "$VCAN_PYTHON" "$VCAN_DBC" "$(raw_dump_log all)" >"$SCENARIO_DIR/raw-check.txt" || rc=$?
-assert_eq "dbc-check.sh status on the raw dump (1 = frames outside the DBC)" 1 "$rc"
-grep -q '0CFF1055\|Unknown frame id' "$SCENARIO_DIR/raw-check.txt" ||
-    fail "dbc-check.sh did not name the foreign frames (raw-check.txt)"
-assert_eq "frames dbc-check.sh rejected in the raw dump" 2 "$(grep -c 'Unknown frame id' "$SCENARIO_DIR/raw-check.txt" || true)"
+    assert_eq "frames in the contract log (the marker alone)" "$MARKER" "$(frames contract)"
+    assert_eq "frames in the raw dump" 3 "$(count_frames "$(raw_dump_log all)")"
+}
+
+judge() {
+    "$VCAN_TESTS_DIR/dbc-check.sh" "$VCAN_PYTHON" "$VCAN_DBC" "$(candump_log contract)" ||
+        fail "the contract log does not decode with the DBC"
+    log "ok: the contract log decodes with the DBC"
+    rc=0
+    "$VCAN_TESTS_DIR/dbc-check.sh" "$VCAN_PYTHON" "$VCAN_DBC" "$(raw_dump_log all)" >"$SCENARIO_DIR/raw-check.txt" || rc=$?
+    assert_eq "dbc-check.sh status on the raw dump (1 = frames outside the DBC)" 1 "$rc"
+    grep -q '0CFF1055\|Unknown frame id' "$SCENARIO_DIR/raw-check.txt" ||
+        fail "dbc-check.sh did not name the foreign frames (raw-check.txt)"
+    assert_eq "frames dbc-check.sh rejected in the raw dump" 2 "$(grep -c 'Unknown frame id' "$SCENARIO_DIR/raw-check.txt" || true)"
+}

@@ -15,26 +15,34 @@
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
 
-FAULT_AT_CYCLE=1500
+FAULT_AT_CYCLE=1200
+# The fault, the bound and one second more.
+DURATION_S=14
 BUS_OFF=35
 MAX_DETECT_CYCLES=100
 BUS_OFF_ERROR_FRAME=20000040#0000000000000000
 
-make_daemon_config
-start_bus_log bus
-start_daemon
-start_plant "$NOMINAL_DURATION_S" "$VCAN_COMMAND_TIMEOUT_MS"
-wait_for_logged "$(sim_sync_frame "$FAULT_AT_CYCLE")" "$VCAN_EXIT_TIMEOUT_S" bus
-cansend "$VCAN_IFACE" "$BUS_OFF_ERROR_FRAME"
-log "sent the bus-off error frame $BUS_OFF_ERROR_FRAME"
-timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
-wait_for_cycles $((NOMINAL_DURATION_S * 100)) bus
-stop_daemon
-stop_candump bus
+live() {
+    make_daemon_config
+    start_bus_log bus
+    start_sync_watch
+    start_daemon
+    start_plant "$DURATION_S" "$VCAN_COMMAND_TIMEOUT_MS"
+    wait_for_cycle "$FAULT_AT_CYCLE"
+    cansend "$VCAN_IFACE" "$BUS_OFF_ERROR_FRAME"
+    log "sent the bus-off error frame $BUS_OFF_ERROR_FRAME"
+    timed stroke wait_bg plant "$VCAN_EXIT_TIMEOUT_S"
+    wait_for_cycles $((DURATION_S * 100)) bus
+    stop_daemon
+    stop_candump sync
+    stop_candump bus
+}
 
-analyze fault "$(candump_log bus)" --from-cycle "$FAULT_AT_CYCLE" --code "$BUS_OFF" \
-    --max-cycles "$MAX_DETECT_CYCLES" |
-    tee "$SCENARIO_DIR/fault.txt" ||
-    fail "the bus-off error frame was not caught as bus_off with zero current (fault.txt)"
-grep -q "CAN controller state changed" "$SCENARIO_DIR/daemon.log" ||
-    fail "the daemon's log does not report the CAN state change (daemon.log)"
+judge() {
+    analyze fault "$(candump_log bus)" --from-cycle "$FAULT_AT_CYCLE" --code "$BUS_OFF" \
+        --max-cycles "$MAX_DETECT_CYCLES" |
+        tee "$SCENARIO_DIR/fault.txt" ||
+        fail "the bus-off error frame was not caught as bus_off with zero current (fault.txt)"
+    grep -q "CAN controller state changed" "$SCENARIO_DIR/daemon.log" ||
+        fail "the daemon's log does not report the CAN state change (daemon.log)"
+}
