@@ -242,6 +242,7 @@ fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_
         up: true,
         can_state: Some(CanState::BusOff),
         error_counters: Some((256, 0)),
+        carrier: Some(true),
     });
     let r = rig.step();
     assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
@@ -270,6 +271,21 @@ fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_
     let (_, d) = next_diag(&mut rig);
     assert!(d.link_watched);
     assert_eq!(d.bus_down_events, 1);
+
+    // Administratively up but without carrier (what a CAN driver reports at bus-off until the
+    // controller restarts, or a failed transceiver): a bus loss too.
+    let mut rig = Rig::new();
+    rig.engage();
+    rig.steps(3);
+    rig.node
+        .on_link_status(&LinkStatus::from_netlink(true, None, None, Some(false)));
+    let r = rig.step();
+    assert!(is_zero(&valve_command(&r)));
+    assert!(
+        r.supervisor.faults.contains(Fault::BusDown),
+        "{:?}",
+        r.supervisor.faults
+    );
 
     // A watch that cannot read says so on the bus.
     rig.node

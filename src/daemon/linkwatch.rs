@@ -94,6 +94,7 @@ mod tests {
             up,
             can_state: state,
             error_counters: None,
+            carrier: Some(up),
         }
     }
 

@@ -329,6 +329,7 @@ impl DaemonNode {
         if !self.link_watched {
             tracing::info!(
                 up = status.up,
+                carrier = ?status.carrier,
                 can_state = status.can_state.map(CanState::name),
                 "link watch (netlink) on"
             );
@@ -337,12 +338,15 @@ impl DaemonNode {
         if !status.up {
             if self.bus_up {
                 self.rx.bus_down_events += 1;
-                tracing::warn!("CAN interface down (netlink link watch)");
+                tracing::warn!(
+                    carrier = ?status.carrier,
+                    "CAN interface down or without carrier (netlink link watch)"
+                );
             }
             self.bus_up = false;
         }
         if let Some((tx, rx)) = status.error_counters {
-            self.rx.error_counters = Some((saturate_u16(tx), saturate_u16(rx)));
+            self.rx.error_counters = Some((saturate_u8(tx), saturate_u8(rx)));
         }
         if let Some(state) = status.can_state
             && state != self.rx.can_state
@@ -889,14 +893,10 @@ fn measurement_is_finite(m: &Measurement) -> bool {
         && m.cylinder_length_m.iter().all(|z| z.is_finite())
 }
 
-/// A count on an 8-bit saturating signal.
-fn saturate_u8(n: u64) -> u8 {
-    u8::try_from(n).unwrap_or(u8::MAX)
-}
-
-/// A kernel error counter (0..=256 and beyond at bus-off) in DaemonDiag's 8 bits.
-fn saturate_u16(n: u16) -> u8 {
-    u8::try_from(n).unwrap_or(u8::MAX)
+/// A count, or a kernel error counter (0..=256 and beyond at bus-off), on an 8-bit saturating
+/// signal.
+fn saturate_u8(n: impl Into<u64>) -> u8 {
+    u8::try_from(n.into()).unwrap_or(u8::MAX)
 }
 
 /// A non-negative value clamped into its signal's range (NaN → 0, +inf → max).

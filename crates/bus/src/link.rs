@@ -1,6 +1,9 @@
 //! The interface's state as the kernel reports it over netlink (`RTM_GETLINK`, through the
 //! `socketcan` crate's `nl` module): administratively up or down, the CAN controller's state
-//! (error-active … bus-off, stopped) and its TX/RX error counters.
+//! (error-active … bus-off, stopped) and its TX/RX error counters; and beside it the carrier
+//! (`/sys/class/net/<if>/carrier`), which the kernel's CAN drivers drop at bus-off until the
+//! controller is restarted, and which an interface whose transceiver or adapter failed reports
+//! off while still administratively up.
 //!
 //! The daemon polls it from a thread of its own (`sheetpiler::daemon::linkwatch`), so a link
 //! that goes down is seen even while nothing is read or written, and a controller that went
@@ -21,6 +24,9 @@ pub struct LinkStatus {
     pub can_state: Option<CanState>,
     /// The controller's TX and RX error counters, when the driver reports them.
     pub error_counters: Option<(u16, u16)>,
+    /// The carrier (`IFF_LOWER_UP`): `Some(false)` = no carrier, `None` = not readable (the
+    /// interface is down or gone).
+    pub carrier: Option<bool>,
 }
 
 impl LinkStatus {
@@ -29,15 +35,19 @@ impl LinkStatus {
         up: false,
         can_state: None,
         error_counters: None,
+        carrier: None,
     };
 
-    /// The status from what netlink reported: the `IFF_UP` flag, `IFLA_CAN_STATE` and
-    /// `IFLA_CAN_BERR_COUNTER` (pure, so the mapping is tested without a kernel).
+    /// The status from what netlink reported (the `IFF_UP` flag, `IFLA_CAN_STATE`,
+    /// `IFLA_CAN_BERR_COUNTER`) and the carrier; pure, so the mapping is tested without a
+    /// kernel. Up means administratively up, the controller neither stopped nor sleeping, and
+    /// a carrier unless none is reported.
     #[must_use]
     pub fn from_netlink(
         admin_up: bool,
         state: Option<NlCanState>,
         counters: Option<(u16, u16)>,
+        carrier: Option<bool>,
     ) -> Self {
         let can_state = match state {
             Some(NlCanState::ErrorActive) => Some(CanState::ErrorActive),
@@ -48,9 +58,10 @@ impl LinkStatus {
         };
         let stopped = matches!(state, Some(NlCanState::Stopped | NlCanState::Sleeping));
         Self {
-            up: admin_up && !stopped,
+            up: admin_up && !stopped && carrier != Some(false),
             can_state,
             error_counters: counters,
+            carrier,
         }
     }
 }
@@ -95,7 +106,19 @@ pub fn query(interface: &str) -> Result<LinkStatus, LinkQueryError> {
         details.is_up,
         details.can.state,
         details.can.berr_counter.map(|c| (c.txerr, c.rxerr)),
+        carrier(interface),
     ))
+}
+
+/// The interface's carrier from sysfs: `Some(true)`/`Some(false)` for "1"/"0"; `None` when the
+/// file cannot be read (the kernel refuses it while the interface is down) or says anything else.
+fn carrier(interface: &str) -> Option<bool> {
+    let text = std::fs::read_to_string(format!("/sys/class/net/{interface}/carrier")).ok()?;
+    match text.trim() {
+        "1" => Some(true),
+        "0" => Some(false),
+        _ => None,
+    }
 }
 
 #[cfg(test)]
@@ -113,7 +136,7 @@ mod tests {
             (NlCanState::Sleeping, false, None),
         ];
         for (nl, up, state) in cases {
-            let s = LinkStatus::from_netlink(true, Some(nl), Some((200, 7)));
+            let s = LinkStatus::from_netlink(true, Some(nl), Some((200, 7)), Some(true));
             assert_eq!((s.up, s.can_state), (up, state), "{nl:?}");
             assert_eq!(s.error_counters, Some((200, 7)));
         }
@@ -122,17 +145,32 @@ mod tests {
     #[test]
     fn an_interface_without_a_controller_counts_only_up_and_down() {
         assert_eq!(
-            LinkStatus::from_netlink(true, None, None),
+            LinkStatus::from_netlink(true, None, None, Some(true)),
             LinkStatus {
                 up: true,
                 can_state: None,
-                error_counters: None
+                error_counters: None,
+                carrier: Some(true),
             }
         );
         assert_eq!(
-            LinkStatus::from_netlink(false, None, None),
+            LinkStatus::from_netlink(false, None, None, None),
             LinkStatus::DOWN
         );
+    }
+
+    #[test]
+    fn no_carrier_is_down_even_when_administratively_up_and_an_unknown_carrier_is_not() {
+        // A controller at bus-off without automatic restart: the driver drops the carrier.
+        let s = LinkStatus::from_netlink(true, Some(NlCanState::BusOff), None, Some(false));
+        assert!(!s.up);
+        assert_eq!(s.can_state, Some(CanState::BusOff));
+        assert!(LinkStatus::from_netlink(true, Some(NlCanState::ErrorActive), None, None).up);
+    }
+
+    #[test]
+    fn the_carrier_of_an_unknown_interface_is_unknown() {
+        assert_eq!(carrier("sheetpiler-none0"), None);
     }
 
     #[test]
