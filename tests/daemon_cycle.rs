@@ -8,188 +8,23 @@
     clippy::float_cmp
 )]
 
+mod daemon_common;
+
 use std::time::Duration;
 
 use sheetpiler::bus::Bus;
 use sheetpiler::bus::memory::MemoryBus;
 use sheetpiler::can::{
-    self, Addresses, Button, Cylinder, DriverState, FigureOfMerit, Frame, Inclination,
-    JoystickState, Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand, ValveStatus,
+    self, Addresses, Button, Cylinder, DriverState, FigureOfMerit, Frame, Inclination, Link,
+    Message, Stroke, StrokeStatus, ValveCommand,
 };
 use sheetpiler::core::{Controller, Joint};
 use sheetpiler::daemon::config::DaemonConfig;
-use sheetpiler::daemon::node::{CycleReport, DaemonNode};
+use sheetpiler::daemon::node::DaemonNode;
 use sheetpiler::daemon::runtime::{self, RunOptions};
 use sheetpiler::daemon::service::Notifier;
 
-const PERIOD_US: u64 = 10_000;
-
-/// The sensors of a machine standing still in one posture, as frames.
-struct Machine {
-    addrs: Addresses,
-    phi_deg: [f64; 3],
-    lengths_m: [f64; 3],
-    retracted_m: [f64; 3],
-    counters: [u8; 4],
-    joystick: JoystickState,
-    silent: Option<usize>,
-    valve_state: DriverState,
-}
-
-impl Machine {
-    fn new(config: &DaemonConfig) -> Self {
-        let controller = Controller::new(config.controller.clone()).unwrap();
-        // Boom 35°, arm −100°, piler 1° off vertical: alignment has work to do.
-        let phi_deg: [f64; 3] = [35.0, -100.0, 66.0];
-        let lengths_m = [Joint::Boom, Joint::Arm, Joint::Tilt].map(|j| {
-            controller
-                .joint(j)
-                .length_m(phi_deg[j.index()].to_radians())
-                .unwrap()
-        });
-        let j = &config.controller.joints;
-        Self {
-            addrs: config.addresses,
-            phi_deg,
-            lengths_m,
-            retracted_m: [
-                j.boom.cylinder.retracted_m,
-                j.arm.cylinder.retracted_m,
-                j.tilt.cylinder.retracted_m,
-            ],
-            counters: [0; 4],
-            joystick: JoystickState {
-                feed_axis: 0.0,
-                boom_axis: 0.0,
-                feed_neutral: true,
-                boom_neutral: true,
-                enable: Button::Released,
-            },
-            silent: None,
-            valve_state: DriverState::Active,
-        }
-    }
-
-    /// The frames of one 10 ms period; index 0..=7 = boom/arm/piler incl, boom/arm/tilt
-    /// stroke, joystick, valve status (`silent` suppresses one of them).
-    fn frames(&mut self) -> Vec<Frame> {
-        let abs = [
-            self.phi_deg[0],
-            self.phi_deg[0] + self.phi_deg[1],
-            self.phi_deg.iter().sum::<f64>(),
-        ];
-        let mut messages = Vec::new();
-        for (i, link) in Link::ALL.into_iter().enumerate() {
-            messages.push(Message::Inclination(
-                link,
-                Inclination {
-                    pitch_deg: abs[i],
-                    roll_deg: 0.0,
-                    pitch_compensation: 1,
-                    pitch_fom: FigureOfMerit::FullyFunctional,
-                    roll_fom: FigureOfMerit::FullyFunctional,
-                    latency_ms: 1.0,
-                },
-            ));
-        }
-        for (i, cylinder) in [Cylinder::Boom, Cylinder::Arm, Cylinder::Tilt]
-            .into_iter()
-            .enumerate()
-        {
-            self.counters[i] = (self.counters[i] + 1) % 16;
-            messages.push(Message::Stroke(
-                cylinder,
-                Stroke {
-                    position_mm: (self.lengths_m[i] - self.retracted_m[i]) * 1000.0,
-                    speed_mm_per_s: 0.0,
-                    status: StrokeStatus::Ok,
-                    error_code: 0,
-                    counter: self.counters[i],
-                },
-            ));
-        }
-        messages.push(Message::Joystick(self.joystick));
-        self.counters[3] = (self.counters[3] + 1) % 16;
-        messages.push(Message::ValveStatus(ValveStatus {
-            measured_ma: [0.0; 3],
-            state: self.valve_state,
-            reason: ReasonCode::None,
-            counter: self.counters[3],
-        }));
-        messages
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| Some(*i) != self.silent)
-            .map(|(_, m)| can::encode(m, &self.addrs).unwrap())
-            .collect()
-    }
-}
-
-struct Rig {
-    node: DaemonNode,
-    machine: Machine,
-    now_us: u64,
-}
-
-impl Rig {
-    fn new() -> Self {
-        let config = DaemonConfig::embedded_default().unwrap();
-        let machine = Machine::new(&config);
-        Self {
-            node: DaemonNode::new(config).unwrap(),
-            machine,
-            now_us: 0,
-        }
-    }
-
-    /// One period: the machine's frames arrive, then the cycle runs.
-    fn step(&mut self) -> CycleReport {
-        self.now_us += PERIOD_US;
-        for frame in self.machine.frames() {
-            self.node.on_frame(&frame, self.now_us);
-        }
-        self.node.cycle(self.now_us, 0)
-    }
-
-    fn steps(&mut self, n: usize) -> CycleReport {
-        let mut last = self.step();
-        for _ in 1..n {
-            last = self.step();
-        }
-        last
-    }
-
-    /// Engages: released and neutral for a while, then enable pressed; returns the first
-    /// cycle that drives the valves.
-    fn engage(&mut self) -> CycleReport {
-        self.steps(20);
-        self.machine.joystick.enable = Button::Pressed;
-        for _ in 0..10 {
-            let r = self.step();
-            if r.supervisor.valves_enabled {
-                return r;
-            }
-        }
-        panic!("no engagement");
-    }
-}
-
-fn valve_command(report: &CycleReport) -> ValveCommand {
-    let cmd_id = can::spec::valve_cmd::MESSAGE.id;
-    let frame = report
-        .frames
-        .iter()
-        .find(|f| f.id == cmd_id)
-        .expect("every cycle writes a valve command");
-    match can::decode(frame, &Addresses::default()).unwrap() {
-        Message::ValveCommand(cmd) => cmd,
-        other => panic!("{other:?}"),
-    }
-}
-
-fn is_zero(cmd: &ValveCommand) -> bool {
-    cmd.current_ma == [0.0; 3] && cmd.enabled == [false; 3]
-}
+use daemon_common::{Machine, PERIOD_US, Rig, is_zero, valve_command};
 
 #[test]
 fn the_valve_command_is_the_first_frame_of_every_cycle_and_its_counter_runs() {

@@ -241,18 +241,29 @@ fn kill_9_during_writes_leaves_a_log_whose_every_line_parses() {
     // Rotation by size kept the files bounded (8 KiB each, three rotated files).
     assert!(total_lines < 200, "{total_lines}");
     assert!(dir.join("piles.1.jsonl").exists());
-    // The traces of the records rotated out went with them (a kill in the middle of that
-    // leaves a few, removed on the next start).
-    let traces = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter(|e| {
-            let name = e.as_ref().unwrap().file_name();
-            let name = name.to_string_lossy();
-            name.starts_with("pile-") && name.ends_with(".csv")
-        })
-        .count();
-    assert!(
-        traces <= total_lines + 8,
-        "{traces} traces, {total_lines} records"
+    // The traces of the records rotated out went with them; a kill between the two leaves
+    // traces no record names, and the next start (its first append) removes them: after it,
+    // the traces are exactly those the records name.
+    let mut writer = pilelog::PileLogWriter::new(dir.clone(), 8192, 3);
+    writer
+        .append_stroke(&pilelog::demo_stroke(1_000_000))
+        .unwrap();
+    let mut named = std::collections::BTreeSet::new();
+    let mut traces = std::collections::BTreeSet::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if name.starts_with("pile-") && name.ends_with(".csv") {
+            traces.insert(name);
+        } else if name.ends_with(".jsonl") {
+            for line in std::fs::read_to_string(&path).unwrap().lines() {
+                let record: PileRecord = serde_json::from_str(line).unwrap();
+                named.insert(record.trace.unwrap());
+            }
+        }
+    }
+    assert_eq!(
+        traces, named,
+        "after a start, no trace without a record and none missing"
     );
 }

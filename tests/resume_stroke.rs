@@ -33,47 +33,38 @@ const REPRESS_S: f64 = 25.5;
 /// Second feed from 33 s to 45 s (0.6 m).
 const END_S: f64 = 46.0;
 
-/// The same 1.2 m without the interruption: feed 8 s → 32 s, released at 33 s.
-fn plain_script() -> OperatorScript {
-    let step = |at_s, feed_axis_pct, enable| OperatorStep {
+/// An operator script: neutral and released, enable at 1 s, then `(at_s, feed_axis_pct,
+/// enable)` steps.
+fn operator(steps: &[(f64, f64, bool)]) -> OperatorScript {
+    let step = |&(at_s, feed_axis_pct, enable): &(f64, f64, bool)| OperatorStep {
         at_s,
         feed_axis_pct,
         boom_axis_pct: 0.0,
         enable,
     };
+    let start = [(0.0, 0.0, false), (1.0, 0.0, true)];
     OperatorScript {
         neutral_band_pct: 2.0,
-        steps: vec![
-            step(0.0, 0.0, false),
-            step(1.0, 0.0, true),
-            step(8.0, FEED_PCT, true),
-            step(32.0, 0.0, true),
-            step(33.0, 0.0, false),
-        ],
+        steps: start.iter().chain(steps).map(step).collect(),
     }
 }
 
+/// The same 1.2 m without the interruption: feed 8 s → 32 s, released at 33 s.
+fn plain_script() -> OperatorScript {
+    operator(&[(8.0, FEED_PCT, true), (32.0, 0.0, true), (33.0, 0.0, false)])
+}
+
+/// Feed, release, press again within the window, feed the rest.
 fn script() -> OperatorScript {
-    let step = |at_s, feed_axis_pct, enable| OperatorStep {
-        at_s,
-        feed_axis_pct,
-        boom_axis_pct: 0.0,
-        enable,
-    };
-    OperatorScript {
-        neutral_band_pct: 2.0,
-        steps: vec![
-            step(0.0, 0.0, false),
-            step(1.0, 0.0, true),
-            step(8.0, FEED_PCT, true),
-            step(20.0, 0.0, true),
-            step(RELEASE_S, 0.0, false),
-            step(REPRESS_S, 0.0, true),
-            step(33.0, FEED_PCT, true),
-            step(45.0, 0.0, true),
-            step(END_S, 0.0, false),
-        ],
-    }
+    operator(&[
+        (8.0, FEED_PCT, true),
+        (20.0, 0.0, true),
+        (RELEASE_S, 0.0, false),
+        (REPRESS_S, 0.0, true),
+        (33.0, FEED_PCT, true),
+        (45.0, 0.0, true),
+        (END_S, 0.0, false),
+    ])
 }
 
 fn run(seed: u64, resume_window_s: f64) -> SimulationResult {

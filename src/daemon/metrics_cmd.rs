@@ -18,7 +18,8 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::DaemonError;
-use crate::can::{self, DaemonMode, Message};
+use super::mode::feeds_on_bus;
+use crate::can::{self, Message};
 use crate::core::metrics::{TrackingFigures, TrackingMetrics};
 
 /// Options of `sheetpilerd metrics`.
@@ -77,7 +78,7 @@ fn daemon_cycles(frames: &[can::Frame], addresses: &can::Addresses) -> Vec<Daemo
             }
             Ok(Message::DaemonStatus(s)) => {
                 if let Some(c) = out.last_mut() {
-                    c.feeding = s.mode == DaemonMode::Feed && s.feed_rate_mm_per_s != 0.0;
+                    c.feeding = feeds_on_bus(s.mode, s.feed_rate_mm_per_s);
                 }
             }
             Ok(Message::DaemonTracking(t)) => {

@@ -30,14 +30,7 @@ mod tests {
 
     #[test]
     fn the_mapping_is_one_to_one_and_keeps_the_names() {
-        let all = [
-            Mode::Standby,
-            Mode::Align,
-            Mode::Feed,
-            Mode::SemiAuto,
-            Mode::Hold,
-            Mode::Fault,
-        ];
+        let all = Mode::ALL;
         for m in all {
             assert_eq!(bus_mode(m).name(), format!("{m:?}"));
         }

@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::config::{DaemonConfig, PileLogConfig};
+use super::mode::{bus_mode, feeds_on_bus};
 use super::node::CycleReport;
 use crate::core::metrics::TrackingMetrics;
 use crate::core::supervisor::Mode;
@@ -248,7 +249,8 @@ fn engaged(mode: Mode) -> bool {
 /// resolution).
 #[must_use]
 pub fn is_feeding(mode: Mode, d_dot_m_per_s: f64) -> bool {
-    mode == Mode::Feed && (d_dot_m_per_s * 1e5).round() != 0.0
+    // ḋ in mm/s rounded to DaemonStatus's 0.01 mm/s, as a reader of the bus sees it.
+    feeds_on_bus(bus_mode(mode), (d_dot_m_per_s * 1e5).round() / 100.0)
 }
 
 impl StrokeRecorder {
@@ -460,14 +462,6 @@ pub fn trace_csv(rows: &[TraceRow]) -> String {
 /// # Errors
 /// The first line that does not parse, by number.
 pub fn parse_trace(text: &str) -> Result<Vec<TraceRow>, String> {
-    const MODES: [Mode; 6] = [
-        Mode::Standby,
-        Mode::Align,
-        Mode::Feed,
-        Mode::SemiAuto,
-        Mode::Hold,
-        Mode::Fault,
-    ];
     let mut lines = text.lines();
     if lines.next().map(str::trim) != Some(TRACE_HEADER) {
         return Err("line 1: not a pile trace header".into());
@@ -481,7 +475,7 @@ pub fn parse_trace(text: &str) -> Result<Vec<TraceRow>, String> {
         };
         let mode = v
             .get(1)
-            .and_then(|name| MODES.into_iter().find(|m| m.name() == *name))
+            .and_then(|name| Mode::ALL.into_iter().find(|m| m.name() == *name))
             .ok_or_else(bad)?;
         let samples = v
             .get(10)
@@ -1066,55 +1060,60 @@ pub fn list(options: &PilesOptions) -> Result<Vec<PileRecord>, super::DaemonErro
 /// The first write error.
 pub fn append_forever(dir: &Path, max_bytes: u64) -> std::io::Result<()> {
     let mut writer = PileLogWriter::new(dir.to_path_buf(), max_bytes, 3);
-    let mut i = 0u64;
-    loop {
-        #[allow(clippy::cast_precision_loss)]
-        let x = i as f64;
-        let trace: Vec<TraceRow> = (0..20u32)
-            .map(|k| {
-                let mut feed = TrackingMetrics::new();
-                feed.push(f64::from(k) * 1e-4, 1e-4);
-                TraceRow {
-                    t_s: f64::from(k) * 0.1,
-                    mode: Mode::Feed,
-                    feeding: true,
-                    lateral_m: f64::from(k) * 1e-4,
-                    orientation_rad: 1e-4,
-                    valve_ma: [1.0, -2.0, 3.0],
-                    d_m: f64::from(k) * 5e-3,
-                    d_dot_m_per_s: 0.05,
-                    feed,
-                }
-            })
-            .collect();
-        let record = PileRecord {
-            id: None,
-            trace: None,
-            start_unix_s: x,
-            end_unix_s: x + 1.0,
-            start_cycle_us: i,
-            end_cycle_us: i + 1,
-            theta_d_deg: 0.0,
-            start_s_m: 1.0,
-            start_d_m: 2.0,
-            depth_driven_m: x * 1e-3,
-            feed_cycles: i,
-            lateral_max_mm: 1.0,
-            lateral_rms_mm: 0.5,
-            orientation_max_deg: 0.1,
-            orientation_rms_deg: 0.05,
-            verticality_end_deg: 0.01,
-            ended_by: "enable released".into(),
-            faults: vec![FaultEntry {
-                name: "arm_stroke_timeout".into(),
-                spn: 520_204,
-                fmi: 9,
-            }],
-            config_hash: "0123456789abcdef".into(),
-        };
-        writer.append_stroke(&CompletedStroke { record, trace })?;
-        i += 1;
+    for i in 0u64.. {
+        writer.append_stroke(&demo_stroke(i))?;
     }
+    Ok(())
+}
+
+/// The `i`-th stroke [`append_forever`] writes: a record and a 20-row trace of made-up figures.
+#[must_use]
+pub fn demo_stroke(i: u64) -> CompletedStroke {
+    #[allow(clippy::cast_precision_loss)]
+    let x = i as f64;
+    let trace: Vec<TraceRow> = (0..20u32)
+        .map(|k| {
+            let mut feed = TrackingMetrics::new();
+            feed.push(f64::from(k) * 1e-4, 1e-4);
+            TraceRow {
+                t_s: f64::from(k) * 0.1,
+                mode: Mode::Feed,
+                feeding: true,
+                lateral_m: f64::from(k) * 1e-4,
+                orientation_rad: 1e-4,
+                valve_ma: [1.0, -2.0, 3.0],
+                d_m: f64::from(k) * 5e-3,
+                d_dot_m_per_s: 0.05,
+                feed,
+            }
+        })
+        .collect();
+    let record = PileRecord {
+        id: None,
+        trace: None,
+        start_unix_s: x,
+        end_unix_s: x + 1.0,
+        start_cycle_us: i,
+        end_cycle_us: i + 1,
+        theta_d_deg: 0.0,
+        start_s_m: 1.0,
+        start_d_m: 2.0,
+        depth_driven_m: x * 1e-3,
+        feed_cycles: i,
+        lateral_max_mm: 1.0,
+        lateral_rms_mm: 0.5,
+        orientation_max_deg: 0.1,
+        orientation_rms_deg: 0.05,
+        verticality_end_deg: 0.01,
+        ended_by: "enable released".into(),
+        faults: vec![FaultEntry {
+            name: "arm_stroke_timeout".into(),
+            spn: 520_204,
+            fmi: 9,
+        }],
+        config_hash: "0123456789abcdef".into(),
+    };
+    CompletedStroke { record, trace }
 }
 
 #[cfg(test)]

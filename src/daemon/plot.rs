@@ -17,6 +17,7 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
+use super::mode::feeds_on_bus;
 use super::pilelog::{PileRecord, TraceRow};
 use super::simulate::{LATERAL_MAX_M, LATERAL_RMS_M, ORIENTATION_MAX_RAD, SimulationResult};
 use crate::can::{self, DaemonMode, Message};
@@ -128,7 +129,7 @@ impl PlotData {
                     mt <= us
                 })
                 .last()
-                .is_some_and(|m| m.1 == DaemonMode::Feed && m.2 != 0.0)
+                .is_some_and(|m| feeds_on_bus(m.1, m.2))
         };
         // Lateral deviation during the feed only: the line through the grip point at its start.
         let mut origin: Option<[f64; 2]> = None;

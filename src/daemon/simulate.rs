@@ -16,6 +16,7 @@ use std::time::Duration;
 
 use super::DaemonError;
 use super::config::{CycleTrigger, DaemonConfig};
+use super::mode::feeds_on_bus;
 use super::node::DaemonNode;
 use super::runtime::{self, RunOptions};
 use super::service::Notifier;
@@ -275,9 +276,7 @@ async fn run_in_process(
                 modes.push((now_us, status.mode, status.feed_rate_mm_per_s));
             }
             Ok(Message::DaemonTracking(t)) => {
-                let feeding = modes
-                    .last()
-                    .is_some_and(|m| m.1 == DaemonMode::Feed && m.2 != 0.0);
+                let feeding = modes.last().is_some_and(|m| feeds_on_bus(m.1, m.2));
                 tracking.push((feeding, t.lateral_deviation_mm, t.orientation_error_deg));
             }
             _ => {}
@@ -351,7 +350,7 @@ fn summarize(
     // tracking bounds are about the pile while it is being driven.
     let feeding = |t: u64| {
         let (mode, rate) = status_at(t);
-        mode == DaemonMode::Feed && rate != 0.0
+        feeds_on_bus(mode, rate)
     };
     let stroke_start = trace.iter().map(t_us).find(|t| feeding(*t));
     let stroke_end = trace.iter().rev().map(t_us).find(|t| feeding(*t));

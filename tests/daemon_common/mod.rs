@@ -1,5 +1,6 @@
 //! A scripted machine (sensor frames of a fixed posture) around the sans-I/O daemon node,
-//! shared by the daemon-level tests (the same rig as `daemon_cycle.rs`).
+//! shared by the daemon-level tests (daemon_cycle, daemon_diag, daemon_fault_walk,
+//! daemon_freshness).
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,

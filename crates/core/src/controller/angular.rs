@@ -1,7 +1,7 @@
 //! The angular-space law (Align, Feed): eqs 11, 12, the corrected eq 13, errors eqs 14, 15,
 //! the feed integration with its reachability checks and the branch-point look-ahead.
 
-use crate::geometry::{AbsAngles, LineFrame, wrap_angle_rad};
+use crate::geometry::{AbsAngles, wrap_angle_rad};
 use crate::pid::{Pid, depth_gain_scale};
 use crate::reach::{Command, Reachability, Sensor, UnreachableReason};
 
@@ -64,17 +64,7 @@ impl Controller {
             (Mode::Feed, Some(line), _) => line,
             // Resumed: the kept line, d_i and d included.
             (_, None, Some(kept)) => kept,
-            _ => {
-                let frame = LineFrame::new(input.theta_d_rad);
-                let d = frame.d_m(st.hold_p_m);
-                Line {
-                    frame,
-                    s_i_m: frame.s_m(st.hold_p_m),
-                    d_i_m: d,
-                    d_m: d,
-                    moving: false,
-                }
-            }
+            _ => Line::through(input.theta_d_rad, st.hold_p_m),
         };
         let theta_d = line.frame.theta_d_rad();
         let e3 = wrap_angle_rad(theta_d - theta);

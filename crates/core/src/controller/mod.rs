@@ -265,6 +265,21 @@ struct Line {
     moving: bool,
 }
 
+impl Line {
+    /// The line at angle θd through the point `p_m`, the feed not yet started (d = d_i).
+    fn through(theta_d_rad: f64, p_m: Vector2<f64>) -> Self {
+        let frame = LineFrame::new(theta_d_rad);
+        let d = frame.d_m(p_m);
+        Self {
+            frame,
+            s_i_m: frame.s_m(p_m),
+            d_i_m: d,
+            d_m: d,
+            moving: false,
+        }
+    }
+}
+
 /// The pile line Hold keeps for a resumed engagement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HeldLine {
@@ -568,17 +583,11 @@ impl Controller {
     /// Hold: zero current, loops reset like [`Self::disengage`], the pile line kept.
     fn hold(&mut self) {
         let kept = match self.state {
-            State::Angular(st) => Some(st.line.or(st.resume).unwrap_or_else(|| {
-                let frame = LineFrame::new(st.theta_d_rad);
-                let d = frame.d_m(st.hold_p_m);
-                Line {
-                    frame,
-                    s_i_m: frame.s_m(st.hold_p_m),
-                    d_i_m: d,
-                    d_m: d,
-                    moving: false,
-                }
-            })),
+            State::Angular(st) => Some(
+                st.line
+                    .or(st.resume)
+                    .unwrap_or_else(|| Line::through(st.theta_d_rad, st.hold_p_m)),
+            ),
             State::Actuator(st) => Some(Line {
                 frame: st.frame,
                 s_i_m: st.s_i_m,

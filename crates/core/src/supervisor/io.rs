@@ -25,6 +25,16 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// Every mode, once (for parsers of mode names and for tests of mappings).
+    pub const ALL: [Self; 6] = [
+        Self::Standby,
+        Self::Align,
+        Self::Feed,
+        Self::SemiAuto,
+        Self::Hold,
+        Self::Fault,
+    ];
+
     /// Whether the control law drives the valves in this mode.
     #[must_use]
     pub const fn valves_enabled(self) -> bool {
