@@ -14,8 +14,8 @@ use proptest::prelude::*;
 use sheetpiler::can::spec::{self, SignalSpec};
 use sheetpiler::can::{
     Addresses, Button, CounterError, CounterStep, Cylinder, DecodeError, Dm1, Dm1Lamps,
-    EncodeError, FigureOfMerit, Frame, Inclination, JoystickState, Link, Message, RxCounter,
-    Stroke, StrokeStatus, ValveCommand, decode, encode, j1939,
+    EncodeError, FigureOfMerit, Frame, Inclination, InclinationAxis, JoystickState, Link, Message,
+    RxCounter, Stroke, StrokeStatus, ValveCommand, decode, encode, j1939,
 };
 
 fn addrs() -> Addresses {
@@ -43,12 +43,12 @@ fn with(frame: Frame, sig: &SignalSpec, raw: u64) -> Frame {
 
 fn incl_frame() -> Frame {
     let v = Inclination {
-        pitch_deg: 12.5,
-        roll_deg: -3.0,
+        pitch_deg: Some(12.5),
+        roll_deg: Some(-3.0),
         pitch_compensation: 1,
         pitch_fom: FigureOfMerit::FullyFunctional,
         roll_fom: FigureOfMerit::FullyFunctional,
-        latency_ms: 2.0,
+        latency_ms: Some(2.0),
     };
     encode(&Message::Inclination(Link::Boom, v), &addrs()).unwrap()
 }
@@ -129,12 +129,12 @@ fn configured_addresses_are_used_both_ways() {
         ..addrs()
     };
     let v = Inclination {
-        pitch_deg: 1.0,
-        roll_deg: 0.0,
+        pitch_deg: Some(1.0),
+        roll_deg: Some(0.0),
         pitch_compensation: 0,
         pitch_fom: FigureOfMerit::Degraded,
         roll_fom: FigureOfMerit::Error,
-        latency_ms: 0.0,
+        latency_ms: Some(0.0),
     };
     let f = encode(&Message::Inclination(Link::Arm, v), &custom).unwrap();
     assert_eq!(j1939::source_address(f.id), 0x95);
@@ -291,22 +291,47 @@ fn every_single_bit_flip_of_a_valve_command_is_rejected() {
 
 #[test]
 fn not_available_and_error_codes() {
-    let f = with(incl_frame(), &spec::boom_incl::PITCH_ANGLE, 0xFF_FFFF);
-    assert_eq!(
+    // SSI2 angles and latency: "not available" / "error" are data (a single-axis sensor sends
+    // roll 0xFFFFFF, many never fill the latency); the frame decodes and the receiver judges
+    // the axis it uses.
+    let decoded = |f: &Frame| match decode(f, &addrs()) {
+        Ok(Message::Inclination(_, v)) => v,
+        other => panic!("{other:?}"),
+    };
+    let v = decoded(&with(
+        incl_frame(),
+        &spec::boom_incl::PITCH_ANGLE,
+        0xFF_FFFF,
+    ));
+    assert_eq!((v.pitch_deg, v.roll_deg), (None, Some(-3.0)));
+    assert_eq!(v.angle(InclinationAxis::Pitch), None);
+    let v = decoded(&with(incl_frame(), &spec::boom_incl::ROLL_ANGLE, 0xFE_0001));
+    assert_eq!((v.pitch_deg, v.roll_deg), (Some(12.5), None));
+    assert_eq!(v.angle(InclinationAxis::Pitch), Some(12.5));
+    assert_eq!(v.angle(InclinationAxis::Roll), None);
+    let v = decoded(&with(incl_frame(), &spec::boom_incl::ROLL_ANGLE, 0xFF_FFFF));
+    assert_eq!(v.roll_deg, None);
+    let v = decoded(&with(
+        incl_frame(),
+        &spec::boom_incl::MEASUREMENT_LATENCY,
+        0xFF,
+    ));
+    assert_eq!((v.latency_ms, v.pitch_deg), (None, Some(12.5)));
+    // Out of the DBC range but no J1939 code is still a bad frame.
+    let f = with(incl_frame(), &spec::boom_incl::MEASUREMENT_LATENCY, 0xFB);
+    assert!(matches!(
         decode(&f, &addrs()),
-        Err(DecodeError::NotAvailable {
-            message: "BoomIncl",
-            signal: "PitchAngle"
+        Err(DecodeError::OutOfRange {
+            signal: "MeasurementLatency",
+            ..
         })
-    );
-    let f = with(incl_frame(), &spec::boom_incl::ROLL_ANGLE, 0xFE_0001);
-    assert_eq!(
-        decode(&f, &addrs()),
-        Err(DecodeError::ErrorIndicated {
-            message: "BoomIncl",
-            signal: "RollAngle"
-        })
-    );
+    ));
+    // Encoding `None` sends the "not available" code, which decodes back to `None`.
+    let mut single_axis = decoded(&incl_frame());
+    single_axis.roll_deg = None;
+    let f = encode(&Message::Inclination(Link::Boom, single_axis), &addrs()).unwrap();
+    assert_eq!(&f.data[3..6], &[0xFF, 0xFF, 0xFF]);
+    assert_eq!(decoded(&f), single_axis);
     let f = with(joystick_frame(), &spec::joystick::Y_AXIS_POSITION, 1023);
     assert!(matches!(
         decode(&f, &addrs()),
@@ -506,12 +531,12 @@ fn encode_rejects_bad_values_without_clamping() {
         Err(EncodeError::OutOfRange { signal: "SPN", .. })
     ));
     let comp = Inclination {
-        pitch_deg: 0.0,
-        roll_deg: 0.0,
+        pitch_deg: Some(0.0),
+        roll_deg: Some(0.0),
         pitch_compensation: 4,
         pitch_fom: FigureOfMerit::FullyFunctional,
         roll_fom: FigureOfMerit::FullyFunctional,
-        latency_ms: 0.0,
+        latency_ms: Some(0.0),
     };
     assert!(matches!(
         encode(&Message::Inclination(Link::Boom, comp), &a),

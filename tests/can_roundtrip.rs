@@ -85,20 +85,20 @@ proptest! {
         latency in in_range(spec::boom_incl::MEASUREMENT_LATENCY),
     ) {
         let v = Inclination {
-            pitch_deg: pitch,
-            roll_deg: roll,
+            pitch_deg: Some(pitch),
+            roll_deg: Some(roll),
             pitch_compensation: comp,
             pitch_fom,
             roll_fom,
-            latency_ms: latency,
+            latency_ms: Some(latency),
         };
         let Message::Inclination(l, back) = round_trip(&Message::Inclination(link, v)) else {
             panic!("not an inclination");
         };
         prop_assert_eq!(l, link);
-        assert_close(&spec::boom_incl::PITCH_ANGLE, pitch, back.pitch_deg);
-        assert_close(&spec::boom_incl::ROLL_ANGLE, roll, back.roll_deg);
-        assert_close(&spec::boom_incl::MEASUREMENT_LATENCY, latency, back.latency_ms);
+        assert_close(&spec::boom_incl::PITCH_ANGLE, pitch, back.pitch_deg.unwrap());
+        assert_close(&spec::boom_incl::ROLL_ANGLE, roll, back.roll_deg.unwrap());
+        assert_close(&spec::boom_incl::MEASUREMENT_LATENCY, latency, back.latency_ms.unwrap());
         prop_assert_eq!(back.pitch_compensation, comp);
         prop_assert_eq!(back.pitch_fom, pitch_fom);
         prop_assert_eq!(back.roll_fom, roll_fom);
@@ -319,12 +319,12 @@ fn encode_rounds_physical_values_to_nearest_raw() {
     let pitch = spec::boom_incl::PITCH_ANGLE;
     for (k, expected_raw) in [(0.4, 8_200_000), (0.6, 8_200_001)] {
         let v = Inclination {
-            pitch_deg: to_physical(&pitch, 8_200_000) + k * pitch.factor,
-            roll_deg: 0.0,
+            pitch_deg: Some(to_physical(&pitch, 8_200_000) + k * pitch.factor),
+            roll_deg: Some(0.0),
             pitch_compensation: 1,
             pitch_fom: FigureOfMerit::FullyFunctional,
             roll_fom: FigureOfMerit::FullyFunctional,
-            latency_ms: 0.0,
+            latency_ms: Some(0.0),
         };
         let f = encode(&Message::Inclination(Link::Piler, v), &addrs).unwrap();
         let raw = u32::from_le_bytes([f.data[0], f.data[1], f.data[2], 0]);
@@ -338,12 +338,12 @@ fn every_message_of_the_dbc_is_covered() {
     // a codec shows up here.
     let addrs = Addresses::default();
     let zero_incl = Inclination {
-        pitch_deg: 0.0,
-        roll_deg: 0.0,
+        pitch_deg: Some(0.0),
+        roll_deg: Some(0.0),
         pitch_compensation: 0,
         pitch_fom: FigureOfMerit::FullyFunctional,
         roll_fom: FigureOfMerit::FullyFunctional,
-        latency_ms: 0.0,
+        latency_ms: Some(0.0),
     };
     let zero_stroke = Stroke {
         position_mm: 0.0,

@@ -50,21 +50,21 @@ fn sample(rng: &mut ChaCha8Rng, which: usize) -> (Message, Vec<(&'static str, f6
         0..=2 => {
             let link = Link::ALL[which];
             let v = Inclination {
-                pitch_deg: uniform(rng, &spec::boom_incl::PITCH_ANGLE),
-                roll_deg: uniform(rng, &spec::boom_incl::ROLL_ANGLE),
+                pitch_deg: Some(uniform(rng, &spec::boom_incl::PITCH_ANGLE)),
+                roll_deg: Some(uniform(rng, &spec::boom_incl::ROLL_ANGLE)),
                 pitch_compensation: rng.random_range(0..=3),
                 pitch_fom: pick(rng, FigureOfMerit::ALL),
                 roll_fom: pick(rng, FigureOfMerit::ALL),
-                latency_ms: uniform(rng, &spec::boom_incl::MEASUREMENT_LATENCY),
+                latency_ms: Some(uniform(rng, &spec::boom_incl::MEASUREMENT_LATENCY)),
             };
             s.extend([
-                ("PitchAngle", v.pitch_deg),
-                ("RollAngle", v.roll_deg),
+                ("PitchAngle", v.pitch_deg.unwrap()),
+                ("RollAngle", v.roll_deg.unwrap()),
                 ("PitchCompensation", f64::from(v.pitch_compensation)),
                 ("RollCompensation", f64::from(v.pitch_compensation)),
                 ("PitchFigureOfMerit", f64::from(v.pitch_fom.raw())),
                 ("RollFigureOfMerit", f64::from(v.roll_fom.raw())),
-                ("MeasurementLatency", v.latency_ms),
+                ("MeasurementLatency", v.latency_ms.unwrap()),
             ]);
             Message::Inclination(link, v)
         }

@@ -144,12 +144,12 @@ fn frames_with_a_wrong_source_address_or_length_are_counted_and_never_used() {
         &Message::Inclination(
             Link::Boom,
             Inclination {
-                pitch_deg: 80.0,
-                roll_deg: 0.0,
+                pitch_deg: Some(80.0),
+                roll_deg: Some(0.0),
                 pitch_compensation: 1,
                 pitch_fom: FigureOfMerit::FullyFunctional,
                 roll_fom: FigureOfMerit::FullyFunctional,
-                latency_ms: 0.0,
+                latency_ms: Some(0.0),
             },
         ),
         &rig.machine.addrs,
@@ -276,12 +276,12 @@ fn a_finite_but_impossible_reading_zeroes_the_current_in_that_cycle() {
             Message::Inclination(
                 Link::Boom,
                 Inclination {
-                    pitch_deg: 200.0,
-                    roll_deg: 0.0,
+                    pitch_deg: Some(200.0),
+                    roll_deg: Some(0.0),
                     pitch_compensation: 1,
                     pitch_fom: FigureOfMerit::FullyFunctional,
                     roll_fom: FigureOfMerit::FullyFunctional,
-                    latency_ms: 1.0,
+                    latency_ms: Some(1.0),
                 },
             )
         } else {
@@ -468,4 +468,69 @@ fn an_engagement_whose_first_setpoint_is_far_from_the_posture_is_refused_in_that
     let r = rig.engage();
     assert!(r.control.engagement_refused.is_none());
     assert!(valve_command(&r).enabled.iter().all(|e| *e));
+}
+
+#[test]
+fn an_inclinometer_angle_reported_not_available_zeroes_the_current_in_that_cycle() {
+    use sheetpiler::core::fault::Fault;
+    // Each inclinometer in turn sends its angle as "not available" (0xFFFFFF): the frame is
+    // fresh, so no timeout would catch it; the cycle that reads it commands zero and names
+    // the sensor, instead of driving on the last angle until the timeout.
+    let faults = [
+        Fault::BoomInclinometerError,
+        Fault::ArmInclinometerError,
+        Fault::PilerInclinometerError,
+    ];
+    for (i, fault) in faults.into_iter().enumerate() {
+        let mut rig = driving_rig();
+        let r = rig.step();
+        assert!(!is_zero(&valve_command(&r)), "driving before");
+        rig.machine.incl_not_available[i] = true;
+        let r = rig.step();
+        assert!(
+            is_zero(&valve_command(&r)),
+            "sensor {i}: {:?}",
+            valve_command(&r)
+        );
+        assert!(
+            r.supervisor.faults.contains(fault),
+            "sensor {i}: {:?}",
+            r.supervisor.faults
+        );
+        assert_eq!(rig.node.rx_stats().decode_errors, 0, "not a decoding error");
+    }
+}
+
+#[test]
+fn a_single_axis_inclinometer_mounted_for_roll_drives_like_one_for_pitch() {
+    use sheetpiler::can::InclinationAxis;
+    // The boom sensor reports on roll, pitch and latency "not available": configured for roll
+    // it is accepted, frame by frame, and the machine engages and drives as with pitch.
+    let mut config = DaemonConfig::embedded_default().unwrap();
+    config.calibration.boom_incl.axis = InclinationAxis::Roll;
+    let mut rig = Rig::with_config(config);
+    rig.machine.incl_axis[0] = InclinationAxis::Roll;
+    let r = rig.engage();
+    assert!(r.supervisor.valves_enabled);
+    let r = rig.steps(5);
+    assert!(!is_zero(&valve_command(&r)));
+    assert!(r.supervisor.faults.is_empty(), "{:?}", r.supervisor.faults);
+    assert_eq!(rig.node.rx_stats().decode_errors, 0);
+
+    // The same sensor with the default configuration (pitch): its pitch is "not available",
+    // so the boom inclinometer is in error and nothing engages.
+    let mut rig = Rig::new();
+    rig.machine.incl_axis[0] = InclinationAxis::Roll;
+    rig.steps(20);
+    rig.machine.joystick.enable = Button::Pressed;
+    let r = rig.steps(10);
+    assert!(!r.supervisor.valves_enabled);
+    assert!(is_zero(&valve_command(&r)));
+    assert!(
+        r.supervisor
+            .faults
+            .contains(sheetpiler::core::fault::Fault::BoomInclinometerError),
+        "{:?}",
+        r.supervisor.faults
+    );
 }

@@ -126,13 +126,18 @@ fn frames_come_in_the_documented_order_and_decode_to_the_measured_values() {
         match m {
             Message::Inclination(link, v) => {
                 let i = Link::ALL.iter().position(|l| l == link).unwrap();
+                let pitch = v.pitch_deg.unwrap();
                 assert!(
-                    (v.pitch_deg - truth.pitch_deg.into_array()[i]).abs() < 0.1,
-                    "{link:?}: {} vs {}",
-                    v.pitch_deg,
+                    (pitch - truth.pitch_deg.into_array()[i]).abs() < 0.1,
+                    "{link:?}: {pitch} vs {}",
                     truth.pitch_deg.into_array()[i]
                 );
                 assert_eq!(v.pitch_fom, can::FigureOfMerit::FullyFunctional);
+                // A single-axis sensor: roll not available, and said so.
+                assert_eq!(
+                    (v.roll_deg, v.roll_fom),
+                    (None, can::FigureOfMerit::NotAvailable)
+                );
             }
             Message::Stroke(cyl, v) => {
                 let i = cyl.index();

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::can::Addresses;
+use crate::can::{Addresses, InclinationAxis};
 use crate::core::ControllerConfig;
 use crate::core::supervisor::SupervisorConfig;
 
@@ -139,16 +139,40 @@ pub struct SensorCal {
     pub offset: f64,
 }
 
+/// One inclinometer: which SSI2 angle carries the link's angle, and its sign and zero.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InclCal {
+    /// `pitch` or `roll`: the angle (and figure of merit) the daemon uses; the other may be
+    /// "not available" (a single-axis sensor) without the frame being rejected.
+    pub axis: InclinationAxis,
+    /// +1 or −1.
+    pub sign: f64,
+    /// Offset, degrees.
+    pub offset: f64,
+}
+
+impl InclCal {
+    /// The sign and zero alone.
+    #[must_use]
+    pub const fn sensor_cal(&self) -> SensorCal {
+        SensorCal {
+            sign: self.sign,
+            offset: self.offset,
+        }
+    }
+}
+
 /// Calibration of every sensor.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationConfig {
     /// Boom inclinometer, degrees.
-    pub boom_incl: SensorCal,
+    pub boom_incl: InclCal,
     /// Arm inclinometer, degrees.
-    pub arm_incl: SensorCal,
+    pub arm_incl: InclCal,
     /// Piler inclinometer, degrees.
-    pub piler_incl: SensorCal,
+    pub piler_incl: InclCal,
     /// Boom stroke sensor, millimetres.
     pub boom_stroke: SensorCal,
     /// Arm stroke sensor, millimetres.
@@ -263,9 +287,9 @@ impl DaemonConfig {
         )?;
         let cal = &self.calibration;
         for (key, s) in [
-            ("calibration.boom_incl", cal.boom_incl),
-            ("calibration.arm_incl", cal.arm_incl),
-            ("calibration.piler_incl", cal.piler_incl),
+            ("calibration.boom_incl", cal.boom_incl.sensor_cal()),
+            ("calibration.arm_incl", cal.arm_incl.sensor_cal()),
+            ("calibration.piler_incl", cal.piler_incl.sensor_cal()),
             ("calibration.boom_stroke", cal.boom_stroke),
             ("calibration.arm_stroke", cal.arm_stroke),
             ("calibration.tilt_stroke", cal.tilt_stroke),

@@ -22,7 +22,7 @@ use crate::core::supervisor::{
 };
 use crate::core::{ControlInput, ControlOutput, Controller, Measurement, Reachability, Setpoints};
 
-use super::config::{DaemonConfig, SensorCal};
+use super::config::{DaemonConfig, InclCal, SensorCal};
 
 /// What a received frame meant to the node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -724,15 +724,16 @@ impl DaemonNode {
 
     fn measurement(&self) -> Measurement {
         let cal = &self.config.calibration;
-        let incl = |i: usize, c: SensorCal| {
+        // An angle the sensor does not vouch for is NaN here, like a missing one: the cycle
+        // is invalid (and the sensor's status is bad, see supervisor_input).
+        let incl = |i: usize, c: InclCal| {
             self.inputs
                 .incl
                 .get(i)
                 .copied()
                 .flatten()
-                .map_or(f64::NAN, |s| {
-                    (c.sign * s.value.pitch_deg + c.offset).to_radians()
-                })
+                .and_then(|s| s.value.angle(c.axis))
+                .map_or(f64::NAN, |deg| (c.sign * deg + c.offset).to_radians())
         };
         let joints = &self.config.controller.joints;
         let stroke = |i: usize, c: SensorCal, retracted_m: f64| {
@@ -758,14 +759,17 @@ impl DaemonNode {
     }
 
     fn supervisor_input(&mut self, now_us: u64, m: &Measurement) -> SupervisorInput {
+        let cal = &self.config.calibration;
+        let axes = [cal.boom_incl.axis, cal.arm_incl.axis, cal.piler_incl.axis];
         let incl = |i: usize, value: f64| -> SensorInput {
-            match self.inputs.incl.get(i).copied().flatten() {
-                Some(s) => SensorInput {
+            match (self.inputs.incl.get(i).copied().flatten(), axes.get(i)) {
+                (Some(s), Some(&axis)) => SensorInput {
                     last_rx_us: Some(s.at_us),
-                    status_ok: s.value.pitch_fom == can::FigureOfMerit::FullyFunctional,
+                    // The angle used: reported, and judged fully functional by the sensor.
+                    status_ok: s.value.angle(axis).is_some(),
                     value,
                 },
-                None => SensorInput::default(),
+                _ => SensorInput::default(),
             }
         };
         let stroke = |i: usize, value: f64| -> StrokeInput {

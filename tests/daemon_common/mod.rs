@@ -12,7 +12,8 @@
 
 use sheetpiler::can::{
     self, Addresses, Button, Cylinder, DriverState, FigureOfMerit, Frame, Inclination,
-    JoystickState, Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand, ValveStatus,
+    InclinationAxis, JoystickState, Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand,
+    ValveStatus,
 };
 use sheetpiler::core::{Controller, Joint};
 use sheetpiler::daemon::config::DaemonConfig;
@@ -38,6 +39,10 @@ pub struct Machine {
     pub incl_bias_deg: [f64; 3],
     /// Added to each stroke sensor's position, mm.
     pub stroke_bias_mm: [f64; 3],
+    /// The axis each inclinometer reports its angle on (the other: not available).
+    pub incl_axis: [InclinationAxis; 3],
+    /// Each inclinometer sends its angle as J1939 "not available".
+    pub incl_not_available: [bool; 3],
 }
 
 impl Machine {
@@ -75,6 +80,8 @@ impl Machine {
             stroke_status: [StrokeStatus::Ok; 3],
             incl_bias_deg: [0.0; 3],
             stroke_bias_mm: [0.0; 3],
+            incl_axis: [InclinationAxis::Pitch; 3],
+            incl_not_available: [false; 3],
         }
     }
 
@@ -100,17 +107,29 @@ impl Machine {
         ];
         let mut messages = Vec::new();
         for (i, link) in Link::ALL.into_iter().enumerate() {
-            messages.push(Message::Inclination(
-                link,
-                Inclination {
-                    pitch_deg: abs[i] + self.incl_bias_deg[i],
-                    roll_deg: 0.0,
-                    pitch_compensation: 1,
-                    pitch_fom: self.incl_fom[i],
-                    roll_fom: FigureOfMerit::FullyFunctional,
-                    latency_ms: 1.0,
-                },
-            ));
+            messages.push(Message::Inclination(link, {
+                // The angle on the axis the sensor is mounted for; the other axis "not
+                // available", as a single-axis sensor sends it, when roll carries it.
+                let angle = (!self.incl_not_available[i]).then_some(abs[i] + self.incl_bias_deg[i]);
+                match self.incl_axis[i] {
+                    InclinationAxis::Pitch => Inclination {
+                        pitch_deg: angle,
+                        roll_deg: Some(0.0),
+                        pitch_compensation: 1,
+                        pitch_fom: self.incl_fom[i],
+                        roll_fom: FigureOfMerit::FullyFunctional,
+                        latency_ms: Some(1.0),
+                    },
+                    InclinationAxis::Roll => Inclination {
+                        pitch_deg: None,
+                        roll_deg: angle,
+                        pitch_compensation: 1,
+                        pitch_fom: FigureOfMerit::NotAvailable,
+                        roll_fom: self.incl_fom[i],
+                        latency_ms: None,
+                    },
+                }
+            }));
         }
         for (i, cylinder) in [Cylinder::Boom, Cylinder::Arm, Cylinder::Tilt]
             .into_iter()

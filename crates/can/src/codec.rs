@@ -172,6 +172,24 @@ fn dphys(sig: &SignalSpec, raw: impl Into<i64>) -> Result<f64, DecodeError> {
     decode_physical(sig, raw.into())
 }
 
+/// Raw value → physical value, or `None` when the sender says "not available" or "error":
+/// for signals a receiver may not use, which must not make it throw the frame away.
+fn dphys_opt(sig: &SignalSpec, raw: impl Into<i64>) -> Result<Option<f64>, DecodeError> {
+    match decode_physical(sig, raw.into()) {
+        Ok(value) => Ok(Some(value)),
+        Err(DecodeError::NotAvailable { .. } | DecodeError::ErrorIndicated { .. }) => Ok(None),
+        Err(error) => Err(error),
+    }
+}
+
+/// Physical value → raw, or the J1939 "not available" code (all bits set) for `None`.
+fn phys_opt<T: TryFrom<i64>>(sig: &SignalSpec, value: Option<f64>) -> Result<T, EncodeError> {
+    match value {
+        Some(v) => phys(sig, v),
+        None => narrow(sig, (1i64 << sig.bits) - 1),
+    }
+}
+
 /// Raw value → small integer, range-checked.
 fn dint(sig: &SignalSpec, raw: impl Into<i64>) -> Result<u8, DecodeError> {
     let raw = check_raw(sig, raw.into())?;
@@ -231,13 +249,13 @@ macro_rules! inclination_codec {
         fn $enc(v: &Inclination) -> Result<[u8; 8], EncodeError> {
             use spec::$s as s;
             let mut m: $ty = blank(&s::MESSAGE)?;
-            m.set_pitch_angle_raw_val(phys(&s::PITCH_ANGLE, v.pitch_deg)?);
-            m.set_roll_angle_raw_val(phys(&s::ROLL_ANGLE, v.roll_deg)?);
+            m.set_pitch_angle_raw_val(phys_opt(&s::PITCH_ANGLE, v.pitch_deg)?);
+            m.set_roll_angle_raw_val(phys_opt(&s::ROLL_ANGLE, v.roll_deg)?);
             m.set_pitch_compensation_raw_val(int(&s::PITCH_COMPENSATION, v.pitch_compensation)?);
             m.set_roll_compensation_raw_val(int(&s::ROLL_COMPENSATION, v.pitch_compensation)?);
             m.set_pitch_figure_of_merit_raw_val(int(&s::PITCH_FIGURE_OF_MERIT, v.pitch_fom.raw())?);
             m.set_roll_figure_of_merit_raw_val(int(&s::ROLL_FIGURE_OF_MERIT, v.roll_fom.raw())?);
-            m.set_measurement_latency_raw_val(phys(&s::MEASUREMENT_LATENCY, v.latency_ms)?);
+            m.set_measurement_latency_raw_val(phys_opt(&s::MEASUREMENT_LATENCY, v.latency_ms)?);
             Ok(*m.raw())
         }
 
@@ -245,8 +263,8 @@ macro_rules! inclination_codec {
             use spec::$s as s;
             let m: $ty = generated(&s::MESSAGE, payload)?;
             Ok(Inclination {
-                pitch_deg: dphys(&s::PITCH_ANGLE, m.pitch_angle_raw_val())?,
-                roll_deg: dphys(&s::ROLL_ANGLE, m.roll_angle_raw_val())?,
+                pitch_deg: dphys_opt(&s::PITCH_ANGLE, m.pitch_angle_raw_val())?,
+                roll_deg: dphys_opt(&s::ROLL_ANGLE, m.roll_angle_raw_val())?,
                 pitch_compensation: dint(&s::PITCH_COMPENSATION, m.pitch_compensation_raw_val())?,
                 pitch_fom: denum(
                     &s::PITCH_FIGURE_OF_MERIT,
@@ -258,7 +276,7 @@ macro_rules! inclination_codec {
                     m.roll_figure_of_merit_raw_val(),
                     FigureOfMerit::from_raw,
                 )?,
-                latency_ms: dphys(&s::MEASUREMENT_LATENCY, m.measurement_latency_raw_val())?,
+                latency_ms: dphys_opt(&s::MEASUREMENT_LATENCY, m.measurement_latency_raw_val())?,
             })
         }
     };

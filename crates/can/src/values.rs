@@ -258,12 +258,17 @@ raw_enum! {
 }
 
 /// One SSI2 frame: absolute angles of a link.
+///
+/// An angle or the latency the sensor reports as J1939 "not available" or "error" is `None`
+/// rather than a rejected frame: single-axis sensors send roll 0xFFFFFF and many never fill the
+/// latency, and a frame must be judged only by the signals its receiver uses
+/// ([`Self::angle`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inclination {
-    /// Pitch angle in degrees (−250 ..= 252).
-    pub pitch_deg: f64,
-    /// Roll angle in degrees (−250 ..= 252).
-    pub roll_deg: f64,
+    /// Pitch angle in degrees (−250 ..= 252); `None`: not available or error.
+    pub pitch_deg: Option<f64>,
+    /// Roll angle in degrees (−250 ..= 252); `None`: not available or error.
+    pub roll_deg: Option<f64>,
     /// Compensation raw code (0 off, 1 on, 2 error, 3 not available); the same code is
     /// sent for roll and decoded from pitch.
     pub pitch_compensation: u8,
@@ -271,8 +276,33 @@ pub struct Inclination {
     pub pitch_fom: FigureOfMerit,
     /// Quality of the roll angle.
     pub roll_fom: FigureOfMerit,
-    /// Age of the measurement when sent, ms (0 ..= 125, 0.5 ms steps).
-    pub latency_ms: f64,
+    /// Age of the measurement when sent, ms (0 ..= 125, 0.5 ms steps); `None`: not
+    /// available or error.
+    pub latency_ms: Option<f64>,
+}
+
+/// Which SSI2 angle of an inclinometer carries the quantity wanted (how it is mounted).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InclinationAxis {
+    /// The pitch angle (bytes 0-2) and its figure of merit.
+    Pitch,
+    /// The roll angle (bytes 3-5) and its figure of merit.
+    Roll,
+}
+
+impl Inclination {
+    /// The angle of `axis`, in degrees, when the sensor reports it and judges it fully
+    /// functional; `None` when it is not available, in error, or its figure of merit says
+    /// degraded, error or not available (do not use it).
+    #[must_use]
+    pub fn angle(&self, axis: InclinationAxis) -> Option<f64> {
+        let (value, fom) = match axis {
+            InclinationAxis::Pitch => (self.pitch_deg, self.pitch_fom),
+            InclinationAxis::Roll => (self.roll_deg, self.roll_fom),
+        };
+        value.filter(|_| fom == FigureOfMerit::FullyFunctional)
+    }
 }
 
 /// One stroke sensor frame.

@@ -333,13 +333,15 @@ impl PlantNode {
                 Message::Inclination(
                     link,
                     Inclination {
-                        pitch_deg: clamp_finite(pitch_deg, lo, hi),
-                        roll_deg: 0.0,
+                        pitch_deg: Some(clamp_finite(pitch_deg, lo, hi)),
+                        // A single-axis sensor, as many on these machines are: roll "not
+                        // available" (0xFFFFFF) with its figure of merit to match.
+                        roll_deg: None,
                         pitch_compensation: 1,
                         pitch_fom: FigureOfMerit::from_raw(figure_of_merit)
                             .unwrap_or(FigureOfMerit::Error),
-                        roll_fom: FigureOfMerit::FullyFunctional,
-                        latency_ms: clamp_finite(latency_ms, 0.0, 125.0),
+                        roll_fom: FigureOfMerit::NotAvailable,
+                        latency_ms: Some(clamp_finite(latency_ms, 0.0, 125.0)),
                     },
                 )
             }
