@@ -256,38 +256,32 @@ fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_
     assert_eq!(d.error_counters, Some((255, 0)), "256 saturates in 8 bits");
     assert!(d.link_watched);
 
-    // A link that netlink reports down is a bus loss, even with no read or write failing.
+    // A link that netlink reports down is a bus loss, even with no read or write failing; so is
+    // one administratively up but without carrier (what a CAN driver reports at bus-off until
+    // the controller restarts, or a failed transceiver).
+    for lost in [
+        LinkStatus::DOWN,
+        LinkStatus::from_netlink(true, None, None, Some(false)),
+    ] {
+        let mut rig = Rig::new();
+        rig.engage();
+        rig.steps(3);
+        rig.node.on_link_status(&lost);
+        let r = rig.step();
+        assert!(is_zero(&valve_command(&r)), "{lost:?}");
+        assert!(
+            r.supervisor.faults.contains(Fault::BusDown),
+            "{lost:?}: {:?}",
+            r.supervisor.faults
+        );
+        let (_, d) = next_diag(&mut rig);
+        assert!(d.link_watched);
+        assert_eq!(d.bus_down_events, 1, "{lost:?}");
+    }
+
+    // A watch that cannot read (any more) says so on the bus.
     let mut rig = Rig::new();
-    rig.engage();
-    rig.steps(3);
     rig.node.on_link_status(&LinkStatus::DOWN);
-    let r = rig.step();
-    assert!(is_zero(&valve_command(&r)));
-    assert!(
-        r.supervisor.faults.contains(Fault::BusDown),
-        "{:?}",
-        r.supervisor.faults
-    );
-    let (_, d) = next_diag(&mut rig);
-    assert!(d.link_watched);
-    assert_eq!(d.bus_down_events, 1);
-
-    // Administratively up but without carrier (what a CAN driver reports at bus-off until the
-    // controller restarts, or a failed transceiver): a bus loss too.
-    let mut rig = Rig::new();
-    rig.engage();
-    rig.steps(3);
-    rig.node
-        .on_link_status(&LinkStatus::from_netlink(true, None, None, Some(false)));
-    let r = rig.step();
-    assert!(is_zero(&valve_command(&r)));
-    assert!(
-        r.supervisor.faults.contains(Fault::BusDown),
-        "{:?}",
-        r.supervisor.faults
-    );
-
-    // A watch that cannot read says so on the bus.
     rig.node
         .on_link_unwatched("Address family not supported by protocol");
     let (_, d) = next_diag(&mut rig);

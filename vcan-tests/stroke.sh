@@ -129,6 +129,20 @@ use_reference() {
     fi
 }
 
+# same_valvecmds CYCLES FAILURE: the ValveCmd payloads answering the first CYCLES cycles
+# (SCENARIO_DIR/valvecmd-simulate.txt of the reference run, valvecmd-vcan.txt of this one, as
+# analyze.py valvecmds writes them) are byte-identical; otherwise the first differences and
+# fail FAILURE.
+same_valvecmds() {
+    local n="$1" ref="$SCENARIO_DIR/valvecmd-simulate.txt" got="$SCENARIO_DIR/valvecmd-vcan.txt"
+    if cmp -s <(head -n "$n" "$ref") <(head -n "$n" "$got"); then
+        log "ok: the $n ValveCmd frames of the cycles are byte-identical to the reference run's"
+    else
+        diff <(head -n "$n" "$ref" | nl) <(head -n "$n" "$got" | nl) | head -10 >&2 || true
+        fail "$2 (diff above: < reference, > vcan; first column = cycle + 1)"
+    fi
+}
+
 # sim_sync_frame CYCLE: the SimSync frame of lock-step cycle CYCLE (ID#DATA), for
 # wait_for_frame: CycleIndex and SimTime (ms) little-endian, 10 ms per cycle.
 sim_sync_frame() {

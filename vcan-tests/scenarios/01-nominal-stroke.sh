@@ -8,9 +8,10 @@
 # - tracking within the issue's bounds over the Feed phase (the daemon's mode from its
 #   DaemonStatus frames), judged on the plant's true state (trace.csv) by analyze.py;
 # - the ValveCmd frames are byte-identical, cycle by cycle, to those of the in-process
-#   `sheetpilerd simulate` with the same seed and duration (the reference run: see use_reference). Both runs end with one safe-state
-#   frame after the last cycle (vcan: the daemon's answer to SIGTERM; simulate: the daemon's
-#   stop at the end of the run): it is checked apart (zero, counter advanced);
+#   `sheetpilerd simulate` with the same seed and duration (the reference run, see
+#   use_reference). Both runs end with one safe-state frame after the last cycle (vcan: the
+#   daemon's answer to SIGTERM; simulate: the daemon's stop at the end of the run): it is
+#   checked apart (zero, counter advanced);
 # - trace.csv of both runs is identical.
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
@@ -50,13 +51,7 @@ judge() {
     n_sim="$(wc -l <"$SCENARIO_DIR/valvecmd-simulate.txt")"
     check assert_eq "ValveCmd frames, vcan vs simulate (both: one per cycle + one safe-state)" "$n_sim" "$n_vcan"
     # Cycle by cycle: the frames answering the SimSync cycles (all but the safe-state frame).
-    if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
-        log "ok: the $cycles ValveCmd frames of the cycles are byte-identical to simulate's"
-    else
-        diff <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt" | nl) \
-            <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt" | nl) | head -10 >&2 || true
-        check fail "ValveCmd frames differ from simulate's (diff above: < simulate, > vcan; first column = cycle + 1)"
-    fi
+    check same_valvecmds "$cycles" "ValveCmd frames differ from simulate's"
     log "safe-state frame: vcan (SIGTERM) $(tail -n1 "$SCENARIO_DIR/valvecmd-vcan.txt"), simulate (end of run) $(tail -n1 "$SCENARIO_DIR/valvecmd-simulate.txt")"
 
     if cmp -s "$REFERENCE/trace.csv" "$SCENARIO_DIR/trace.csv"; then

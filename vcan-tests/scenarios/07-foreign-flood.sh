@@ -64,13 +64,7 @@ judge() {
         + valvecmds "$REFERENCE/frames.log" --out "$SCENARIO_DIR/valvecmd-simulate.txt" |
         tee "$SCENARIO_DIR/analysis.txt" ||
         check fail "a SimSync cycle without exactly one ValveCmd under the flood (analysis.txt)"
-    if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
-        log "ok: the $cycles ValveCmd frames of the cycles are byte-identical to the nominal run's"
-    else
-        diff <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt" | nl) \
-            <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt" | nl) | head -10 >&2 || true
-        check fail "ValveCmd frames differ from the nominal run (diff above: < simulate, > vcan)"
-    fi
+    check same_valvecmds "$cycles" "ValveCmd frames differ from the nominal run under the flood"
     log "daemon: decode errors $(daemon_counter decode_errors), counter errors $(daemon_counter counter_errors), gaps $(daemon_counter counter_gaps)"
     ((failures == 0)) || fail "$failures checks failed (see above)"
 }

@@ -124,13 +124,7 @@ judge() {
         check fail "no ValveStatus with ReasonCode ChecksumFault: the bad-checksum ValveCmd did not reach the valve driver (analysis.txt)"
     check assert_eq "ValveCmd frames from the daemon (one per cycle + safe-state)" $((cycles + 1)) \
         "$(wc -l <"$SCENARIO_DIR/valvecmd-vcan.txt")"
-    if cmp -s <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt") <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt"); then
-        log "ok: the daemon's $cycles ValveCmd frames are byte-identical to the nominal run's"
-    else
-        diff <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-simulate.txt" | nl) \
-            <(head -n "$cycles" "$SCENARIO_DIR/valvecmd-vcan.txt" | nl) | head -10 >&2 || true
-        check fail "ValveCmd frames differ from the nominal run: a spoofed frame was acted on (diff: < simulate, > vcan)"
-    fi
+    check same_valvecmds "$cycles" "ValveCmd frames differ from the nominal run: a spoofed frame was acted on"
     decode_errors="$(daemon_counter decode_errors)"
     counter_repeats="$(daemon_counter counter_repeats)"
     counter_errors="$(daemon_counter counter_errors)"
