@@ -24,13 +24,16 @@ use sheetpiler::plant::variants::{
 };
 
 /// Variants that meet every bound today (by name); measured with the controller of this
-/// commit (5 of 20).
+/// commit (4 of 20). The boom and tilt integrals and the settled stroke start traded four
+/// of the previous five (bulk modulus 1.2 GPa, masses +10 %, stiff soil, A'' at −10°: they
+/// now miss the orientation RMS by 0.001–0.004° or the maximum by 0.002–0.032°) for three
+/// others and for the distributions of docs/robustness.md ("Integral action and the stroke
+/// start": nominal seeds 27 → 39 of 40, matrix 6 → 11 of 500).
 const KNOWN_PASS: &[&str] = &[
     "twin",
-    "bulk modulus 1.2 GPa, friction x0.5",
-    "masses +10 %, pile x1.5",
-    "stiff soil x2",
-    "A'' at theta_d -10 deg",
+    "sensor noise x2, latency 20 ms",
+    "soft soil x0.5",
+    "A' at theta_d +6 deg",
 ];
 
 /// Stalls with nothing on the bus, today (the dead band +15 %, the asymmetric valves and the

@@ -17,9 +17,9 @@ SHEETPILER_PLANT="$VCAN_BIN_DIR/sheetpiler-plant"
 DAEMON_CONFIG="$SCENARIO_DIR/sheetpilerd.toml"
 
 # The nominal stroke of the plant's built-in operator script and of `sheetpilerd simulate`:
-# 51 s of simulated time (the script ends at 49 s, simulate runs 2 s past it).
+# 55 s of simulated time (the script ends at 53 s, simulate runs 2 s past it).
 # shellcheck disable=SC2034 # used by the scenarios
-NOMINAL_DURATION_S=51
+NOMINAL_DURATION_S=55
 
 # analyze ARGS...: the scenario analysis script (see analyze.py --help).
 analyze() {
@@ -101,7 +101,7 @@ stop_daemon() {
 }
 
 # run_simulate OUT_DIR: `sheetpilerd simulate` with the scenario's config and seed, the
-# in-process reference run (lock-step, 51 s). Its exit status only says whether the tracking
+# in-process reference run (lock-step, 55 s). Its exit status only says whether the tracking
 # bounds hold: the scenario judges that itself, so it is logged, not fatal.
 run_simulate() {
     local out="$1" rc=0

@@ -451,7 +451,7 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
     let duration_s = script.end_s() + 2.0;
     if options.progress {
         println!(
-            "sheetpiler simulation: {} plant, operator script of {duration_s:.0} s (engage, align, feed 2 m at 3 m/min, release), feed-forward {}",
+            "sheetpiler simulation: {} plant, operator script of {duration_s:.0} s (engage, align, feed 3 m/min for 44 s, release), feed-forward {}",
             if options.realtime {
                 "real-time"
             } else {

@@ -2,7 +2,7 @@
 # 01-nominal-stroke: engage, align, feed 2 m, release; daemon and plant as two processes.
 #
 # The plant's built-in operator script (enable at 1 s, feed lever 52.5 % = 3 m/min from 8 s
-# to 48 s, release at 49 s), 51 s of simulated time in lock-step. Checks:
+# to 52 s, release at 53 s), 55 s of simulated time in lock-step. Checks:
 # - every SimSync cycle is answered by exactly one ValveCmd, and the plant never advanced
 #   without one (a timeout would make the run depend on the machine's speed);
 # - tracking within the bounds over the Feed phase (the daemon's mode from its
@@ -38,7 +38,7 @@ judge() {
     check assert_eq "cycles the plant advanced without a valve command" 0 "$(plant_command_timeouts)"
     check assert_eq "valve commands the plant obeyed (one per cycle after the address claim)" \
         $((cycles - CLAIM_CYCLES)) "$(plant_commands_accepted)"
-    check assert_eq "SimSync frames logged (51 s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
+    check assert_eq "SimSync frames logged ($NOMINAL_DURATION_S s at 10 ms)" "$cycles" "$(count_frames bus 08FF50FA)"
     # One analyze run for all checks.
     analyze cycles --trailing 1 "$(candump_log bus)" \
         + cycles --trailing 1 "$REFERENCE/frames.log" \

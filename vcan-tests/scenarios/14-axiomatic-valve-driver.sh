@@ -5,7 +5,7 @@
 #
 # Both configs switch profile: the daemon's bus.valve_driver_profile (with
 # supervisor.valve_status_period_ms = 1000, the feedback's period), the plant's
-# driver.profile. The plant's built-in operator script, 51 s in lock-step, as 01. Checks:
+# driver.profile. The plant's built-in operator script, 55 s in lock-step, as 01. Checks:
 # - no ValveCmd (0x0CFF20A0) and no ValveStatus (0x0CFF2180) on the bus: the profile's frames
 #   replace them;
 # - per lock-step cycle after the address claim one AxValveCmd per section (0x0CFF08A0,
@@ -79,7 +79,7 @@ judge() {
     done
     for id in "${AX_FEEDBACKS[@]}"; do
         n="$(count_frames bus "$id")"
-        # One per simulated second from t = 0: 51 or 52 in 51 s (the last round may land
+        # One per simulated second from t = 0: 55 or 56 in 55 s (the last round may land
         # before the plant stops).
         check assert_ge "$id output feedbacks (one per simulated second)" "$n" "$NOMINAL_DURATION_S"
         check assert_le "$id output feedbacks (one per simulated second)" "$n" $((NOMINAL_DURATION_S + 1))

@@ -89,7 +89,8 @@ pub enum ScriptError {
 
 impl Default for OperatorScript {
     /// Idle 1 s (enable released, sticks neutral), press enable (alignment), at 8 s feed at
-    /// 3 m/min (52.5 %) for 40 s = 2 m, stop the lever, release enable at 49 s.
+    /// 3 m/min (52.5 %) for 44 s (2.2 m, less what the daemon withholds while θ settles:
+    /// about 2 s on the twin, so about 2.1 m), stop the lever, release enable at 53 s.
     fn default() -> Self {
         let u = 0.05 / DEFAULT_D_DOT_MAX_M_PER_S;
         let feed = (DEFAULT_LEVER_DEAD_ZONE + (1.0 - DEFAULT_LEVER_DEAD_ZONE) * u) * 100.0;
@@ -105,8 +106,8 @@ impl Default for OperatorScript {
                 step(0.0, 0.0, false),
                 step(1.0, 0.0, true),
                 step(8.0, feed, true),
-                step(48.0, 0.0, true),
-                step(49.0, 0.0, false),
+                step(52.0, 0.0, true),
+                step(53.0, 0.0, false),
             ],
         }
     }
@@ -178,7 +179,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn default_script_feeds_two_metres_at_three_m_per_min() {
+    fn default_script_asks_for_two_point_two_metres_at_three_m_per_min() {
         let s = OperatorScript::default();
         s.validate().unwrap();
         assert!(!s.at(0.5).enable && s.at(0.5).feed_neutral);
@@ -186,13 +187,14 @@ mod tests {
         // Integrate ḋ over the script with the daemon's lever mapping.
         let mut d = 0.0;
         let dt = 0.001;
-        for k in 0..55_000 {
+        for k in 0..60_000 {
             let i = s.at(f64::from(k) * dt);
             d += default_feed_rate_m_per_s(i.feed_axis_pct) * dt;
         }
-        assert!((d - 2.0).abs() < 1e-6, "{d}");
+        assert!((d - 2.2).abs() < 1e-6, "{d}");
         assert!((default_feed_rate_m_per_s(s.at(10.0).feed_axis_pct) * 60.0 - 3.0).abs() < 1e-12);
-        assert!(!s.at(50.0).enable);
+        assert!(s.at(52.5).enable && s.at(52.5).feed_neutral);
+        assert!(!s.at(54.0).enable);
     }
 
     #[test]

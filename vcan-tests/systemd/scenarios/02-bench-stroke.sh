@@ -3,7 +3,7 @@
 # enable at 1 s, feed at 3 m/min from 8 s) with the daemon under systemd, in lock-step
 # (drop-in: --clock lockstep --duration-s; config trigger = "sim-sync"), so that the result
 # does not depend on the emulated machine's speed. VCAN_SYSTEMD_STROKE_S simulated seconds
-# (default 30: 22 s of feed; the whole script is 51 s, which the vcan suite's 01 compares
+# (default 30: 22 s of feed; the whole script is 55 s, which the vcan suite's 01 compares
 # byte for byte with `simulate`; here it would add 1-3 min to the suite).
 #
 # Asserts: the plant unit ends by itself with success; every SimSync cycle after the

@@ -6,8 +6,8 @@ use crate::pid::{Pid, depth_gain_scale};
 use crate::reach::{Command, Reachability, Sensor, UnreachableReason};
 
 use super::{
-    AngularState, ControlInput, ControlOutput, Controller, FeedWithheld, Line, Mode, Setpoints,
-    State,
+    AngularState, ControlInput, ControlOutput, Controller, FeedWithheld, Line, Mode,
+    SETTLE_WAIT_FACTOR, Setpoints, State,
 };
 
 impl Controller {
@@ -50,6 +50,7 @@ impl Controller {
                     theta_d_rad: input.theta_d_rad,
                     aligned: false,
                     align_within_s: 0.0,
+                    settle_wait_s: 0.0,
                 }
             }
         };
@@ -87,10 +88,26 @@ impl Controller {
                 reach_cmd_ok = false;
                 0.0
             };
-            // A stroke starts only with θ within the alignment tolerance; once under way it
-            // goes on while θ stays within the wider hold tolerance (hysteresis), slowed by
-            // the governor as |e3| grows beyond the alignment tolerance.
-            let may_feed = st.aligned && (line.moving || e3.abs() <= self.align_tol_rad);
+            // A stroke starts only with θ settled within the alignment tolerance (for the
+            // settling time, as alignment itself: a tilt swinging through the tolerance has
+            // not arrived, and the correction after the start would move the grip sideways);
+            // once under way it goes on while θ stays within the wider hold tolerance
+            // (hysteresis), slowed by the governor as |e3| grows beyond the alignment
+            // tolerance.
+            //
+            // A tilt that hunts through the tolerance may never stay inside it for the
+            // settling time (a slow limit cycle through the valves' dead bands); after
+            // waiting [`SETTLE_WAIT_FACTOR`] × the settling time the stroke starts at the next
+            // cycle θ is within the tolerance, as it did before the settling was asked for.
+            let settled = st.align_within_s >= self.align_settle_s
+                || (st.settle_wait_s >= SETTLE_WAIT_FACTOR * self.align_settle_s
+                    && e3.abs() <= self.align_tol_rad);
+            let may_feed = st.aligned && (line.moving || settled);
+            st.settle_wait_s = if cmd > 0.0 && st.aligned && !may_feed {
+                st.settle_wait_s + input.dt_s
+            } else {
+                0.0
+            };
             let at_end = line.d_m >= line.d_i_m + self.max_stroke_m && cmd > 0.0;
             withheld = if cmd == 0.0 {
                 None
@@ -110,6 +127,13 @@ impl Controller {
             } else {
                 0.0
             };
+            if cmd > 0.0 && !line.started {
+                // The line is captured where P is when the feed starts, not where it was on
+                // engagement: aligning θ moves P by millimetres the position loops have not
+                // taken back yet, and a line through the old point would be a lateral offset
+                // held for the whole stroke. The step from the measured posture is zero.
+                line = Line::through(theta_d, p_meas);
+            }
             let d_new =
                 (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
             let step_m = d_new - line.d_m;
@@ -134,6 +158,7 @@ impl Controller {
                 if accept {
                     d_dot_applied = step_m / input.dt_s;
                     line.d_m = d_new;
+                    line.started = true;
                 }
             }
             line.moving = d_dot_applied != 0.0;
@@ -211,5 +236,117 @@ impl Controller {
         out.feed_withheld = withheld;
         self.state = State::Angular(st);
         Some([e1, e2, e3])
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::float_cmp)]
+mod tests {
+    use super::super::Measurement;
+    use super::*;
+    use crate::config::ControllerConfig;
+    use crate::geometry::LineFrame;
+
+    const DT_S: f64 = 0.01;
+    const PHI1_RAD: f64 = 0.698_131_700_797_731_8; // 40°
+    const PHI2_RAD: f64 = -1.919_862_177_193_762_2; // −110°
+
+    fn input(mode: Mode, d_dot: f64, d_phi1_rad: f64, theta_rad: f64) -> ControlInput {
+        ControlInput {
+            mode,
+            theta_d_rad: 0.0,
+            d_dot_m_per_s: d_dot,
+            dt_s: DT_S,
+            measurement: Measurement {
+                boom_angle_rad: PHI1_RAD + d_phi1_rad,
+                arm_angle_rad: PHI1_RAD + d_phi1_rad + PHI2_RAD,
+                piler_angle_rad: theta_rad,
+                cylinder_length_m: [f64::NAN; 3].into(),
+            },
+            ..ControlInput::default()
+        }
+    }
+
+    /// Engaged and aligned at the nominal posture, in Feed with the lever neutral.
+    fn aligned() -> Controller {
+        let mut c = Controller::new(ControllerConfig::default()).unwrap();
+        for _ in 0..60 {
+            c.step(&input(Mode::Align, 0.0, 0.0, 0.0));
+        }
+        let out = c.step(&input(Mode::Feed, 0.0, 0.0, 0.0));
+        assert!(out.aligned);
+        c
+    }
+
+    #[test]
+    fn the_line_is_captured_where_p_is_when_the_feed_starts() {
+        let mut c = aligned();
+        // P has moved since the engagement (the boom 1 mrad lower: about 6 mm at P) while the
+        // lever was neutral; then the operator feeds.
+        let moved = input(Mode::Feed, 0.05, -0.001, 0.0);
+        let out = c.step(&moved);
+        assert!(out.d_dot_m_per_s > 0.0, "{:?}", out.feed_withheld);
+        let m = &moved.measurement;
+        let p = c.linkage.boom_end_abs_m(AbsAngles {
+            theta1_rad: m.boom_angle_rad,
+            theta2_rad: -m.arm_angle_rad,
+        });
+        let frame = LineFrame::new(0.0);
+        assert!(
+            (out.s_i_m - frame.s_m(p)).abs() < 1e-12,
+            "{} vs {}",
+            out.s_i_m,
+            frame.s_m(p)
+        );
+        assert!((out.d_i_m - frame.d_m(p)).abs() < 1e-12);
+        // No lateral step: the loops start from zero position error across the line.
+        assert!(out.lateral_m.abs() < 1e-12, "{}", out.lateral_m);
+        // Once started, the line stays where it was captured.
+        let later = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+        assert_eq!(later.s_i_m, out.s_i_m);
+    }
+
+    #[test]
+    fn a_stroke_waits_until_theta_has_settled_within_the_tolerance() {
+        let mut c = aligned();
+        // θ swings out of the tolerance (0.3° > 0.2°, still within the 0.5° hold band, so
+        // still aligned): the feed is withheld while it settles.
+        let swing = 0.3f64.to_radians();
+        let out = c.step(&input(Mode::Feed, 0.05, 0.0, swing));
+        assert!(out.aligned);
+        assert_eq!(out.d_dot_m_per_s, 0.0);
+        assert_eq!(out.feed_withheld, Some(FeedWithheld::Settling));
+        // Back within the tolerance: still withheld until the settling time (0.5 s) passed.
+        let mut started_after = None;
+        for k in 1..=100 {
+            let out = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+            if out.d_dot_m_per_s > 0.0 {
+                started_after = Some(k);
+                break;
+            }
+            assert_eq!(out.feed_withheld, Some(FeedWithheld::Settling));
+        }
+        let k = started_after.expect("the stroke never started");
+        assert!((49..=51).contains(&k), "started after {k} cycles");
+    }
+
+    #[test]
+    fn a_hunting_tilt_starts_the_stroke_after_waiting_three_settling_times() {
+        let mut c = aligned();
+        // θ hunts: 0.3 s out of the tolerance, 0.3 s in, never the 0.5 s the settling asks.
+        let swing = 0.3f64.to_radians();
+        let mut first_feed_s = None;
+        for k in 0..400_u32 {
+            let theta = if (k / 30) % 2 == 0 { swing } else { 0.0 };
+            let out = c.step(&input(Mode::Feed, 0.05, 0.0, theta));
+            if out.d_dot_m_per_s > 0.0 {
+                assert_eq!(theta, 0.0, "started outside the tolerance");
+                first_feed_s = Some(f64::from(k) * DT_S);
+                break;
+            }
+        }
+        let t = first_feed_s.expect("a hunting tilt withheld the stroke for ever");
+        // 3 × 0.5 s of waiting, then the next cycle within the tolerance (1.5 s: a window in).
+        assert!((1.5..=1.85).contains(&t), "started at {t} s");
     }
 }

@@ -13,7 +13,11 @@
 //!   the feed stopped) while the tilt loop brings θ to θd; `aligned` reports |θd − θ| within
 //!   tolerance (with hysteresis).
 //! - **Feed** (angular space, the product's main mode): on the first Feed cycle the line is
-//!   latched: θd, s_i = P·D_d, d_i = P·E_d from the held point (eqs 12, 13 initial values).
+//!   latched: θd, s_i = P·D_d, d_i = P·E_d from the held point (eqs 12, 13 initial values);
+//!   when the feed first advances, a line not yet started is captured again through the
+//!   measured P (where the pile is when the stroke starts, not where it was on engagement).
+//!   A stroke starts only once θ has stayed within the alignment tolerance for the settling
+//!   time without a break.
 //!   Each cycle d integrates ḋ (eq 12, zero-order hold: d += ḋ·dt) within
 //!   d − d_i ∈ [0, max_stroke], only while aligned and never forward into a blocking
 //!   reachability finding; θ1^d from eq 11, θ2^d from the corrected eq 13 (atan2 form),
@@ -254,6 +258,10 @@ impl FeedWithheld {
 /// Fraction of the commanded feed rate the governor keeps at the hold tolerance.
 const GOVERNOR_MIN: f64 = 0.4;
 
+/// How many settling times a held feed lever waits for θ to settle before the stroke starts
+/// at the next cycle θ is merely within the alignment tolerance.
+const SETTLE_WAIT_FACTOR: f64 = 3.0;
+
 /// The line of a running stroke.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Line {
@@ -263,6 +271,9 @@ struct Line {
     d_m: f64,
     /// The feed advanced in the previous cycle (the stroke is under way).
     moving: bool,
+    /// The feed has advanced on this line at least once. A line not yet started is captured
+    /// again where P is when the feed first advances (see `angular`).
+    started: bool,
 }
 
 impl Line {
@@ -276,6 +287,7 @@ impl Line {
             d_i_m: d,
             d_m: d,
             moving: false,
+            started: false,
         }
     }
 }
@@ -302,6 +314,8 @@ struct AngularState {
     theta_d_rad: f64,
     aligned: bool,
     align_within_s: f64,
+    /// How long the operator's feed has waited for θ to settle (see `angular`), s.
+    settle_wait_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -594,6 +608,8 @@ impl Controller {
                 d_i_m: st.d_i_m,
                 d_m: st.d_prev_m,
                 moving: false,
+                // The semi-automatic stroke was following this line: keep it as it is.
+                started: true,
             }),
             State::Held(l) => Some(l),
             State::Idle => None,
@@ -772,17 +788,19 @@ impl Controller {
 
     /// Alignment with hysteresis and settling: θ must stay within the tolerance for
     /// `settle_s` before it counts as aligned (an overshooting tilt has not arrived), and
-    /// stays aligned until it leaves the wider hold tolerance. Returns (aligned, time within).
+    /// stays aligned until it leaves the wider hold tolerance. Returns (aligned, time within):
+    /// the time θ has stayed within the (narrow) tolerance without a break, which a stroke
+    /// waits for before it starts.
     fn update_aligned(&self, aligned: bool, within_s: f64, e3_rad: f64, dt_s: f64) -> (bool, f64) {
-        if aligned {
-            let still = e3_rad.abs() <= self.align_hold_tol_rad;
-            return (still, if still { within_s } else { 0.0 });
-        }
-        if e3_rad.abs() <= self.align_tol_rad {
-            let within = within_s + dt_s;
-            (within >= self.align_settle_s, within)
+        let within = if e3_rad.abs() <= self.align_tol_rad {
+            within_s + dt_s
         } else {
-            (false, 0.0)
+            0.0
+        };
+        if aligned {
+            (e3_rad.abs() <= self.align_hold_tol_rad, within)
+        } else {
+            (within >= self.align_settle_s, within)
         }
     }
 }
