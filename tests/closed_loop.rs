@@ -115,15 +115,19 @@ fn every_frame_of_the_run_is_in_the_contract_and_currents_are_zero_outside_the_d
 }
 
 #[test]
-fn velocity_feed_forward_improves_on_the_papers_pid_only_law() {
+fn velocity_feed_forward_improves_on_the_papers_pid_only_law_in_orientation() {
+    // With the boom integral the PID-only law tracks the line sideways as well as ours or
+    // better (docs/robustness.md: lateral RMS median 1.6 mm against 2.5 mm over seeds 1-40),
+    // so what the feed-forward still buys is the orientation: without it the tilt lags the
+    // boom and arm all stroke long.
     let with = nominal(3, true).summary;
     let without = nominal(3, false).summary;
     println!("feed-forward: {with:?}\nPID only: {without:?}");
     assert!(
-        with.lateral_rms_m < without.lateral_rms_m,
-        "lateral RMS {} vs {}",
-        with.lateral_rms_m,
-        without.lateral_rms_m
+        with.orientation_rms_rad < 0.5 * without.orientation_rms_rad,
+        "orientation RMS {} vs {}",
+        with.orientation_rms_rad,
+        without.orientation_rms_rad
     );
 }
 
