@@ -199,6 +199,17 @@ fn a_simulated_stroke_yields_one_record_with_the_daemon_measured_figures() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("0 records"));
 }
 
+/// Whether a pile log file in `dir` holds a whole line.
+fn has_a_record(dir: &std::path::Path) -> bool {
+    std::fs::read_dir(dir).is_ok_and(|entries| {
+        entries.filter_map(Result::ok).any(|e| {
+            let path = e.path();
+            path.extension().is_some_and(|x| x == "jsonl")
+                && std::fs::read_to_string(&path).is_ok_and(|t| t.contains('\n'))
+        })
+    })
+}
+
 #[test]
 fn kill_9_during_writes_leaves_a_log_whose_every_line_parses() {
     let dir = fresh_dir("pilelog-kill");
@@ -209,6 +220,13 @@ fn kill_9_during_writes_leaves_a_log_whose_every_line_parses() {
             .arg(&dir)
             .spawn()
             .unwrap();
+        // The kill must land among the writes, not before the process has started (a debug
+        // build on a loaded CI machine took longer than 40 ms to write its first record):
+        // wait for the log to hold a record, then let it write on for the delay.
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        while !has_a_record(&dir) && std::time::Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(2));
+        }
         std::thread::sleep(Duration::from_millis(*delay_ms));
         child.kill().unwrap(); // SIGKILL
         let _ = child.wait();
