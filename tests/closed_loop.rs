@@ -28,29 +28,40 @@ fn nominal(seed: u64, feed_forward: bool) -> SimulationResult {
 }
 
 #[test]
-fn a_two_metre_stroke_in_medium_sand_tracks_the_line_within_the_bounds() {
-    let result = nominal(1, true);
-    let s = result.summary;
-    println!("{s:#?}");
-    assert!(s.violations(1.9).is_empty(), "{:?}", s.violations(1.9));
-    // The stroke really happened: the pile went about 2 m deeper.
-    assert!(s.final_depth_m > 2.0, "final depth {}", s.final_depth_m);
-    // The sequence an operator sees: standby, align, feed, hold after the release.
-    let mut seen = Vec::new();
-    for (_, mode, _) in &result.modes {
-        if seen.last() != Some(mode) {
-            seen.push(*mode);
+fn a_two_metre_stroke_in_medium_sand_tracks_the_line_within_the_bounds_on_eight_seeds() {
+    // Eight noise seeds, not the one the README quotes: each gives other sensor noise and so
+    // other commands, and every one must meet the bounds (issue 12). Seeds 1-8 are the first
+    // eight, not a pick: `sheetpilerd matrix --nominal --variants 40` measures 1-40.
+    for seed in 1..=8 {
+        let result = nominal(seed, true);
+        let s = result.summary;
+        println!("seed {seed}: {s:?}");
+        let violations = s.violations(1.9);
+        assert!(violations.is_empty(), "seed {seed}: {violations:?}");
+        // The stroke really happened: the pile went about 2 m deeper.
+        assert!(
+            s.final_depth_m > 2.0,
+            "seed {seed}: final depth {}",
+            s.final_depth_m
+        );
+        // The sequence an operator sees: standby, align, feed, hold after the release.
+        let mut seen = Vec::new();
+        for (_, mode, _) in &result.modes {
+            if seen.last() != Some(mode) {
+                seen.push(*mode);
+            }
         }
+        assert_eq!(
+            seen,
+            [
+                DaemonMode::Standby,
+                DaemonMode::Align,
+                DaemonMode::Feed,
+                DaemonMode::Hold
+            ],
+            "seed {seed}"
+        );
     }
-    assert_eq!(
-        seen,
-        [
-            DaemonMode::Standby,
-            DaemonMode::Align,
-            DaemonMode::Feed,
-            DaemonMode::Hold
-        ]
-    );
 }
 
 #[test]

@@ -243,6 +243,7 @@ fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_
         can_state: Some(CanState::BusOff),
         error_counters: Some((256, 0)),
         carrier: Some(true),
+        device_stats: None,
     });
     let r = rig.step();
     assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
@@ -261,7 +262,7 @@ fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_
     // the controller restarts, or a failed transceiver).
     for lost in [
         LinkStatus::DOWN,
-        LinkStatus::from_netlink(true, None, None, Some(false)),
+        LinkStatus::from_netlink(true, None, None, Some(false), None),
     ] {
         let mut rig = Rig::new();
         rig.engage();
@@ -298,6 +299,58 @@ fn dm1(report: &CycleReport) -> Option<(u32, u8)> {
             }
         })
     })
+}
+
+#[test]
+fn a_bus_off_and_restart_between_two_link_readings_is_a_bus_off_fault_and_is_counted() {
+    use sheetpiler::bus::{CanDeviceStats, CanState, LinkStatus};
+    // The controller is error-active at both readings, and no error frame came (lost in an
+    // overflowing queue, say): only the driver's statistics show that it went bus-off and was
+    // restarted in between.
+    let reading = |bus_off: u32, restarts: u32, bus_error: u32| LinkStatus {
+        up: true,
+        can_state: Some(CanState::ErrorActive),
+        error_counters: Some((0, 0)),
+        carrier: Some(true),
+        device_stats: Some(CanDeviceStats {
+            bus_error,
+            error_warning: bus_off,
+            error_passive: bus_off,
+            bus_off,
+            arbitration_lost: 0,
+            restarts,
+        }),
+    };
+    let mut rig = Rig::new();
+    // What the driver counted before the daemon started is history, not a fault.
+    rig.node.on_link_status(&reading(3, 3, 500));
+    rig.engage();
+    let r = rig.steps(3);
+    assert!(r.supervisor.valves_enabled, "{:?}", r.supervisor.faults);
+    // More bus errors without a bus-off: no fault.
+    rig.node.on_link_status(&reading(3, 3, 520));
+    let r = rig.step();
+    assert!(r.supervisor.valves_enabled, "{:?}", r.supervisor.faults);
+
+    rig.node.on_link_status(&reading(4, 4, 900));
+    let r = rig.step();
+    assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
+    assert!(
+        r.supervisor.faults.contains(Fault::BusOff),
+        "{:?}",
+        r.supervisor.faults
+    );
+    // Latched: the controller is error-active again, and the current stays zero while
+    // enable is held.
+    let r = rig.steps(20);
+    assert!(is_zero(&valve_command(&r)));
+    assert!(r.supervisor.faults.contains(Fault::BusOff));
+    // DaemonErrorCounts counts it (since the daemon started: 1, not the driver's 4).
+    let counts = (0..100)
+        .find_map(|_| error_counts(&rig.step()))
+        .expect("DaemonErrorCounts within 1 s");
+    assert_eq!((counts.bus_off, counts.restarted), (1, 1), "{counts:?}");
+    assert_eq!(counts.error_passive, 1, "{counts:?}");
 }
 
 #[test]

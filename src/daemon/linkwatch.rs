@@ -95,6 +95,7 @@ mod tests {
             can_state: state,
             error_counters: None,
             carrier: Some(up),
+            device_stats: None,
         }
     }
 

@@ -217,12 +217,18 @@ pub struct DaemonNode {
     held_past_cause_logged: [bool; 3],
     /// The link watch (netlink) reports the interface's state to this node.
     link_watched: bool,
+    /// The driver's statistics: the latest reading, and what they counted since the first
+    /// one (what happened before the daemon started is not the daemon's to count).
+    link_stats: Option<(CanDeviceStats, CanDeviceStats)>,
+    /// The statistics counted a bus-off or a restart since the previous reading: the next
+    /// cycle's supervisor input has bus-off (a latched fault) whatever the state is now.
+    bus_off_between_readings: bool,
     /// The last cycle's mode was Standby (DM3/DM11 may clear).
     last_mode_standby: bool,
 }
 
 use crate::bus::socketcan::IdFilter;
-use crate::bus::{CanState, ErrorCounts, ErrorFrame, LinkStatus};
+use crate::bus::{CanDeviceStats, CanState, ErrorCounts, ErrorFrame, LinkStatus};
 use crate::core::fault as supervisor_fault;
 
 use super::dtc::{DmPayload, DtcBook};
@@ -291,6 +297,8 @@ impl DaemonNode {
             diag_counter: TxCounter::default(),
             held_past_cause_logged: [false; 3],
             link_watched: false,
+            link_stats: None,
+            bus_off_between_readings: false,
         })
     }
 
@@ -749,8 +757,10 @@ impl DaemonNode {
 
     /// Takes one reading of the link watch (netlink): a link that is down counts as a bus
     /// loss like a failed read (the next cycle holds, `bus_down`), the controller state it
-    /// reports is followed like an error frame's (bus-off and error-passive are faults), and
-    /// its error counters replace the last ones.
+    /// reports is followed like an error frame's (bus-off and error-passive are faults), its
+    /// error counters replace the last ones, and a bus-off or controller restart that the
+    /// driver's statistics counted since the previous reading is a bus-off in the next cycle
+    /// (the controller may be error-active again, and its error frames may have been lost).
     pub fn on_link_status(&mut self, status: &LinkStatus) {
         if !self.link_watched {
             tracing::info!(
@@ -785,6 +795,34 @@ impl DaemonNode {
             );
             self.rx.can_state = state;
         }
+        if let Some(stats) = status.device_stats {
+            self.on_device_stats(stats);
+        }
+    }
+
+    fn on_device_stats(&mut self, stats: CanDeviceStats) {
+        let Some((last, counted)) = self.link_stats else {
+            if stats.bus_off > 0 || stats.restarts > 0 {
+                tracing::info!(
+                    bus_off = stats.bus_off,
+                    restarts = stats.restarts,
+                    "the CAN controller went bus-off before the daemon started (driver statistics)"
+                );
+            }
+            self.link_stats = Some((stats, CanDeviceStats::default()));
+            return;
+        };
+        let new = stats.counted_since(&last);
+        if stats.bus_off_since(&last) {
+            tracing::error!(
+                bus_off = new.bus_off,
+                restarts = new.restarts,
+                state = self.rx.can_state.name(),
+                "the CAN controller went bus-off since the last reading (driver statistics, netlink link watch)"
+            );
+            self.bus_off_between_readings = true;
+        }
+        self.link_stats = Some((stats, counted.plus(&new)));
     }
 
     /// The link watch cannot read the interface's state: the link is judged by reads, writes
@@ -1144,18 +1182,25 @@ impl DaemonNode {
         self.encode_diag(&Message::DaemonDiag(diag))
     }
 
-    /// DaemonErrorCounts: the CAN error frames per class, saturating.
+    /// DaemonErrorCounts: the CAN error frames per class, saturating; where the driver's
+    /// statistics (netlink) counted more of a class since the daemon started (error frames
+    /// lost in an overflowing queue, a bus-off and restart between two of them), their count.
     fn error_counts_frame(&self) -> Option<Frame> {
         let e = &self.rx.error_frames;
+        let k = self
+            .link_stats
+            .map(|(_, counted)| counted)
+            .unwrap_or_default();
+        let most = |frames: u64, kernel: u32| saturate_u8(frames.max(u64::from(kernel)));
         let counts = DaemonErrorCounts {
-            bus_off: saturate_u8(e.bus_off),
-            error_passive: saturate_u8(e.error_passive),
-            warning: saturate_u8(e.warning),
+            bus_off: most(e.bus_off, k.bus_off),
+            error_passive: most(e.error_passive, k.error_passive),
+            warning: most(e.warning, k.error_warning),
             protocol: saturate_u8(e.protocol),
             ack: saturate_u8(e.ack),
-            lost_arbitration: saturate_u8(e.lost_arbitration),
+            lost_arbitration: most(e.lost_arbitration, k.arbitration_lost),
             overflow: saturate_u8(e.overflow),
-            restarted: saturate_u8(e.restarted),
+            restarted: most(e.restarted, k.restarts),
         };
         self.encode_diag(&Message::DaemonErrorCounts(counts))
     }
@@ -1271,6 +1316,7 @@ impl DaemonNode {
     }
 
     fn supervisor_input(&mut self, now_us: u64, m: &Measurement) -> SupervisorInput {
+        let bus_off_between_readings = std::mem::take(&mut self.bus_off_between_readings);
         let cal = &self.config.calibration;
         let axes = [cal.boom_incl.axis, cal.arm_incl.axis, cal.piler_incl.axis];
         let incl = |i: usize, value: f64| -> SensorInput {
@@ -1397,7 +1443,7 @@ impl DaemonNode {
                 up: self.bus_up,
                 down_events_total: self.rx.bus_down_events,
                 error_frames_total: self.rx.error_frames.total,
-                bus_off: self.rx.can_state == CanState::BusOff,
+                bus_off: self.rx.can_state == CanState::BusOff || bus_off_between_readings,
                 error_passive: self.rx.can_state == CanState::ErrorPassive,
                 decode_errors_total: self.rx.decode_errors + self.rx.counter_errors,
             },

@@ -20,7 +20,7 @@ pub mod memory;
 pub mod socketcan;
 
 pub use error_frame::{CanState, ErrorCounts, ErrorFrame};
-pub use link::{LinkQueryError, LinkStatus};
+pub use link::{CanDeviceStats, LinkQueryError, LinkStatus};
 
 use sheetpiler_can::Frame;
 
