@@ -3,7 +3,7 @@
 //! `supervisor.resume_window_s` the stroke resumes on the same pile line (the grip point's
 //! lateral deviation from the line the stroke started on stays within the README's 20 mm over
 //! the whole stroke, both halves); after the window Hold becomes Standby and the next
-//! engagement is a new one. Run over 24 seeds, each a plant variant the configuration never
+//! engagement is a new one. Run over 32 seeds, each a plant variant the configuration never
 //! sees (machine, ground, sensor noise of `Variant::generate(seed)` at the nominal operating
 //! point). Each variant also runs the same 1.2 m uninterrupted: the variants whose plain
 //! stroke already stalls or faults (issue 10's robustness work) say nothing about the resume
@@ -159,7 +159,7 @@ fn a_stroke_released_mid_way_resumes_on_the_same_line_within_the_window() {
     let mut whole_stroke = Vec::new();
     let mut not_judged = Vec::new();
     let mut realign_timeouts = Vec::new();
-    for seed in 1..=24 {
+    for seed in 1..=32 {
         let plain = run_script(seed, 30.0, plain_script());
         if mode_sequence(&plain) != plain_modes {
             not_judged.push(seed);
@@ -216,7 +216,7 @@ fn a_stroke_released_mid_way_resumes_on_the_same_line_within_the_window() {
         whole_stroke.push(whole);
     }
     println!(
-        "{} of 24 variants judged ({not_judged:?} stall or fault in the plain stroke already; \
+        "{} of 32 variants judged ({not_judged:?} stall or fault in the plain stroke already; \
          {realign_timeouts:?} re-alignment timed out)",
         at_resume.len()
     );

@@ -169,12 +169,26 @@ pub struct PidSetConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AngularLoopsConfig {
+    /// When the tilt loop's integral accumulates (the boom and arm loops' always do).
+    pub tilt_integrate: IntegrateWhen,
     /// θ1 loop (boom valve).
     pub boom: PidConfig,
     /// θ2 loop (arm valve).
     pub arm: PidConfig,
     /// θ loop (tilt valve).
     pub tilt: PidConfig,
+}
+
+/// When an angular loop's integral term accumulates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegrateWhen {
+    /// In Align and Feed alike.
+    Always,
+    /// Only while a stroke runs (Feed, from the first advance of a line, or a resumed line):
+    /// in Align the integral of a slow swing through the dead bands winds up the next one,
+    /// which allows a larger gain during the stroke (docs/robustness.md).
+    Feeding,
 }
 
 /// Loops of the actuator-space law (the boom is the operator's).
@@ -388,6 +402,7 @@ impl Default for ControllerConfig {
             },
             pid: PidSetConfig {
                 angular: AngularLoopsConfig {
+                    tilt_integrate: IntegrateWhen::Always,
                     boom: pid(20.0, 4.0),
                     arm: pid(10.0, 2.0),
                     tilt: pid(5.0, 1.0),

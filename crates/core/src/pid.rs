@@ -24,6 +24,8 @@ pub struct Pid {
     deriv: f64,
     e_prev: f64,
     primed: bool,
+    /// The integral term accumulates (false: held where it is, see [`Pid::set_integrating`]).
+    integrating: bool,
 }
 
 impl Pid {
@@ -46,7 +48,27 @@ impl Pid {
             deriv: 0.0,
             e_prev: 0.0,
             primed: false,
+            integrating: true,
         }
+    }
+
+    /// Lets the integral term accumulate (the default) or holds it where it is: the angular
+    /// law integrates only while the stroke runs, since during alignment the integral of a
+    /// slow swing through the dead bands winds up the next swing (a limit cycle).
+    ///
+    /// ```
+    /// # use sheetpiler_core::{config::PidConfig, pid::Pid};
+    /// let mut pid = Pid::new(&PidConfig { kp: 1.0, ki_per_s: 1.0, kd_s: 0.0, tf_s: 0.05, u_max: 1.0 });
+    /// pid.update(0.1, 0.01, 1.0, 0.0);
+    /// pid.update(0.1, 0.01, 1.0, 0.0);
+    /// let held = pid.integral();
+    /// pid.set_integrating(false);
+    /// let u = pid.update(0.1, 0.01, 1.0, 0.0);
+    /// assert_eq!(pid.integral(), held);
+    /// assert!((u - (0.1 + held)).abs() < 1e-12); // P acts, the integral is held
+    /// ```
+    pub fn set_integrating(&mut self, on: bool) {
+        self.integrating = on;
     }
 
     /// Clears the integrator and derivative memory (Standby/Hold).
@@ -111,7 +133,11 @@ impl Pid {
         let deriv = (self.tf_s * self.deriv + (e - self.e_prev)) / (self.tf_s + dt_s);
         let p = scale * self.kp * e;
         let d = scale * self.kd_s * deriv;
-        let step = scale * self.ki_per_s * 0.5 * (e + self.e_prev) * dt_s;
+        let step = if self.integrating {
+            scale * self.ki_per_s * 0.5 * (e + self.e_prev) * dt_s
+        } else {
+            0.0
+        };
         let base = ff + p + d;
         if !(base.is_finite() && step.is_finite()) {
             return ff;

@@ -10,6 +10,13 @@ use super::{
     SETTLE_WAIT_FACTOR, Setpoints, State,
 };
 
+/// Time constant of the low-pass on the measured P through which a line is captured, s. At
+/// a 10 ms cycle it cuts the inclinometers' white noise on P to about a fifth
+/// (√(dt/2τ)); P is still while θ settles, so its lag costs nothing. Measured: the nominal
+/// lateral RMS median 2.49 → 2.07 mm (seeds 1-40), 2.51 → 2.15 mm held out; over the
+/// settling time (0.5 s) instead, P's slow drift made it worse (docs/robustness.md).
+pub(super) const CAPTURE_FILTER_S: f64 = 0.1;
+
 impl Controller {
     /// Runs the angular law; returns the step of this cycle's setpoint from the measured
     /// posture per joint (θ1, θ2, θ), rad, or `None` when there is no setpoint.
@@ -51,8 +58,17 @@ impl Controller {
                     aligned: false,
                     align_within_s: 0.0,
                     settle_wait_s: 0.0,
+                    p_filtered_m: p_meas,
                 }
             }
+        };
+        // First order (backward Euler); a non-finite step restarts it.
+        let alpha = input.dt_s / (CAPTURE_FILTER_S + input.dt_s);
+        let p_filtered = st.p_filtered_m + (p_meas - st.p_filtered_m) * alpha;
+        st.p_filtered_m = if alpha.is_finite() && p_filtered.iter().all(|v| v.is_finite()) {
+            p_filtered
+        } else {
+            p_meas
         };
 
         // The reference: the held point (Align) or the latched line (Feed).
@@ -131,8 +147,9 @@ impl Controller {
                 // The line is captured where P is when the feed starts, not where it was on
                 // engagement: aligning θ moves P by millimetres the position loops have not
                 // taken back yet, and a line through the old point would be a lateral offset
-                // held for the whole stroke. The step from the measured posture is zero.
-                line = Line::through(theta_d, p_meas);
+                // held for the whole stroke. Through P low-passed over
+                // [`CAPTURE_FILTER_S`]: one sample carries the inclinometers' noise.
+                line = Line::through(theta_d, st.p_filtered_m);
             }
             let d_new =
                 (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
@@ -204,6 +221,11 @@ impl Controller {
         };
         let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
         let dt = input.dt_s;
+        if let Some(tilt) = self.angular.get_mut(2) {
+            tilt.set_integrating(
+                !self.tilt_integrates_feeding_only || (line.started && input.mode == Mode::Feed),
+            );
+        }
         let [pid1, pid2, pid3] = &mut self.angular;
         let [ff1, ff2, ff3] = ff;
         // Joint-sense commands: θ1 = φ1; θ2 runs against φ2; θ follows φ3.
@@ -278,32 +300,91 @@ mod tests {
         c
     }
 
+    fn p_of(c: &Controller, m: &Measurement) -> nalgebra::Vector2<f64> {
+        c.linkage.boom_end_abs_m(AbsAngles {
+            theta1_rad: m.boom_angle_rad,
+            theta2_rad: -m.arm_angle_rad,
+        })
+    }
+
     #[test]
     fn the_line_is_captured_where_p_is_when_the_feed_starts() {
         let mut c = aligned();
         // P has moved since the engagement (the boom 1 mrad lower: about 6 mm at P) while the
-        // lever was neutral; then the operator feeds.
-        let moved = input(Mode::Feed, 0.05, -0.001, 0.0);
-        let out = c.step(&moved);
+        // lever was neutral and θ settled; then the operator feeds.
+        let moved = input(Mode::Feed, 0.0, -0.001, 0.0);
+        for _ in 0..50 {
+            c.step(&moved);
+        }
+        let feed = input(Mode::Feed, 0.05, -0.001, 0.0);
+        let out = c.step(&feed);
         assert!(out.d_dot_m_per_s > 0.0, "{:?}", out.feed_withheld);
-        let m = &moved.measurement;
-        let p = c.linkage.boom_end_abs_m(AbsAngles {
-            theta1_rad: m.boom_angle_rad,
-            theta2_rad: -m.arm_angle_rad,
-        });
+        let p = p_of(&c, &feed.measurement);
         let frame = LineFrame::new(0.0);
+        // Within 0.1 mm of where P is (the capture filter has converged in 0.5 s).
         assert!(
-            (out.s_i_m - frame.s_m(p)).abs() < 1e-12,
+            (out.s_i_m - frame.s_m(p)).abs() < 1e-4,
             "{} vs {}",
             out.s_i_m,
             frame.s_m(p)
         );
-        assert!((out.d_i_m - frame.d_m(p)).abs() < 1e-12);
-        // No lateral step: the loops start from zero position error across the line.
-        assert!(out.lateral_m.abs() < 1e-12, "{}", out.lateral_m);
+        assert!((out.d_i_m - frame.d_m(p)).abs() < 1e-4);
+        // No lateral step: the loops start from (almost) zero position error across the line.
+        assert!(out.lateral_m.abs() < 1e-4, "{}", out.lateral_m);
         // Once started, the line stays where it was captured.
         let later = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
         assert_eq!(later.s_i_m, out.s_i_m);
+    }
+
+    #[test]
+    fn the_line_is_captured_through_p_filtered_not_through_one_noisy_sample() {
+        let mut c = aligned();
+        // The boom inclinometer's noise: ±2 mrad alternating (about ±12 mm at P) around the
+        // posture where P is; the feed starts on a sample at +2 mrad.
+        let noise = 0.002;
+        for k in 0..50 {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            c.step(&input(Mode::Feed, 0.0, sign * noise, 0.0));
+        }
+        let out = c.step(&input(Mode::Feed, 0.05, noise, 0.0));
+        assert!(out.d_dot_m_per_s > 0.0, "{:?}", out.feed_withheld);
+        let frame = LineFrame::new(0.0);
+        let at = |p: nalgebra::Vector2<f64>| nalgebra::Vector2::new(frame.s_m(p), frame.d_m(p));
+        let mean = at(p_of(&c, &input(Mode::Feed, 0.0, 0.0, 0.0).measurement));
+        let sample = at(p_of(&c, &input(Mode::Feed, 0.0, noise, 0.0).measurement));
+        let captured = nalgebra::Vector2::new(out.s_i_m, out.d_i_m);
+        assert!(
+            (sample - mean).norm() > 0.01,
+            "the noise moves P by {}",
+            (sample - mean).norm()
+        );
+        assert!(
+            (captured - mean).norm() < 0.15 * (sample - mean).norm(),
+            "captured {} mm from the mean P, the sample is {} mm",
+            (captured - mean).norm() * 1e3,
+            (sample - mean).norm() * 1e3
+        );
+    }
+
+    #[test]
+    fn a_tilt_integrating_while_feeding_only_holds_its_integral_in_align() {
+        let mut cfg = ControllerConfig::default();
+        cfg.pid.angular.tilt_integrate = crate::config::IntegrateWhen::Feeding;
+        let mut feeding_only = Controller::new(cfg).unwrap();
+        let mut always = Controller::new(ControllerConfig::default()).unwrap();
+        // 1 s in Align with θ 0.1° off (within the tolerance): only "always" integrates.
+        let off = 0.1f64.to_radians();
+        for _ in 0..100 {
+            feeding_only.step(&input(Mode::Align, 0.0, 0.0, off));
+            always.step(&input(Mode::Align, 0.0, 0.0, off));
+        }
+        assert_eq!(feeding_only.angular[2].integral(), 0.0);
+        assert!(always.angular[2].integral().abs() > 1e-4);
+        // Feeding, it integrates: the stroke starts once θ has settled (0.5 s), then 0.5 s on.
+        for _ in 0..100 {
+            feeding_only.step(&input(Mode::Feed, 0.05, 0.0, off));
+        }
+        assert!(feeding_only.angular[2].integral().abs() > 1e-4);
     }
 
     #[test]

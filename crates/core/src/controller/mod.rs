@@ -316,6 +316,9 @@ struct AngularState {
     align_within_s: f64,
     /// How long the operator's feed has waited for θ to settle (see `angular`), s.
     settle_wait_s: f64,
+    /// P measured, low-passed (`angular::CAPTURE_FILTER_S`): the line is captured through
+    /// it, not through one noisy sample (the inclinometers' noise moves P by millimetres).
+    p_filtered_m: Vector2<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -350,6 +353,8 @@ pub struct Controller {
     actuator: [Pid; 2],
     schedule: Vec<GainPoint>,
     ff_enabled: bool,
+    /// The tilt loop's integral accumulates only while a stroke runs.
+    tilt_integrates_feeding_only: bool,
     d_dot_min_m_per_s: f64,
     d_dot_max_m_per_s: f64,
     max_stroke_m: f64,
@@ -422,6 +427,8 @@ impl Controller {
             actuator: [Pid::new(&p.actuator.arm), Pid::new(&p.actuator.tilt)],
             schedule: p.depth_schedule.clone(),
             ff_enabled: cfg.feed_forward.enabled,
+            tilt_integrates_feeding_only: cfg.pid.angular.tilt_integrate
+                == crate::config::IntegrateWhen::Feeding,
             d_dot_min_m_per_s: cfg.feed.d_dot_min_m_per_s,
             d_dot_max_m_per_s: cfg.feed.d_dot_max_m_per_s,
             max_stroke_m: cfg.feed.max_stroke_m,
