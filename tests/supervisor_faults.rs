@@ -410,6 +410,40 @@ fn plausibility_needs_persistence_both_ways() {
 }
 
 #[test]
+fn one_inclinometers_error_names_that_inclinometer_not_the_joint_above_it() {
+    // The arm's relative angle from the inclinometers is arm − boom, so a boom inclinometer
+    // off by δ reads +δ on the boom and −δ on the arm (vcan 03: a frozen boom inclinometer
+    // raised arm_plausibility first on some runs); likewise the arm's on arm and tilt.
+    let cfg = SupervisorConfig::default();
+    let n = cfg.plausibility_persistence_cycles;
+    let d = cfg.plausibility_tolerance_rad * 2.0;
+    let cases = [
+        ([d, -d, 0.0], FaultSet::only(Fault::BoomPlausibility)),
+        ([0.0, d, -d], FaultSet::only(Fault::ArmPlausibility)),
+        // Two disagreements that do not cancel are two faults.
+        ([d, d, 0.0], {
+            let mut both = FaultSet::only(Fault::BoomPlausibility);
+            both.insert(Fault::ArmPlausibility);
+            both
+        }),
+        ([0.0, 0.0, -d], FaultSet::only(Fault::PilerPlausibility)),
+    ];
+    for ([b, a, p], expected) in cases {
+        let mut rig = Rig::new();
+        rig.enter_running();
+        rig.base.plausibility_rad.boom = b;
+        rig.base.plausibility_rad.arm = a;
+        rig.base.plausibility_rad.piler = p;
+        let mut out = rig.step();
+        for _ in 1..n {
+            out = rig.step();
+        }
+        assert_eq!(out.mode, Mode::Fault, "{b} {a} {p}");
+        assert_eq!(out.faults, expected, "{b} {a} {p}");
+    }
+}
+
+#[test]
 fn controller_flags_count_only_while_the_controller_drives() {
     // In Standby the report describes no commanded motion: ignored.
     let mut rig = Rig::new();

@@ -162,8 +162,9 @@ pub(super) fn lever_unit(position: f64, dead_zone: f64) -> f64 {
     (p.signum() * (mag - dead_zone) / span).clamp(-1.0, 1.0)
 }
 
-/// |relative joint angle from the inclinometers − from the stroke sensor| per joint, rad, for
-/// [`super::SupervisorInput::plausibility_rad`]; NaN when either side is unusable (the
+/// Relative joint angle from the inclinometers − from the stroke sensor per joint, rad
+/// (signed, wrapped), for [`super::SupervisorInput::plausibility_rad`]; NaN when either side
+/// is unusable (the
 /// supervisor treats NaN as a fault). `joint(j)` is the controller's angle ↔ length
 /// transform of joint `j`; before every sensor has reported once (`all_reported` false) there
 /// is nothing to compare (a sensor that never reports is a timeout, not an implausible value).
@@ -180,7 +181,7 @@ pub fn plausibility_rad<'a>(
     let phi1_incl = m.boom_angle_rad;
     let phi2_incl = m.arm_angle_rad - m.boom_angle_rad;
     let phi3_incl = m.piler_angle_rad - m.arm_angle_rad;
-    let diff = |a: f64, b: f64| crate::geometry::wrap_angle_rad(a - b).abs();
+    let diff = |a: f64, b: f64| crate::geometry::wrap_angle_rad(a - b);
     let [z1, z2, z3] = m.cylinder_length_m.into_array();
     super::PerJoint {
         boom: diff(phi1_incl, from_stroke(Joint::Boom, z1)),

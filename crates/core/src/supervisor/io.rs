@@ -245,7 +245,8 @@ pub struct SupervisorInput {
     pub strokes: PerJoint<StrokeInput>,
     /// Valve driver status.
     pub valve_driver: ValveDriverInput,
-    /// |angle from inclinometer − angle from stroke| per joint, rad (computed by the daemon).
+    /// Angle from the inclinometers − angle from the stroke per joint, rad, signed (computed
+    /// by the daemon; the sign lets one inclinometer's error be told from two joints').
     pub plausibility_rad: PerJoint<f64>,
     /// The controller's report of the previous cycle.
     pub controller: ControllerReport,

@@ -146,17 +146,32 @@ impl Supervisor {
         // Plausibility, debounced both ways; NaN is invalid at once.
         let tol = c.plausibility_tolerance_rad;
         let n = c.plausibility_persistence_cycles;
-        for ((d, deb), fault) in input
-            .plausibility_rad
-            .as_array()
+        let r = input.plausibility_rad.as_array();
+        // A NaN counts as beyond tolerance so the debounce never reads it as good.
+        let mut bad = r.map(|d| d.is_nan() || d.abs() > tol);
+        // The arm's relative angle from the inclinometers is arm − boom, the tilt's piler −
+        // arm: an error δ of the boom inclinometer reads +δ on the boom and −δ on the arm, one
+        // of the arm inclinometer +δ on the arm and −δ on the tilt. Two neighbouring joints
+        // off by opposite amounts that cancel are the lower one's inclinometer, and only its
+        // fault is raised (DM1 names the sensor to check, not a second, healthy one).
+        for j in 0..2 {
+            if let (Some(&lo), Some(&hi)) = (r.get(j), r.get(j + 1))
+                && bad.get(j) == Some(&true)
+                && bad.get(j + 1) == Some(&true)
+                && (lo + hi).abs() <= tol
+                && let Some(upper) = bad.get_mut(j + 1)
+            {
+                *upper = false;
+            }
+        }
+        for (((d, is_bad), deb), fault) in r
             .into_iter()
+            .zip(bad)
             .zip(self.plausibility.each_mut())
             .zip(PLAUSIBILITY_FAULTS)
         {
             invalid |= !d.is_finite();
-            // A NaN counts as beyond tolerance so the debounce never reads it as good.
-            let bad = d.is_nan() || d.abs() > tol;
-            f.set_if(fault, deb.update(bad, n));
+            f.set_if(fault, deb.update(is_bad, n));
         }
 
         // Controller report: NaN is always invalid; the flags count only when the previous
