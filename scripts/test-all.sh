@@ -83,6 +83,8 @@ say "cargo test --workspace"
 cargo test --locked --workspace
 
 say "vcan suite"
+# The debug binaries cargo test has just built are the ones tested (vcan-tests/run).
+export VCAN_BINARIES_BUILT=1
 vcan-tests/run
 
 # The systemd suite: the units installed by systemd/install.sh and started by systemd as PID 1

@@ -181,8 +181,24 @@ fn the_state_directory_overlay_is_found_and_a_configured_one_must_exist() {
     );
     assert_eq!(refused.status.code(), Some(78));
     assert!(text(&refused.stderr).contains("nowhere.toml"));
-    // `calibrate` without --plant is a usage error: the live-bus procedure is not built.
-    let usage = sheetpilerd(&["calibrate", "valves"], None);
+    // `calibrate` without --plant is the live procedure: on an interface that is not there it
+    // says which (exit 69) and writes nothing; --variant-seed is for the plant only.
+    let out = dir.join("live.toml");
+    let live = sheetpilerd(
+        &[
+            "calibrate",
+            "valves",
+            "--interface",
+            "sheetpiler-none0",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert_eq!(live.status.code(), Some(69), "{}", text(&live.stderr));
+    assert!(text(&live.stderr).contains("sheetpiler-none0"));
+    assert!(!out.exists());
+    let usage = sheetpilerd(&["calibrate", "valves", "--variant-seed", "3"], None);
     assert_eq!(usage.status.code(), Some(64), "{}", text(&usage.stderr));
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&empty);

@@ -128,7 +128,6 @@ enum Command {
     Simulate(SimulateArgs),
     /// Commissioning: identify the machine and write the calibration overlay the daemon
     /// loads on top of its configuration.
-    #[cfg(feature = "sim")]
     Calibrate {
         #[command(subcommand)]
         step: CalibrateStep,
@@ -140,25 +139,57 @@ enum Command {
     Matrix(MatrixArgs),
 }
 
-#[cfg(feature = "sim")]
+/// A valve channel by name.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ValveName {
+    Boom,
+    Arm,
+    Tilt,
+}
+
+impl ValveName {
+    const fn channel(self) -> usize {
+        match self {
+            Self::Boom => 0,
+            Self::Arm => 1,
+            Self::Tilt => 2,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum CalibrateStep {
     /// Each valve's start current (dead band) and speed gain, per direction, from current
-    /// steps and the stroke sensors' speed. Only on the plant model for now (`--plant`); the
-    /// hold-to-run procedure on the live bus is not built yet.
+    /// steps and the stroke sensors' speed. On the live bus (the daemon stopped): hold-to-run,
+    /// each step only while enable is held, zero current at once when it is released, abort
+    /// with zero current on any fault. With `--plant`, on the in-process plant model.
     Valves {
-        /// Run on the in-process plant model (required: nothing else is supported yet).
-        #[arg(long, required = true)]
+        /// Run on the in-process plant model instead of the bus.
+        #[cfg(feature = "sim")]
+        #[arg(long)]
         plant: bool,
+        /// SocketCAN interface (live); else the configuration's `bus.interface`.
+        #[arg(long)]
+        interface: Option<String>,
+        /// Valves to identify (live), in this order whatever the order given.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "boom,arm,tilt"
+        )]
+        valves: Vec<ValveName>,
         /// Daemon configuration: the machine's identity and data-sheet start currents; the
         /// embedded default when omitted.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Commission this plant variant (valves that differ from the configuration); the
-        /// twin plant when omitted.
-        #[arg(long)]
+        /// `--plant`: commission this plant variant (valves that differ from the
+        /// configuration); the twin plant when omitted.
+        #[cfg(feature = "sim")]
+        #[arg(long, requires = "plant")]
         variant_seed: Option<u64>,
-        /// Sensor noise seed.
+        /// `--plant`: sensor noise seed.
+        #[cfg(feature = "sim")]
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Overlay file to write; else `[commissioning] overlay`, else calibration.toml in
@@ -318,16 +349,33 @@ fn main() -> ExitCode {
         Command::Calibrate {
             step:
                 CalibrateStep::Valves {
-                    plant: _,
+                    plant: true,
                     config,
                     variant_seed,
                     seed,
                     out,
+                    ..
                 },
         } => daemon::commission::calibrate_on_plant(&daemon::commission::CalibrateOptions {
             config,
             variant_seed,
             noise_seed: seed,
+            out,
+        })
+        .map(|_| ()),
+        Command::Calibrate {
+            step:
+                CalibrateStep::Valves {
+                    config,
+                    interface,
+                    valves,
+                    out,
+                    ..
+                },
+        } => daemon::calibrate::calibrate_live(&daemon::calibrate::LiveOptions {
+            config,
+            interface,
+            valves: valves.into_iter().map(ValveName::channel).collect(),
             out,
         })
         .map(|_| ()),

@@ -45,26 +45,7 @@ pub enum CommissionError {
     },
 }
 
-/// The settings for valve channel `valve` around the data sheet's dead band: boom and arm as
-/// [`ValveIdConfig::around`]; the tilt, identified with the pile hanging (the soil holds it
-/// otherwise), slower against the swing (1 s settling, 2 s averaging, from 80 % of the data
-/// sheet, 80 mm of travel).
-#[must_use]
-pub fn settings(valve: usize, deadband_ma: f64) -> ValveIdConfig {
-    let base = ValveIdConfig::around(deadband_ma);
-    if valve == 2 {
-        ValveIdConfig {
-            start_ma: 0.8 * deadband_ma,
-            settle_s: 1.0,
-            drift_settle_s: 3.0,
-            dwell_s: 2.0,
-            max_travel_m: 0.08,
-            ..base
-        }
-    } else {
-        base
-    }
-}
+pub use super::calibrate::settings;
 
 /// The pile's toe embedment for identifying `valve`: in the ground for boom and arm (a small
 /// load, no swing), 0.3 m above it for the tilt, m.
@@ -178,7 +159,6 @@ pub fn calibrate_on_plant(
     options: &CalibrateOptions,
 ) -> Result<std::path::PathBuf, super::DaemonError> {
     use super::DaemonError;
-    use super::overlay::{self, CalibrationOverlay, MachineIdentity};
     // The data sheet's figures, not a previous overlay: the identification starts afresh.
     let config = match &options.config {
         Some(path) => super::config::DaemonConfig::load(path),
@@ -198,72 +178,5 @@ pub fn calibrate_on_plant(
         ),
         options.noise_seed
     );
-    let created = super::pilelog::iso_utc(
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64()),
-    );
-    let mut identified = 0;
-    for (name, pair) in [
-        ("boom", &fits.boom),
-        ("arm", &fits.arm),
-        ("tilt", &fits.piler),
-    ] {
-        for (direction, fit) in ["extend", "retract"].into_iter().zip(pair) {
-            match fit {
-                Ok(f) => {
-                    identified += 1;
-                    let gain = f.gain_m_per_s_per_ma.map_or_else(
-                        || "gain not identified (speeds not on a rising line)".to_owned(),
-                        |g| format!("gain {:.4} mm/s per mA", g * 1e3),
-                    );
-                    println!(
-                        "{name:<4} {direction:<7} start current {:.1} mA (between {:.0} and {:.0} mA), {gain}, {} moving steps, residual {:.3} mm/s",
-                        f.start_current_ma,
-                        f.bracket_ma.0,
-                        f.bracket_ma.1,
-                        f.points,
-                        f.residual_m_per_s * 1e3
-                    );
-                }
-                Err(e) => println!(
-                    "{name:<4} {direction:<7} not identified: {e} (the configured start current stays)"
-                ),
-            }
-        }
-    }
-    if identified == 0 {
-        return Err(DaemonError::Check(
-            "no valve direction was identified: no overlay written".into(),
-        ));
-    }
-    let overlay =
-        CalibrationOverlay::from_fits(MachineIdentity::of(&config), source, created, &fits);
-    // Refuse to write what the daemon would refuse to read.
-    overlay
-        .check(&config)
-        .map_err(|e| DaemonError::Check(format!("the identified values are not usable: {e}")))?;
-    let out = options
-        .out
-        .clone()
-        .or_else(|| overlay::location(&config).map(|(path, _)| path))
-        .unwrap_or_else(|| std::path::PathBuf::from(overlay::FILE_NAME));
-    let output_err = |e: &dyn std::fmt::Display| DaemonError::Output {
-        path: out.display().to_string(),
-        message: e.to_string(),
-    };
-    let text = overlay.to_toml().map_err(|e| output_err(&e))?;
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| output_err(&e))?;
-    }
-    let tmp = out.with_extension("toml.tmp");
-    std::fs::write(&tmp, text).map_err(|e| output_err(&e))?;
-    std::fs::rename(&tmp, &out).map_err(|e| output_err(&e))?;
-    println!(
-        "wrote {} ({identified} of 6 valve directions) for unit_number `{}`, serial_number `{}`",
-        out.display(),
-        config.j1939.unit_number,
-        config.j1939.serial_number
-    );
-    Ok(out)
+    super::calibrate::write_overlay(&config, &fits, source, options.out.clone())
 }

@@ -1,5 +1,7 @@
 //! sheetpilerd: configuration, the control cycle and its service integration.
 //!
+//! - [`calibrate`]: `calibrate valves` on the live bus (the node in commissioning, hold-to-run)
+//!   and what it shares with the plant's: settings, postures, guards, the overlay written.
 //! - [`candump`]: the `candump -L` log format (read and written).
 //! - [`commission`] (feature `sim`): commissioning's valve identification run on the plant
 //!   model's frames.
@@ -29,6 +31,7 @@
 //! - [`matrix`] (feature `sim`): the robustness matrix: the daemon and the baselines on many
 //!   seeded plant variants, with percentiles, pass rates, a CSV and CDF plots.
 
+pub mod calibrate;
 pub mod candump;
 #[cfg(feature = "sim")]
 pub mod commission;
@@ -230,7 +233,7 @@ async fn run_socketcan_loop(mut node: DaemonNode, options: RunOptions) -> Result
 }
 
 /// Resolves on SIGTERM or SIGINT (Ctrl-C).
-async fn shutdown_signal() {
+pub(crate) async fn shutdown_signal() {
     use tokio::signal::unix::{SignalKind, signal};
     let mut term = match signal(SignalKind::terminate()) {
         Ok(s) => s,

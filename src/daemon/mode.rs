@@ -1,5 +1,6 @@
 //! The one place the daemon maps modes: the supervisor's [`Mode`] to the bus contract's
-//! [`DaemonMode`] (DaemonStatus), and whether a reported mode feeds. The supervisor's mode to
+//! [`DaemonMode`] (DaemonStatus), and whether a reported mode feeds. `Commissioning` is the
+//! node's own (`calibrate valves`, the control law off), not a supervisor mode. The supervisor's mode to
 //! the control law's is the core's [`Mode::control_mode`]; nothing else converts between them.
 
 use crate::can::DaemonMode;
@@ -36,11 +37,15 @@ mod tests {
         }
         let mut mapped: Vec<u8> = all.iter().map(|&m| bus_mode(m).raw()).collect();
         mapped.sort_unstable();
-        let mut table: Vec<u8> = DaemonMode::ALL.iter().map(|m| m.raw()).collect();
+        let mut table: Vec<u8> = DaemonMode::ALL
+            .iter()
+            .filter(|&&m| m != DaemonMode::Commissioning)
+            .map(|m| m.raw())
+            .collect();
         table.sort_unstable();
         assert_eq!(
             mapped, table,
-            "every DBC mode is some supervisor mode, once"
+            "every DBC mode but Commissioning is some supervisor mode, once"
         );
         assert!(feeds_on_bus(DaemonMode::Feed, 0.01));
         assert!(!feeds_on_bus(DaemonMode::Feed, 0.0));

@@ -10,6 +10,11 @@
 //! Safety: whatever the supervisor or the control core say, the valve command carries zero
 //! current and every channel disabled unless the supervisor enables the valves this very
 //! cycle and every current is finite.
+//!
+//! Commissioning ([`DaemonNode::start_commissioning`], `sheetpilerd calibrate valves`): the
+//! same node with the control law off. The supervisor watches every input as in Standby (it
+//! never engages), the core's [`crate::core::commission::Sequencer`] steps one valve at a time
+//! while enable is held, and any fault while a valve is stepped aborts it with zero current.
 
 use crate::can::{
     self, CanControllerState, Cylinder, DaemonDiag, DaemonErrorCounts, DaemonSetpoints,
@@ -17,6 +22,7 @@ use crate::can::{
     Message, PropBFeedback, ReachStatus, RxCounter, Stroke, TxCounter, ValveCommand,
     ValveDriverProfile, ValveStatus,
 };
+use crate::core::commission::Sequencer;
 use crate::core::supervisor::{
     self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint, SensorInput,
     StrokeInput, Supervisor, SupervisorInput, SupervisorOutput, ValveDriverInput,
@@ -87,6 +93,8 @@ pub struct CycleReport {
     pub control: ControlOutput,
     /// The valve currents actually commanded, mA (zero unless enabled).
     pub commanded_ma: PerJoint<f64>,
+    /// Commissioning only: the sequence has finished or was aborted (the runtime stops).
+    pub commissioning_over: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -225,6 +233,8 @@ pub struct DaemonNode {
     bus_off_between_readings: bool,
     /// The last cycle's mode was Standby (DM3/DM11 may clear).
     last_mode_standby: bool,
+    /// `calibrate valves` on the live bus: the control law is off and this drives the valves.
+    commission: Option<Sequencer>,
 }
 
 use crate::bus::socketcan::IdFilter;
@@ -299,7 +309,26 @@ impl DaemonNode {
             link_watched: false,
             link_stats: None,
             bus_off_between_readings: false,
+            commission: None,
         })
+    }
+
+    /// Puts the node in commissioning (`calibrate valves`): from the next cycle the control
+    /// law is off, the supervisor watches every input as in Standby (it never engages),
+    /// `sequencer` drives one valve at a time while enable is held, and DaemonStatus says
+    /// Commissioning.
+    pub fn start_commissioning(&mut self, sequencer: Sequencer) {
+        tracing::info!(
+            directions = sequencer.tasks().len(),
+            "commissioning: the control law is off; valves are stepped only while enable is held"
+        );
+        self.commission = Some(sequencer);
+    }
+
+    /// The commissioning sequence, in commissioning.
+    #[must_use]
+    pub fn commissioning(&self) -> Option<&Sequencer> {
+        self.commission.as_ref()
     }
 
     /// The configuration the node runs with.
@@ -865,8 +894,40 @@ impl DaemonNode {
         let may_send = self.claimer.may_send(now_us);
 
         let measurement = self.measurement();
-        let sup_input = self.supervisor_input(now_us, &measurement);
+        let mut sup_input = self.supervisor_input(now_us, &measurement);
+        // Commissioning: the supervisor never engages (enable is the sequencer's), but it
+        // judges every input as in Standby.
+        let joystick_fresh = sup_input.joystick.last_rx_us.is_some_and(|at| {
+            can::spec::joystick::MESSAGE.timeout().is_some_and(|t| {
+                now_us.saturating_sub(at) <= u64::try_from(t.as_micros()).unwrap_or(u64::MAX)
+            })
+        });
+        let commission_enable = match sup_input.joystick.enable {
+            supervisor::ButtonState::Pressed if joystick_fresh => Some(true),
+            supervisor::ButtonState::Released if joystick_fresh => Some(false),
+            _ => None,
+        };
+        if self.commission.is_some()
+            && sup_input.joystick.enable == supervisor::ButtonState::Pressed
+        {
+            sup_input.joystick.enable = supervisor::ButtonState::Released;
+        }
         let mut sup = self.supervisor.step(&sup_input);
+        if matches!(self.claimer.state(), ClaimState::Lost { .. }) {
+            // Silent on the bus: the fault is in the log, STATUS= and the pile log.
+            self.supervisor
+                .raise_now(supervisor_fault::Fault::AddressClaimLost, &mut sup);
+        }
+        if self.commission.is_some() {
+            return self.commission_cycle(
+                now_us,
+                sup,
+                &measurement,
+                commission_enable.filter(|_| may_send),
+                dt_s,
+                may_send,
+            );
+        }
 
         let mode = sup.mode.control_mode();
         let depth = (self.last_control.d_m - self.last_control.d_i_m).max(0.0);
@@ -907,11 +968,6 @@ impl DaemonNode {
                 None => {}
             }
         }
-        if matches!(self.claimer.state(), ClaimState::Lost { .. }) {
-            // Silent on the bus: the fault is in the log, STATUS= and the pile log.
-            self.supervisor
-                .raise_now(supervisor_fault::Fault::AddressClaimLost, &mut sup);
-        }
         self.dtc.update(sup.faults);
         self.last_mode_standby = sup.mode == supervisor::Mode::Standby;
         self.last_control = control;
@@ -926,6 +982,30 @@ impl DaemonNode {
             PerJoint::splat(0.0)
         };
 
+        self.assemble(
+            now_us,
+            sup,
+            control,
+            &measurement,
+            commanded_ma,
+            enabled,
+            may_send,
+        )
+    }
+
+    /// The cycle's frames once the currents are decided: the valve command first, then
+    /// network management, answers, status, and the diagnostics whose period is due.
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        &mut self,
+        now_us: u64,
+        sup: SupervisorOutput,
+        control: ControlOutput,
+        measurement: &Measurement,
+        commanded_ma: PerJoint<f64>,
+        enabled: bool,
+        may_send: bool,
+    ) -> CycleReport {
         let mut frames = Vec::with_capacity(5);
         self.log_events(&sup);
         if !may_send {
@@ -934,7 +1014,7 @@ impl DaemonNode {
             // its outputs at zero (never commanded, or its command timeout).
             frames.append(&mut self.nm_out);
             self.cycles += 1;
-            return self.report(frames, sup, control, &measurement, PerJoint::splat(0.0));
+            return self.report(frames, sup, control, measurement, PerJoint::splat(0.0));
         }
         frames.extend(self.valve_frames(commanded_ma.into_array(), enabled));
         frames.append(&mut self.nm_out);
@@ -971,7 +1051,92 @@ impl DaemonNode {
             frames.extend(self.encode_diag(&m));
         }
         self.cycles += 1;
-        self.report(frames, sup, control, &measurement, commanded_ma)
+        self.report(frames, sup, control, measurement, commanded_ma)
+    }
+
+    /// A commissioning cycle: the sequencer's currents instead of the control law's, zero
+    /// unless enable is held, no fault stands and the stroke sample of the valve's cylinder
+    /// is fresh and finite.
+    fn commission_cycle(
+        &mut self,
+        now_us: u64,
+        sup: SupervisorOutput,
+        measurement: &Measurement,
+        enable: Option<bool>,
+        dt_s: f64,
+        may_send: bool,
+    ) -> CycleReport {
+        self.dtc.update(sup.faults);
+        self.last_mode_standby = sup.mode == supervisor::Mode::Standby;
+        self.last_supervisor_enabled = false;
+        let fault = sup
+            .faults
+            .most_severe()
+            .map(supervisor_fault::Fault::name)
+            .or((sup.mode == supervisor::Mode::Fault).then_some("fault"));
+        let cal = &self.config.calibration;
+        let signs = [
+            cal.boom_stroke.sign,
+            cal.arm_stroke.sign,
+            cal.tilt_stroke.sign,
+        ];
+        let lengths = measurement.cylinder_length_m.into_array();
+        let mut strokes = [None; 3];
+        for (i, slot) in strokes.iter_mut().enumerate() {
+            let timeout_us = Cylinder::ALL
+                .get(i)
+                .and_then(|&c| can::codec::stroke_spec(c).timeout())
+                .map_or(u64::MAX, |t| {
+                    u64::try_from(t.as_micros()).unwrap_or(u64::MAX)
+                });
+            let sample = self.inputs.stroke.get(i).copied().flatten();
+            let (Some(s), Some(&sign), Some(&length_m)) = (sample, signs.get(i), lengths.get(i))
+            else {
+                continue;
+            };
+            let speed_m_per_s = sign * s.value.speed_mm_per_s / 1000.0;
+            let fresh = now_us.saturating_sub(s.at_us) <= timeout_us;
+            if fresh && speed_m_per_s.is_finite() && length_m.is_finite() {
+                *slot = Some((speed_m_per_s, length_m));
+            }
+        }
+        let input = crate::core::commission::Input {
+            enable,
+            fault,
+            strokes,
+            dt_s,
+        };
+        let (current_ma, over) = match self.commission.as_mut() {
+            Some(seq) => {
+                let out = seq.step(&input);
+                if let Some(event) = out.event {
+                    super::calibrate::log_event(seq, &event);
+                }
+                (out.current_ma, seq.is_over())
+            }
+            None => ([0.0; 3], true),
+        };
+        // A positive coil current extends the cylinder (the configured polarity relates the
+        // cylinder to the joint angle, not the coil to the cylinder): a valve wired the other
+        // way shows as an inverted polarity.
+        let enabled =
+            current_ma.iter().all(|i| i.is_finite()) && current_ma.iter().any(|&i| i != 0.0);
+        let commanded_ma = if enabled {
+            PerJoint::from(current_ma)
+        } else {
+            PerJoint::splat(0.0)
+        };
+        let mut report = self.assemble(
+            now_us,
+            sup,
+            ControlOutput::default(),
+            measurement,
+            commanded_ma,
+            enabled,
+            may_send,
+        );
+        report.commissioning_over = over;
+        report
     }
 
     fn report(
@@ -996,6 +1161,7 @@ impl DaemonNode {
             supervisor: sup,
             control,
             commanded_ma,
+            commissioning_over: false,
         }
     }
 
@@ -1077,7 +1243,11 @@ impl DaemonNode {
     ) -> Vec<Frame> {
         let joystick = self.inputs.joystick.map(|s| s.value);
         let status = DaemonStatus {
-            mode: super::mode::bus_mode(sup.mode),
+            mode: if self.commission.is_some() {
+                can::DaemonMode::Commissioning
+            } else {
+                super::mode::bus_mode(sup.mode)
+            },
             counter: self.status_counter.next(),
             active_fault: sup.dm1.map_or(0, supervisor_fault::Fault::code),
             feed_coordinate_mm: clamp_finite(control.d_m * 1000.0, 800_000.0),

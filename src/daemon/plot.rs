@@ -43,6 +43,7 @@ fn phase_name(mode: DaemonMode) -> &'static str {
         DaemonMode::Hold => "hold",
         DaemonMode::Fault => "fault",
         DaemonMode::SemiAuto => "semi-auto",
+        DaemonMode::Commissioning => "commissioning",
     }
 }
 

@@ -35,6 +35,8 @@ pub enum StopReason {
     BusClosed,
     /// The caller's cycle limit was reached (simulation and tests).
     CycleLimit,
+    /// Commissioning: the sequence finished or was aborted.
+    CommissioningOver,
 }
 
 /// Counters of the loop's own timing, reported at exit and in logs.
@@ -218,6 +220,9 @@ pub async fn run<B: Bus>(
         }
         if !overrun {
             notifier.watchdog(std::time::Instant::now());
+        }
+        if report.commissioning_over {
+            break StopReason::CommissioningOver;
         }
         if options.max_cycles.is_some_and(|n| stats.cycles >= n) {
             break StopReason::CycleLimit;

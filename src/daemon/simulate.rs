@@ -177,10 +177,47 @@ pub fn run_lockstep_with(
     duration_s: f64,
 ) -> Result<SimulationResult, DaemonError> {
     config.cycle.trigger = CycleTrigger::SimSync;
+    let node = DaemonNode::new(config)?;
+    lockstep(node, params, script, &[], duration_s).map(|(result, _)| result)
+}
+
+/// Runs `node` as it is (commissioning, say: [`DaemonNode::start_commissioning`]) against
+/// the plant in lock-step, as [`run_lockstep`] does; the run ends after `duration_s`, when
+/// the operator is finished or when the node's loop stops (a commissioning sequence that is
+/// over), with `faults` injected into the plant at their times (s). Returns the node too, for
+/// what it holds (the sequence's results).
+///
+/// # Errors
+/// A node whose cycle is not triggered by SimSync, or a plant/bus failure.
+pub fn run_node_lockstep(
+    node: DaemonNode,
+    params: PlantParams,
+    script: OperatorScript,
+    faults: &[(f64, crate::plant::faults::FaultCommand)],
+    duration_s: f64,
+) -> Result<(SimulationResult, DaemonNode), DaemonError> {
+    if node.config().cycle.trigger != CycleTrigger::SimSync {
+        return Err(DaemonError::Check(
+            "run_node_lockstep needs a node whose cycle.trigger is sim-sync".into(),
+        ));
+    }
+    lockstep(node, params, Operator::Script(script), faults, duration_s)
+}
+
+/// [`run_in_process`] in lock-step (2 s command timeout, no cycle limit) on a runtime of its
+/// own.
+fn lockstep(
+    node: DaemonNode,
+    params: PlantParams,
+    script: Operator,
+    faults: &[(f64, crate::plant::faults::FaultCommand)],
+    duration_s: f64,
+) -> Result<(SimulationResult, DaemonNode), DaemonError> {
     run_on_own_runtime(
-        config,
+        node,
         params,
         script,
+        faults,
         duration_s,
         Clock::LockStep {
             command_timeout: Duration::from_secs(2),
@@ -194,20 +231,22 @@ pub fn run_lockstep_with(
 
 /// [`run_in_process`] on a current-thread tokio runtime of its own.
 fn run_on_own_runtime(
-    config: DaemonConfig,
+    node: DaemonNode,
     params: PlantParams,
     script: Operator,
+    faults: &[(f64, crate::plant::faults::FaultCommand)],
     duration_s: f64,
     clock: Clock,
     daemon_options: RunOptions,
-) -> Result<SimulationResult, DaemonError> {
+) -> Result<(SimulationResult, DaemonNode), DaemonError> {
     tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?
         .block_on(run_in_process(
-            config,
+            node,
             params,
             script,
+            faults,
             duration_s,
             clock,
             daemon_options,
@@ -215,24 +254,30 @@ fn run_on_own_runtime(
 }
 
 async fn run_in_process(
-    config: DaemonConfig,
+    mut node: DaemonNode,
     params: PlantParams,
     script: Operator,
+    faults: &[(f64, crate::plant::faults::FaultCommand)],
     duration_s: f64,
     clock: Clock,
     daemon_options: RunOptions,
-) -> Result<SimulationResult, DaemonError> {
-    let addresses = config.addresses;
-    let integrity = config.bus.valve_integrity;
+) -> Result<(SimulationResult, DaemonNode), DaemonError> {
+    let addresses = node.config().addresses;
+    let integrity = node.config().bus.valve_integrity;
     let bus = MemoryBus::new();
     let mut daemon_ep = bus.endpoint();
     let mut plant_ep = bus.endpoint();
     let mut tap = bus.endpoint();
-    let mut node = DaemonNode::new(config)?;
     let mut plant = PlantNode::with_operator(params, script, addresses)
         .map_err(|e| DaemonError::Check(format!("plant: {e}")))?;
+    for &(at_s, cmd) in faults {
+        plant.schedule_fault(at_s, cmd);
+    }
     let mut notifier = Notifier::from_env();
     let (plant_done_tx, plant_done_rx) = tokio::sync::oneshot::channel::<()>();
+    // The daemon's loop may end first (a commissioning sequence that is over): the plant
+    // then stops too rather than wait out a command timeout each cycle.
+    let (daemon_done_tx, daemon_done_rx) = tokio::sync::oneshot::channel::<()>();
 
     let plant_options = PlantRunOptions {
         clock,
@@ -245,21 +290,28 @@ async fn run_in_process(
             &mut plant,
             &plant_options,
             Some(&mut trace_rows),
-            std::future::pending(),
+            async {
+                let _ = daemon_done_rx.await;
+            },
         )
         .await;
         let _ = plant_done_tx.send(());
         result
     };
-    let daemon_task = runtime::run(
-        &mut daemon_ep,
-        &mut node,
-        &mut notifier,
-        daemon_options,
-        async {
-            let _ = plant_done_rx.await;
-        },
-    );
+    let daemon_task = async {
+        let result = runtime::run(
+            &mut daemon_ep,
+            &mut node,
+            &mut notifier,
+            daemon_options,
+            async {
+                let _ = plant_done_rx.await;
+            },
+        )
+        .await;
+        let _ = daemon_done_tx.send(());
+        result
+    };
     let (plant_result, daemon_result) = tokio::join!(plant_task, daemon_task);
     plant_result.map_err(|e| DaemonError::Check(format!("plant: {e}")))?;
     daemon_result?;
@@ -293,12 +345,15 @@ async fn run_in_process(
         node.config().operator.line_angle_deg.to_radians(),
     );
     summary.measured = measured_figures(&tracking);
-    Ok(SimulationResult {
-        trace: trace_rows,
-        frames,
-        modes,
-        summary,
-    })
+    Ok((
+        SimulationResult {
+            trace: trace_rows,
+            frames,
+            modes,
+            summary,
+        },
+        node,
+    ))
 }
 
 /// The daemon's measured figures from its (feeding, lateral mm, orientation °) per cycle,
@@ -474,9 +529,10 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
             cycles
         });
         run_on_own_runtime(
-            config,
+            DaemonNode::new(config)?,
             params,
             Operator::Script(script),
+            &[],
             duration_s,
             Clock::RealTime,
             RunOptions {
@@ -484,6 +540,7 @@ pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
                 stall_after_cycles: stall,
             },
         )?
+        .0
     } else {
         run_lockstep(config, params, script, duration_s)?
     };

@@ -170,6 +170,9 @@ raw_enum! {
         Fault = 4,
         /// Semi-automatic: operator moves the boom, the daemon coordinates the rest.
         SemiAuto = 5,
+        /// Commissioning (`sheetpilerd calibrate valves`): one valve stepped at a time while
+        /// enable is held; the control law is off.
+        Commissioning = 6,
     }
 }
 

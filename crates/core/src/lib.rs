@@ -23,6 +23,8 @@
 //! - [`supervisor`]: the safety supervisor state machine.
 //! - [`valve_id`]: commissioning's valve identification (start current and speed gain per
 //!   valve and direction, from current steps and the stroke-speed signal).
+//! - [`commission`]: the hold-to-run sequence of `calibrate valves` on the machine (enable,
+//!   faults, end stops and speed bound around each valve identification).
 //! - [`validate`]: the one configuration error type ([`validate::ConfigError`], naming the key
 //!   path, the value and the allowed range) and its range checks, used by every config
 //!   (the daemon's, the supervisor's, the controller's and the plant model's).
@@ -30,6 +32,7 @@
 //! Conventions and corrections follow the project's kinematics notes: world frame at the
 //! boom-foot pin, angles CCW from +x, θ2 = −(φ1 + φ2) clockwise for the angular-space law.
 
+pub mod commission;
 pub mod config;
 pub mod controller;
 pub mod fault;

@@ -26,7 +26,9 @@ assert_eq "bounding set" 0000000000000000 "$(awk '$1 == "CapBnd:" { print $2 }' 
 assert_eq "no_new_privs" 1 "$(awk '$1 == "NoNewPrivs:" { print $2 }' "$SCENARIO_DIR/status.txt")"
 assert_eq "seccomp mode (2 = filter)" 2 "$(awk '$1 == "Seccomp:" { print $2 }' "$SCENARIO_DIR/status.txt")"
 # AF_CAN: its CAN_RAW socket is in the kernel's table (the daemon is ready: it receives).
-ls -l "/proc/$pid/fd" >"$SCENARIO_DIR/fds.txt" 2>&1
+# ls fails when a descriptor closes between its readdir and its stat (the link watch opens
+# and closes a netlink socket every poll): the listing is what counts, not its status.
+ls -l "/proc/$pid/fd" >"$SCENARIO_DIR/fds.txt" 2>&1 || true
 grep -q 'socket:' "$SCENARIO_DIR/fds.txt" || fail "the daemon holds no socket"
 cat /proc/net/can/rcvlist_all >"$SCENARIO_DIR/rcvlist.txt" 2>&1 || true
 log "ok: the daemon is ready on $VCAN_IFACE (it received the sensor set over its CAN_RAW socket)"

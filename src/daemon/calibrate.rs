@@ -1,0 +1,407 @@
+//! `sheetpilerd calibrate valves` on the live bus: the daemon's node in commissioning
+//! ([`DaemonNode::start_commissioning`]) on SocketCAN, the core's hold-to-run
+//! [`Sequencer`] stepping one valve at a time, then the calibration overlay from the fits.
+//!
+//! This module holds what the live procedure and the plant model's (`--plant`,
+//! [`super::commission`], feature `sim`) share: the identification's settings per valve, the
+//! postures the technician is asked for, the motion guards from the configuration, the
+//! terminal lines, and the overlay written from the fits.
+
+use std::fmt::Display;
+use std::path::PathBuf;
+
+use super::DaemonError;
+use super::config::DaemonConfig;
+use super::node::DaemonNode;
+use super::overlay::{self, CalibrationOverlay, MachineIdentity};
+use crate::core::commission::{Event, Guards, Sequencer, Task, TaskError};
+use crate::core::per_joint::PerJoint;
+use crate::core::valve_id::{Direction, ValveFit, ValveIdConfig};
+
+/// The valve channels' names, in channel order (0 boom, 1 arm, 2 tilt).
+pub const VALVE_NAMES: [&str; 3] = ["boom", "arm", "tilt"];
+
+/// Largest cylinder speed while a valve is identified, m/s: steps near the dead band move
+/// the cylinders at a few mm/s, so 50 mm/s means a wrong valve, wire or configuration.
+pub const MAX_SPEED_M_PER_S: f64 = 0.05;
+
+/// The settings for valve channel `valve` around the data sheet's dead band: boom and arm as
+/// [`ValveIdConfig::around`]; the tilt, identified with the pile hanging (the soil holds it
+/// otherwise), slower against the swing (1 s settling, 2 s averaging, from 80 % of the data
+/// sheet, 80 mm of travel).
+#[must_use]
+pub fn settings(valve: usize, deadband_ma: f64) -> ValveIdConfig {
+    let base = ValveIdConfig::around(deadband_ma);
+    if valve == 2 {
+        ValveIdConfig {
+            start_ma: 0.8 * deadband_ma,
+            settle_s: 1.0,
+            drift_settle_s: 3.0,
+            dwell_s: 2.0,
+            max_travel_m: 0.08,
+            ..base
+        }
+    } else {
+        base
+    }
+}
+
+/// The posture valve channel `valve` is identified in, as the technician is asked for it:
+/// boom and arm with the pile's toe in the ground (a small, steady load), the tilt with the
+/// pile hanging clear (the soil holds it otherwise).
+#[must_use]
+pub const fn posture(valve: usize) -> &'static str {
+    if valve == 2 {
+        "the pile gripped and hanging, its toe about 0.3 m above the ground, nothing in reach of it"
+    } else {
+        "the pile gripped, its toe about 0.3 m in the ground, the cylinders away from their end stops"
+    }
+}
+
+/// The tasks for `valves` (channel numbers, in channel order, each once): extend (a positive
+/// coil current) then retract, starting from the configuration's start current of that coil
+/// direction; a valve whose posture differs from the one before waits for a fresh press.
+#[must_use]
+pub fn tasks(config: &DaemonConfig, valves: &[usize]) -> Vec<Task> {
+    let v = &config.controller.valves;
+    let mut out = Vec::new();
+    let mut last_posture: Option<&str> = None;
+    for (valve, cfg) in [&v.boom, &v.arm, &v.tilt].into_iter().enumerate() {
+        if !valves.contains(&valve) {
+            continue;
+        }
+        let new_posture = last_posture.is_some_and(|p| p != posture(valve));
+        last_posture = Some(posture(valve));
+        for (k, direction) in [Direction::Extend, Direction::Retract]
+            .into_iter()
+            .enumerate()
+        {
+            let deadband_ma = if direction == Direction::Extend {
+                cfg.deadband_ma
+            } else {
+                cfg.deadband_retract_ma.unwrap_or(cfg.deadband_ma)
+            };
+            out.push(Task {
+                valve,
+                direction,
+                cfg: settings(valve, deadband_ma),
+                new_posture: new_posture && k == 0,
+            });
+        }
+    }
+    out
+}
+
+/// The motion guards from the configuration: each cylinder's end stops and end margin, and
+/// [`MAX_SPEED_M_PER_S`].
+#[must_use]
+pub fn guards(config: &DaemonConfig) -> Guards {
+    let j = &config.controller.joints;
+    let cyl = [&j.boom.cylinder, &j.arm.cylinder, &j.tilt.cylinder];
+    Guards {
+        range_m: cyl.map(|c| (c.retracted_m, c.retracted_m + c.stroke_m)),
+        end_margin_m: cyl.map(|c| c.end_margin_m),
+        max_speed_m_per_s: MAX_SPEED_M_PER_S,
+    }
+}
+
+fn direction_name(direction: Direction) -> &'static str {
+    match direction {
+        Direction::Extend => "extend",
+        Direction::Retract => "retract",
+    }
+}
+
+/// Says what happened (one line, to the log: the terminal of `calibrate`, the journal).
+pub fn log_event(seq: &Sequencer, event: &Event) {
+    let n = seq.tasks().len();
+    let name = |index: usize| {
+        seq.tasks().get(index).map_or_else(
+            || "?".to_owned(),
+            |t| {
+                format!(
+                    "{} {} ({} of {n})",
+                    VALVE_NAMES.get(t.valve).copied().unwrap_or("?"),
+                    direction_name(t.direction),
+                    index + 1
+                )
+            },
+        )
+    };
+    match *event {
+        Event::Waiting {
+            index,
+            release_first,
+        } => {
+            let Some(t) = seq.tasks().get(index) else {
+                return;
+            };
+            if release_first {
+                tracing::warn!(
+                    "calibrate: release enable, then set the posture: {}; press and hold enable to identify {}",
+                    posture(t.valve),
+                    name(index)
+                );
+            } else {
+                tracing::info!(
+                    "calibrate: with {}, press and hold enable to identify {}: the cylinder will {} by at most {:.0} mm, in {:.0} mA steps from {:.0} mA up to {:.0} mA; release enable to stop at once",
+                    posture(t.valve),
+                    name(index),
+                    direction_name(t.direction),
+                    t.cfg.max_travel_m * 1e3,
+                    t.cfg.step_ma,
+                    t.cfg.start_ma,
+                    t.cfg.max_ma
+                );
+            }
+        }
+        Event::Started { index } => {
+            let t = seq.tasks().get(index);
+            tracing::info!(
+                "calibrate: {}: zero current for {:.1} s (the drift), then the steps",
+                name(index),
+                t.map_or(0.0, |t| t.cfg.drift_settle_s + t.cfg.dwell_s)
+            );
+        }
+        Event::Step { index, current_ma } => {
+            tracing::info!("calibrate: {}: step {current_ma:.0} mA", name(index));
+        }
+        Event::Released { index } => tracing::warn!(
+            "calibrate: enable released: zero current; {} starts again from its drift measurement on the next press",
+            name(index)
+        ),
+        Event::Finished {
+            index,
+            result: Ok(fit),
+        } => tracing::info!(
+            "calibrate: {}: start current {:.1} mA (between {:.0} and {:.0} mA)",
+            name(index),
+            fit.start_current_ma,
+            fit.bracket_ma.0,
+            fit.bracket_ma.1
+        ),
+        Event::Finished {
+            index,
+            result: Err(e),
+        } => tracing::warn!("calibrate: {}: not identified: {e}", name(index)),
+        Event::Blocked(Some(fault)) => tracing::warn!(
+            "calibrate: fault {fault}: nothing moves until it clears (see DM1 and the log)"
+        ),
+        Event::Blocked(None) => tracing::info!("calibrate: the fault has cleared"),
+        Event::Aborted(why) => {
+            tracing::error!("calibrate: aborted with zero current: {why}");
+        }
+        Event::Done => tracing::info!("calibrate: every direction has its result"),
+    }
+}
+
+/// The sequence's results per valve, extend (a positive coil current) then retract, as the
+/// overlay keeps them.
+#[must_use]
+pub fn fits_by_valve(seq: &Sequencer) -> PerJoint<[Result<ValveFit, TaskError>; 2]> {
+    let mut out: [[Result<ValveFit, TaskError>; 2]; 3] = [[Err(TaskError::NotRun); 2]; 3];
+    for (task, result) in seq.tasks().iter().zip(seq.results()) {
+        let k = usize::from(task.direction == Direction::Retract);
+        if let Some(slot) = out.get_mut(task.valve).and_then(|pair| pair.get_mut(k)) {
+            *slot = *result;
+        }
+    }
+    PerJoint::from(out)
+}
+
+/// Prints each valve direction's fit (or why not) and returns how many were identified.
+pub fn print_fits<E: Display>(fits: &PerJoint<[Result<ValveFit, E>; 2]>) -> usize {
+    let mut identified = 0;
+    for (name, pair) in VALVE_NAMES.iter().zip(fits.iter()) {
+        for (direction, fit) in ["extend", "retract"].into_iter().zip(pair) {
+            match fit {
+                Ok(f) => {
+                    identified += 1;
+                    let gain = f.gain_m_per_s_per_ma.map_or_else(
+                        || "gain not identified (speeds not on a rising line)".to_owned(),
+                        |g| format!("gain {:.4} mm/s per mA", g * 1e3),
+                    );
+                    println!(
+                        "{name:<4} {direction:<7} start current {:.1} mA (between {:.0} and {:.0} mA), {gain}, {} moving steps, residual {:.3} mm/s",
+                        f.start_current_ma,
+                        f.bracket_ma.0,
+                        f.bracket_ma.1,
+                        f.points,
+                        f.residual_m_per_s * 1e3
+                    );
+                }
+                Err(e) => println!(
+                    "{name:<4} {direction:<7} not identified: {e} (the configured start current stays)"
+                ),
+            }
+        }
+    }
+    identified
+}
+
+/// Prints the fits and writes the calibration overlay for the configuration's machine to
+/// `out` (else the overlay's location for the configuration, else `calibration.toml` here),
+/// to a temporary name first and then renamed, so a daemon never reads half a file.
+///
+/// # Errors
+/// No direction identified, values the daemon would refuse, or a file that cannot be
+/// written (73).
+pub fn write_overlay<E: Display>(
+    config: &DaemonConfig,
+    fits: &PerJoint<[Result<ValveFit, E>; 2]>,
+    source: String,
+    out: Option<PathBuf>,
+) -> Result<PathBuf, DaemonError> {
+    let identified = print_fits(fits);
+    if identified == 0 {
+        return Err(DaemonError::Check(
+            "no valve direction was identified: no overlay written".into(),
+        ));
+    }
+    let created = super::pilelog::iso_utc(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64()),
+    );
+    let overlay = CalibrationOverlay::from_fits(MachineIdentity::of(config), source, created, fits);
+    // Refuse to write what the daemon would refuse to read.
+    overlay
+        .check(config)
+        .map_err(|e| DaemonError::Check(format!("the identified values are not usable: {e}")))?;
+    let out = out
+        .or_else(|| overlay::location(config).map(|(path, _)| path))
+        .unwrap_or_else(|| PathBuf::from(overlay::FILE_NAME));
+    let output_err = |e: &dyn Display| DaemonError::Output {
+        path: out.display().to_string(),
+        message: e.to_string(),
+    };
+    let text = overlay.to_toml().map_err(|e| output_err(&e))?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| output_err(&e))?;
+    }
+    let tmp = out.with_extension("toml.tmp");
+    std::fs::write(&tmp, text).map_err(|e| output_err(&e))?;
+    std::fs::rename(&tmp, &out).map_err(|e| output_err(&e))?;
+    println!(
+        "wrote {} ({identified} of 6 valve directions) for unit_number `{}`, serial_number `{}`",
+        out.display(),
+        config.j1939.unit_number,
+        config.j1939.serial_number
+    );
+    Ok(out)
+}
+
+/// What `sheetpilerd calibrate valves` (live) runs with.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    /// Daemon configuration (the machine's identity, its data-sheet start currents, the
+    /// bus); the embedded default when `None`.
+    pub config: Option<PathBuf>,
+    /// SocketCAN interface, instead of the configuration's `bus.interface`.
+    pub interface: Option<String>,
+    /// Valve channels to identify (0 boom, 1 arm, 2 tilt).
+    pub valves: Vec<usize>,
+    /// Where the overlay goes (as [`write_overlay`]).
+    pub out: Option<PathBuf>,
+}
+
+/// The node for a commissioning run of `valves` on `config`: the sequence of
+/// [`tasks`] under [`guards`].
+///
+/// # Errors
+/// The node's configuration error, or no valve to identify.
+pub fn commissioning_node(
+    config: DaemonConfig,
+    valves: &[usize],
+) -> Result<DaemonNode, DaemonError> {
+    let tasks = tasks(&config, valves);
+    if tasks.is_empty() {
+        return Err(DaemonError::Check("no valve to identify".into()));
+    }
+    let guards = guards(&config);
+    let mut node = DaemonNode::new(config)?;
+    node.start_commissioning(Sequencer::new(tasks, guards));
+    Ok(node)
+}
+
+/// The overlay from a node whose commissioning is over: refused (nothing written) when the
+/// sequence was aborted or never finished.
+///
+/// # Errors
+/// An aborted or unfinished sequence, or [`write_overlay`]'s.
+pub fn finish(
+    node: &DaemonNode,
+    source: String,
+    out: Option<PathBuf>,
+) -> Result<PathBuf, DaemonError> {
+    let Some(seq) = node.commissioning() else {
+        return Err(DaemonError::Check("the node was not commissioning".into()));
+    };
+    let fits = fits_by_valve(seq);
+    if let Some(why) = seq.aborted() {
+        print_fits(&fits);
+        return Err(DaemonError::Check(format!(
+            "calibration aborted ({why}): nothing written"
+        )));
+    }
+    if !seq.is_over() {
+        print_fits(&fits);
+        return Err(DaemonError::Check(
+            "calibration stopped before every direction had its result: nothing written".into(),
+        ));
+    }
+    write_overlay(node.config(), &fits, source, out)
+}
+
+/// `sheetpilerd calibrate valves` on the live bus: the hold-to-run sequence on SocketCAN,
+/// then the overlay. Nothing moves until enable is pressed afresh; releasing it zeroes the
+/// current in the next cycle; a fault while a valve is stepped aborts with zero current.
+///
+/// # Errors
+/// A bad configuration (78), the bus (69), an aborted or interrupted sequence (1), an
+/// overlay that cannot be written (73).
+pub fn calibrate_live(options: &LiveOptions) -> Result<PathBuf, DaemonError> {
+    // The data sheet's figures, not a previous overlay: the identification starts afresh.
+    let mut config = match &options.config {
+        Some(path) => DaemonConfig::load(path),
+        None => DaemonConfig::embedded_default(),
+    }?;
+    if let Some(interface) = &options.interface {
+        config.bus.interface.clone_from(interface);
+    }
+    let interface = config.bus.interface.clone();
+    let mut node = commissioning_node(config, &options.valves)?;
+    println!(
+        "sheetpiler calibrate valves on {interface}: {} directions; hold enable to run each step, release it to stop at once",
+        node.commissioning().map_or(0, |s| s.tasks().len())
+    );
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let reason = runtime.block_on(async {
+        let mut bus = crate::bus::socketcan::SocketCanBus::open(
+            &interface,
+            &node.accept_filters(),
+            node.config().bus.rx_buffer_bytes,
+        )?;
+        let mut notifier = super::service::Notifier::from_env();
+        let (reason, _) = super::runtime::run(
+            &mut bus,
+            &mut node,
+            &mut notifier,
+            super::runtime::RunOptions {
+                max_cycles: None,
+                stall_after_cycles: None,
+            },
+            super::shutdown_signal(),
+        )
+        .await?;
+        Ok::<_, DaemonError>(reason)
+    })?;
+    tracing::info!(?reason, "calibrate: stopped; valves commanded to zero");
+    let source = format!(
+        "sheetpilerd {} calibrate valves on {interface}",
+        env!("CARGO_PKG_VERSION")
+    );
+    finish(&node, source, options.out.clone())
+}

@@ -1,0 +1,265 @@
+//! `calibrate valves` on the live path: the daemon's node in commissioning
+//! (`sheetpiler::daemon::calibrate`) and its async loop against the plant model over the
+//! in-memory bus, in lock-step, with a scripted technician on the enable button. The same
+//! node and loop run on SocketCAN (`sheetpilerd calibrate valves`; the vcan scenario 15).
+//!
+//! Checked: the start currents of boom and arm, both directions, on plant variants whose true
+//! dead bands (per valve and direction, ±15 %) the configuration does not know, within
+//! 10 mA; releasing enable mid step zeroes the current in the next cycle and the direction
+//! starts again from its drift; a fault mid step aborts with zero current and writes no
+//! overlay; nothing moves while enable is held from the start without a fresh press.
+// Zero current is exactly zero on the bus: the comparisons below are meant to be exact.
+#![allow(
+    clippy::float_cmp,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
+
+use sheetpiler::can::{self, DaemonMode, Message};
+use sheetpiler::core::commission::{Abort, TaskError};
+use sheetpiler::daemon::calibrate;
+use sheetpiler::daemon::commission::toe_embed_m;
+use sheetpiler::daemon::config::{CycleTrigger, DaemonConfig};
+use sheetpiler::daemon::node::DaemonNode;
+use sheetpiler::daemon::simulate::{SimulationResult, run_node_lockstep};
+use sheetpiler::plant::faults::FaultCommand;
+use sheetpiler::plant::operator::OperatorStep;
+use sheetpiler::plant::variants::Variant;
+use sheetpiler::plant::{OperatorScript, PlantParams};
+
+fn config() -> DaemonConfig {
+    let mut config = DaemonConfig::embedded_default().unwrap();
+    config.cycle.trigger = CycleTrigger::SimSync;
+    config
+}
+
+/// Enable per `(time, pressed)`, levers neutral throughout.
+fn script(enable: &[(f64, bool)]) -> OperatorScript {
+    OperatorScript {
+        neutral_band_pct: 2.0,
+        steps: enable
+            .iter()
+            .map(|&(at_s, enable)| OperatorStep {
+                at_s,
+                feed_axis_pct: 0.0,
+                boom_axis_pct: 0.0,
+                enable,
+            })
+            .collect(),
+    }
+}
+
+/// The plant of variant `seed` (`None`: the twin) in valve `valve`'s commissioning posture.
+fn plant(seed: Option<u64>, valve: usize) -> PlantParams {
+    let mut v = seed.map_or_else(Variant::nominal, Variant::generate);
+    v.point.toe_embed_m = toe_embed_m(valve);
+    v.plant_params(seed.unwrap_or(1)).unwrap()
+}
+
+fn commission(
+    valves: &[usize],
+    params: PlantParams,
+    enable: &[(f64, bool)],
+    faults: &[(f64, FaultCommand)],
+    duration_s: f64,
+) -> (SimulationResult, DaemonNode) {
+    let node = calibrate::commissioning_node(config(), valves).unwrap();
+    run_node_lockstep(node, params, script(enable), faults, duration_s).unwrap()
+}
+
+/// (simulated time µs, value) per frame.
+type Timeline<T> = Vec<(u64, T)>;
+
+/// The signed boom, arm and tilt currents of each ValveCmd, with the simulated time, and the
+/// enable state of each Joystick frame.
+fn commands_and_enable(result: &SimulationResult) -> (Timeline<[f64; 3]>, Timeline<bool>) {
+    let addrs = can::Addresses::default();
+    let (mut cmds, mut enable) = (Vec::new(), Vec::new());
+    for (t, frame) in &result.frames {
+        match can::decode(frame, &addrs) {
+            Ok(Message::ValveCommand(c)) => {
+                let mut i = c.current_ma;
+                for (i, on) in i.iter_mut().zip(c.enabled) {
+                    if !on {
+                        *i = 0.0;
+                    }
+                }
+                cmds.push((*t, i));
+            }
+            Ok(Message::Joystick(j)) => enable.push((*t, j.enable == can::Button::Pressed)),
+            _ => {}
+        }
+    }
+    (cmds, enable)
+}
+
+#[test]
+fn boom_and_arm_start_currents_within_10_ma_on_plant_variants_through_the_live_node() {
+    let mut errors = Vec::new();
+    for seed in 1_u64..=8 {
+        let params = plant(Some(seed), 0);
+        let truth: Vec<[f64; 2]> = (0..2)
+            .map(|k| {
+                params.valve_trim[k]
+                    .deadband_scale
+                    .map(|s| s * params.valves.deadband_ma)
+            })
+            .collect();
+        // Released at first, pressed at 1 s and held: four directions in one press.
+        let (result, node) = commission(&[0, 1], params, &[(0.0, false), (1.0, true)], &[], 400.0);
+        let seq = node.commissioning().unwrap();
+        assert!(seq.is_over(), "seed {seed}: {:?}", seq.results());
+        assert_eq!(seq.aborted(), None, "seed {seed}");
+        let fits = calibrate::fits_by_valve(seq);
+        for (k, pair) in [&fits.boom, &fits.arm].into_iter().enumerate() {
+            for (d, fit) in pair.iter().enumerate() {
+                let fit = fit
+                    .as_ref()
+                    .unwrap_or_else(|e| panic!("seed {seed} valve {k} dir {d}: {e}"));
+                let err = fit.start_current_ma - truth[k][d];
+                assert!(
+                    err.abs() <= 10.0,
+                    "seed {seed} valve {k} dir {d}: {:.1} mA against {:.1}",
+                    fit.start_current_ma,
+                    truth[k][d]
+                );
+                errors.push(err.abs());
+            }
+        }
+        // The tilt was never driven, and the bus said Commissioning throughout.
+        let (cmds, _) = commands_and_enable(&result);
+        assert!(cmds.iter().all(|(_, i)| i[2] == 0.0), "seed {seed}");
+        let addrs = can::Addresses::default();
+        assert!(result.frames.iter().any(|(_, f)| matches!(
+            can::decode(f, &addrs),
+            Ok(Message::DaemonStatus(s)) if s.mode == DaemonMode::Commissioning
+        )));
+        assert!(!result.frames.iter().any(|(_, f)| matches!(
+            can::decode(f, &addrs),
+            Ok(Message::DaemonStatus(s)) if s.mode != DaemonMode::Commissioning
+        )));
+    }
+    errors.sort_by(f64::total_cmp);
+    eprintln!(
+        "live node, boom and arm on 8 variants: start current error median {:.2} mA, worst {:.2} over {} sections",
+        errors[errors.len() / 2],
+        errors[errors.len() - 1],
+        errors.len()
+    );
+}
+
+#[test]
+fn releasing_enable_mid_step_zeroes_the_current_in_the_next_cycle_and_the_direction_restarts() {
+    // Pressed at 1 s; released at 30 s (boom extend is stepping: 1.6 s of drift, then 1 s a
+    // step from 280 mA), pressed again at 32 s.
+    let (result, node) = commission(
+        &[0],
+        plant(None, 0),
+        &[(0.0, false), (1.0, true), (30.0, false), (32.0, true)],
+        &[],
+        300.0,
+    );
+    let (cmds, enable) = commands_and_enable(&result);
+    let released_at = enable
+        .iter()
+        .find(|&&(t, on)| t > 29_000_000 && !on)
+        .map(|&(t, _)| t)
+        .unwrap();
+    let before: Vec<_> = cmds.iter().filter(|(t, _)| *t < released_at).collect();
+    let (_, last) = before.last().unwrap();
+    assert!(
+        last[0] > 250.0,
+        "a step was held before the release: {last:?}"
+    );
+    // The ValveCmd of the cycle after the release frame, and every one until the new press.
+    let after: Vec<_> = cmds
+        .iter()
+        .filter(|(t, _)| *t > released_at && *t < 32_000_000)
+        .collect();
+    assert!(!after.is_empty());
+    assert!(
+        after.iter().all(|(_, i)| *i == [0.0; 3]),
+        "zero current from the cycle after the release: {:?}",
+        after.first()
+    );
+    // After the new press the drift comes first (zero for 1.6 s), then the steps again from
+    // the first one, and the direction is identified.
+    let drift: Vec<_> = cmds
+        .iter()
+        .filter(|(t, _)| *t > 32_000_000 && *t < 33_400_000)
+        .collect();
+    assert!(drift.iter().all(|(_, i)| *i == [0.0; 3]));
+    let restart = cmds
+        .iter()
+        .find(|(t, i)| *t > 32_000_000 && i[0] > 0.0)
+        .unwrap();
+    assert!((restart.1[0] - 280.0).abs() < 0.5, "{restart:?}");
+    let seq = node.commissioning().unwrap();
+    assert!(
+        seq.is_over() && seq.aborted().is_none(),
+        "{:?}",
+        seq.results()
+    );
+    assert!(
+        seq.results().iter().all(Result::is_ok),
+        "{:?}",
+        seq.results()
+    );
+}
+
+#[test]
+fn a_held_enable_without_a_fresh_press_moves_nothing() {
+    let (result, node) = commission(&[0], plant(None, 0), &[(0.0, true)], &[], 20.0);
+    let (cmds, _) = commands_and_enable(&result);
+    assert!(cmds.len() > 1000);
+    assert!(cmds.iter().all(|(_, i)| *i == [0.0; 3]));
+    let seq = node.commissioning().unwrap();
+    assert!(!seq.is_over());
+    assert_eq!(seq.results(), &[Err(TaskError::NotRun); 2]);
+}
+
+#[test]
+fn a_stroke_sensor_lost_mid_step_aborts_with_zero_current_and_nothing_is_written() {
+    // The boom stroke sensor falls silent at 20 s, while boom extend is stepping.
+    let drop: FaultCommand = "drop boom-stroke".parse().unwrap();
+    let (result, node) = commission(
+        &[0],
+        plant(None, 0),
+        &[(0.0, false), (1.0, true)],
+        &[(20.0, drop)],
+        200.0,
+    );
+    let seq = node.commissioning().unwrap();
+    assert!(
+        matches!(
+            seq.aborted(),
+            Some(Abort::Fault(_) | Abort::StrokeInvalid { valve: 0 })
+        ),
+        "{:?}",
+        seq.aborted()
+    );
+    let (cmds, _) = commands_and_enable(&result);
+    assert!(cmds.iter().any(|(t, i)| *t < 20_000_000 && i[0] > 250.0));
+    // Zero within the stroke message's timeout after the last frame, and ever after.
+    let timeout_us = u64::try_from(
+        can::codec::stroke_spec(can::Cylinder::Boom)
+            .timeout()
+            .unwrap()
+            .as_micros(),
+    )
+    .unwrap();
+    assert!(
+        cmds.iter()
+            .filter(|(t, _)| *t > 20_000_000 + timeout_us + 20_000)
+            .all(|(_, i)| *i == [0.0; 3])
+    );
+    // The loop stopped when the sequence was aborted, long before the 200 s.
+    assert!(result.frames.last().unwrap().0 < 30_000_000);
+    let dir = std::env::temp_dir().join(format!("sheetpiler-calibrate-{}", std::process::id()));
+    let out = dir.join("calibration.toml");
+    let err = calibrate::finish(&node, "test".into(), Some(out.clone())).unwrap_err();
+    assert!(err.to_string().contains("aborted"), "{err}");
+    assert!(!out.exists());
+}

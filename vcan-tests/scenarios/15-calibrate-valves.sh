@@ -1,0 +1,87 @@
+# shellcheck shell=bash
+# 15-calibrate-valves: `sheetpilerd calibrate valves` (the live, hold-to-run procedure)
+# against the plant, the boom valve in both directions, with the technician letting go of
+# enable mid step once.
+#
+# The plant's boom valve starts flowing at 300 mA in both directions (valve_trim
+# deadband_scale 0.75 of its 400 mA), which the daemon's configuration does not know (its
+# data sheet says 400 mA). Operator script: enable pressed at 1 s, released at 6 s while
+# boom extend holds a step, pressed again at 7 s and held. Checked: the first ValveCmd after
+# the release is zero and the one before it drove the boom; DaemonStatus says Commissioning;
+# calibrate exits 0 and its overlay has both boom start currents within 10 mA of 300 mA.
+# shellcheck source=vcan-tests/stroke.sh
+source "$VCAN_TESTS_DIR/stroke.sh"
+
+DURATION_S=60
+
+cat >"$SCENARIO_DIR/plant.toml" <<'TOML'
+[[valve_trim]]
+deadband_scale = [0.75, 0.75]
+[[valve_trim]]
+[[valve_trim]]
+TOML
+
+cat >"$SCENARIO_DIR/operator.toml" <<'TOML'
+neutral_band_pct = 2.0
+[[steps]]
+at_s = 0.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = false
+[[steps]]
+at_s = 1.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = true
+[[steps]]
+at_s = 6.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = false
+[[steps]]
+at_s = 7.0
+feed_axis_pct = 0.0
+boom_axis_pct = 0.0
+enable = true
+TOML
+
+live() {
+    make_daemon_config
+    start_bus_log bus
+    local before
+    before="$(can_receiver_count)"
+    start_bg calibrate "$SHEETPILERD" calibrate valves --valves boom --config "$DAEMON_CONFIG" \
+        --interface "$VCAN_IFACE" --out "$SCENARIO_DIR/calibration.toml"
+    wait_for_receivers $((before + 1))
+    start_plant "$DURATION_S" "$VCAN_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml" \
+        --config "$SCENARIO_DIR/plant.toml"
+    local rc=0
+    timed calibrate wait_bg calibrate "$VCAN_EXIT_TIMEOUT_S" || rc=$?
+    echo "$rc" >"$SCENARIO_DIR/calibrate.rc"
+    stop_bg plant
+    stop_candump bus
+}
+
+judge() {
+    assert_eq "calibrate exit status" 0 "$(cat "$SCENARIO_DIR/calibrate.rc")"
+    analyze first-zero-after-release "$(candump_log bus)" | tee "$SCENARIO_DIR/release.txt" ||
+        fail "the first ValveCmd after enable was released is not zero, or nothing was driven before (release.txt)"
+    analyze events "$(candump_log bus)" DaemonStatus >"$SCENARIO_DIR/status.txt"
+    # Mode 6 is Commissioning in the DBC's value table.
+    local commissioning others
+    commissioning="$(grep -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
+    others="$(grep -v -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
+    assert_ge "DaemonStatus frames saying Commissioning" "${commissioning:-0}" 100
+    assert_eq "DaemonStatus frames saying another mode" 0 "${others:-0}"
+    "$VCAN_PYTHON" - "$SCENARIO_DIR/calibration.toml" <<'PY' || fail "the overlay's boom start currents are not within 10 mA of 300 mA (calibration.toml)"
+import sys, tomllib
+with open(sys.argv[1], "rb") as f:
+    boom = tomllib.load(f)["valves"]["boom"]
+ok = True
+for direction in ("extend", "retract"):
+    got = boom[direction]["start_current_ma"]
+    print(f"boom {direction}: {got} mA (plant 300 mA)")
+    ok &= abs(got - 300.0) <= 10.0
+sys.exit(0 if ok else 1)
+PY
+}
