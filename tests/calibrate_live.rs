@@ -17,39 +17,18 @@
     clippy::panic
 )]
 
+mod commissioning_common;
+
+use commissioning_common::{config, script};
 use sheetpiler::can::{self, DaemonMode, Message};
 use sheetpiler::core::commission::{Abort, TaskError};
 use sheetpiler::daemon::calibrate;
 use sheetpiler::daemon::commission::toe_embed_m;
-use sheetpiler::daemon::config::{CycleTrigger, DaemonConfig};
 use sheetpiler::daemon::node::DaemonNode;
 use sheetpiler::daemon::simulate::{SimulationResult, run_node_lockstep};
+use sheetpiler::plant::PlantParams;
 use sheetpiler::plant::faults::FaultCommand;
-use sheetpiler::plant::operator::OperatorStep;
 use sheetpiler::plant::variants::Variant;
-use sheetpiler::plant::{OperatorScript, PlantParams};
-
-fn config() -> DaemonConfig {
-    let mut config = DaemonConfig::embedded_default().unwrap();
-    config.cycle.trigger = CycleTrigger::SimSync;
-    config
-}
-
-/// Enable per `(time, pressed)`, levers neutral throughout.
-fn script(enable: &[(f64, bool)]) -> OperatorScript {
-    OperatorScript {
-        neutral_band_pct: 2.0,
-        steps: enable
-            .iter()
-            .map(|&(at_s, enable)| OperatorStep {
-                at_s,
-                feed_axis_pct: 0.0,
-                boom_axis_pct: 0.0,
-                enable,
-            })
-            .collect(),
-    }
-}
 
 /// The plant of variant `seed` (`None`: the twin) in valve `valve`'s commissioning posture.
 fn plant(seed: Option<u64>, valve: usize) -> PlantParams {

@@ -200,6 +200,14 @@ fn the_state_directory_overlay_is_found_and_a_configured_one_must_exist() {
     assert!(!out.exists());
     let usage = sheetpilerd(&["calibrate", "valves", "--variant-seed", "3"], None);
     assert_eq!(usage.status.code(), Some(64), "{}", text(&usage.stderr));
+    // `calibrate sensors` without a reference has nothing to zero, and says what to give.
+    let none = sheetpilerd(&["calibrate", "sensors"], None);
+    assert_eq!(none.status.code(), Some(1), "{}", text(&none.stderr));
+    assert!(
+        text(&none.stderr).contains("--piler-deg"),
+        "{}",
+        text(&none.stderr)
+    );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&empty);
 }

@@ -56,6 +56,25 @@ fn next_diag(rig: &mut Rig) -> (CycleReport, DaemonDiag) {
     panic!("no DaemonDiag within 100 ms");
 }
 
+/// Steps until a cycle sends DaemonErrorCounts (at most its period, 1 s).
+fn next_error_counts(rig: &mut Rig) -> DaemonErrorCounts {
+    (0..100)
+        .find_map(|_| error_counts(&rig.step()))
+        .expect("DaemonErrorCounts within 1 s")
+}
+
+/// One cycle after a bus fault: zero current and `fault` among the supervisor's faults.
+fn assert_zero_with(rig: &mut Rig, fault: Fault) -> CycleReport {
+    let r = rig.step();
+    assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
+    assert!(
+        r.supervisor.faults.contains(fault),
+        "{fault:?} not in {:?}",
+        r.supervisor.faults
+    );
+    r
+}
+
 #[test]
 fn daemon_diag_goes_out_every_100_ms_and_error_counts_every_second() {
     let mut rig = Rig::new();
@@ -90,9 +109,7 @@ fn error_passive_reaches_daemon_diag_with_the_kernel_counters() {
     assert_eq!(d.can_state, CanControllerState::ErrorPassive);
     assert_eq!(d.error_counters, Some((130, 4)));
     // Within a second DaemonErrorCounts says the same per class.
-    let counts = (0..100)
-        .find_map(|_| error_counts(&rig.step()))
-        .expect("DaemonErrorCounts within 1 s");
+    let counts = next_error_counts(&mut rig);
     assert_eq!(counts.error_passive, 1);
     assert_eq!(counts.bus_off, 0);
 }
@@ -245,13 +262,7 @@ fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_
         carrier: Some(true),
         device_stats: None,
     });
-    let r = rig.step();
-    assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
-    assert!(
-        r.supervisor.faults.contains(Fault::BusOff),
-        "{:?}",
-        r.supervisor.faults
-    );
+    assert_zero_with(&mut rig, Fault::BusOff);
     let (_, d) = next_diag(&mut rig);
     assert_eq!(d.can_state, CanControllerState::BusOff);
     assert_eq!(d.error_counters, Some((255, 0)), "256 saturates in 8 bits");
@@ -268,13 +279,7 @@ fn the_link_watch_reports_bus_off_and_a_link_down_as_faults_and_is_shown_on_the_
         rig.engage();
         rig.steps(3);
         rig.node.on_link_status(&lost);
-        let r = rig.step();
-        assert!(is_zero(&valve_command(&r)), "{lost:?}");
-        assert!(
-            r.supervisor.faults.contains(Fault::BusDown),
-            "{lost:?}: {:?}",
-            r.supervisor.faults
-        );
+        assert_zero_with(&mut rig, Fault::BusDown);
         let (_, d) = next_diag(&mut rig);
         assert!(d.link_watched);
         assert_eq!(d.bus_down_events, 1, "{lost:?}");
@@ -333,22 +338,14 @@ fn a_bus_off_and_restart_between_two_link_readings_is_a_bus_off_fault_and_is_cou
     assert!(r.supervisor.valves_enabled, "{:?}", r.supervisor.faults);
 
     rig.node.on_link_status(&reading(4, 4, 900));
-    let r = rig.step();
-    assert!(is_zero(&valve_command(&r)), "{:?}", valve_command(&r));
-    assert!(
-        r.supervisor.faults.contains(Fault::BusOff),
-        "{:?}",
-        r.supervisor.faults
-    );
+    assert_zero_with(&mut rig, Fault::BusOff);
     // Latched: the controller is error-active again, and the current stays zero while
     // enable is held.
     let r = rig.steps(20);
     assert!(is_zero(&valve_command(&r)));
     assert!(r.supervisor.faults.contains(Fault::BusOff));
     // DaemonErrorCounts counts it (since the daemon started: 1, not the driver's 4).
-    let counts = (0..100)
-        .find_map(|_| error_counts(&rig.step()))
-        .expect("DaemonErrorCounts within 1 s");
+    let counts = next_error_counts(&mut rig);
     assert_eq!((counts.bus_off, counts.restarted), (1, 1), "{counts:?}");
     assert_eq!(counts.error_passive, 1, "{counts:?}");
 }

@@ -197,6 +197,40 @@ enum CalibrateStep {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Each sensor's offset from one still reference posture whose true angles and lengths
+    /// you have measured (total station, spirit level, tape). Nothing moves: hold enable
+    /// while the sensors are averaged (2 s). Give the references of the sensors to zero.
+    Sensors {
+        /// Boom angle in the posture (its pin line, CCW from the horizontal), degrees.
+        #[arg(long, allow_hyphen_values = true)]
+        boom_deg: Option<f64>,
+        /// Arm angle in the posture, degrees.
+        #[arg(long, allow_hyphen_values = true)]
+        arm_deg: Option<f64>,
+        /// Pile axis angle in the posture (-90 plumb, toe down), degrees.
+        #[arg(long, allow_hyphen_values = true)]
+        piler_deg: Option<f64>,
+        /// Boom cylinder pin-to-pin length in the posture, m.
+        #[arg(long)]
+        boom_length_m: Option<f64>,
+        /// Arm cylinder pin-to-pin length, m.
+        #[arg(long)]
+        arm_length_m: Option<f64>,
+        /// Tilt cylinder pin-to-pin length, m.
+        #[arg(long)]
+        tilt_length_m: Option<f64>,
+        /// SocketCAN interface; else the configuration's `bus.interface`.
+        #[arg(long)]
+        interface: Option<String>,
+        /// Daemon configuration (the sensors' signs, the machine's identity); the embedded
+        /// default when omitted.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Overlay file to write (its valve section is kept); else `[commissioning] overlay`,
+        /// else calibration.toml in $STATE_DIRECTORY, else in the current directory.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[cfg(feature = "sim")]
@@ -376,6 +410,29 @@ fn main() -> ExitCode {
             config,
             interface,
             valves: valves.into_iter().map(ValveName::channel).collect(),
+            out,
+        })
+        .map(|_| ()),
+        Command::Calibrate {
+            step:
+                CalibrateStep::Sensors {
+                    boom_deg,
+                    arm_deg,
+                    piler_deg,
+                    boom_length_m,
+                    arm_length_m,
+                    tilt_length_m,
+                    interface,
+                    config,
+                    out,
+                },
+        } => daemon::calibrate::calibrate_sensors_live(&daemon::calibrate::SensorOptions {
+            config,
+            interface,
+            reference: daemon::calibrate::Reference {
+                angle_deg: [boom_deg, arm_deg, piler_deg],
+                length_m: [boom_length_m, arm_length_m, tilt_length_m],
+            },
             out,
         })
         .map(|_| ()),

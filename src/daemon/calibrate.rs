@@ -1,6 +1,7 @@
-//! `sheetpilerd calibrate valves` on the live bus: the daemon's node in commissioning
-//! ([`DaemonNode::start_commissioning`]) on SocketCAN, the core's hold-to-run
-//! [`Sequencer`] stepping one valve at a time, then the calibration overlay from the fits.
+//! `sheetpilerd calibrate valves` and `calibrate sensors` on the live bus: the daemon's node in
+//! commissioning ([`DaemonNode::start_commissioning`], [`DaemonNode::start_zeroing`]) on
+//! SocketCAN, the core's hold-to-run [`Sequencer`] stepping one valve at a time or its
+//! [`Zeroing`] averaging the sensors in a measured posture, then the calibration overlay.
 //!
 //! This module holds what the live procedure and the plant model's (`--plant`,
 //! [`super::commission`], feature `sim`) share: the identification's settings per valve, the
@@ -16,6 +17,7 @@ use super::node::DaemonNode;
 use super::overlay::{self, CalibrationOverlay, MachineIdentity};
 use crate::core::commission::{Event, Guards, Sequencer, Task, TaskError};
 use crate::core::per_joint::PerJoint;
+use crate::core::sensor_zero::{SENSOR_NAMES, ZeroConfig, ZeroEvent, Zeroing, is_inclinometer};
 use crate::core::valve_id::{Direction, ValveFit, ValveIdConfig};
 
 /// The valve channels' names, in channel order (0 boom, 1 arm, 2 tilt).
@@ -239,13 +241,10 @@ pub fn print_fits<E: Display>(fits: &PerJoint<[Result<ValveFit, E>; 2]>) -> usiz
     identified
 }
 
-/// Prints the fits and writes the calibration overlay for the configuration's machine to
-/// `out` (else the overlay's location for the configuration, else `calibration.toml` here),
-/// to a temporary name first and then renamed, so a daemon never reads half a file.
+/// Prints the fits and writes them as the overlay's valve section ([`store`]).
 ///
 /// # Errors
-/// No direction identified, values the daemon would refuse, or a file that cannot be
-/// written (73).
+/// No direction identified, or [`store`]'s.
 pub fn write_overlay<E: Display>(
     config: &DaemonConfig,
     fits: &PerJoint<[Result<ValveFit, E>; 2]>,
@@ -258,19 +257,70 @@ pub fn write_overlay<E: Display>(
             "no valve direction was identified: no overlay written".into(),
         ));
     }
+    let valves = CalibrationOverlay::from_fits(
+        MachineIdentity::of(config),
+        String::new(),
+        String::new(),
+        fits,
+    )
+    .valves;
+    let path = store(config, source, out, |o| o.valves = valves)?;
+    println!("({identified} of 6 valve directions identified)");
+    Ok(path)
+}
+
+/// Writes the calibration overlay for the configuration's machine to `out` (else the
+/// overlay's location for the configuration, else `calibration.toml` here) with `set`
+/// applied: on top of the overlay already there when it is one of this machine (so
+/// `calibrate valves` and `calibrate sensors` each replace their own section), else afresh.
+/// Written to a temporary name and renamed, so a daemon never reads half a file.
+///
+/// # Errors
+/// Values the daemon would refuse, or a file that cannot be written (73).
+pub fn store(
+    config: &DaemonConfig,
+    source: String,
+    out: Option<PathBuf>,
+    set: impl FnOnce(&mut CalibrationOverlay),
+) -> Result<PathBuf, DaemonError> {
     let created = super::pilelog::iso_utc(
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0.0, |d| d.as_secs_f64()),
     );
-    let overlay = CalibrationOverlay::from_fits(MachineIdentity::of(config), source, created, fits);
-    // Refuse to write what the daemon would refuse to read.
-    overlay
-        .check(config)
-        .map_err(|e| DaemonError::Check(format!("the identified values are not usable: {e}")))?;
     let out = out
         .or_else(|| overlay::location(config).map(|(path, _)| path))
         .unwrap_or_else(|| PathBuf::from(overlay::FILE_NAME));
+    let empty = PerJoint::splat([Err::<ValveFit, TaskError>(TaskError::NotRun); 2]);
+    let fresh = CalibrationOverlay::from_fits(
+        MachineIdentity::of(config),
+        source.clone(),
+        created.clone(),
+        &empty,
+    );
+    let mut overlay = match std::fs::read_to_string(&out) {
+        Ok(text) => match CalibrationOverlay::from_toml(&text) {
+            Ok(old) if old.check(config).is_ok() => {
+                println!("updating {} (its other section is kept)", out.display());
+                old
+            }
+            Ok(_) | Err(_) => {
+                println!(
+                    "{} is not an overlay of this machine's: it is replaced",
+                    out.display()
+                );
+                fresh
+            }
+        },
+        Err(_) => fresh,
+    };
+    overlay.created = created;
+    overlay.source = source;
+    set(&mut overlay);
+    // Refuse to write what the daemon would refuse to read.
+    overlay
+        .check(config)
+        .map_err(|e| DaemonError::Check(format!("the measured values are not usable: {e}")))?;
     let output_err = |e: &dyn Display| DaemonError::Output {
         path: out.display().to_string(),
         message: e.to_string(),
@@ -283,7 +333,7 @@ pub fn write_overlay<E: Display>(
     std::fs::write(&tmp, text).map_err(|e| output_err(&e))?;
     std::fs::rename(&tmp, &out).map_err(|e| output_err(&e))?;
     println!(
-        "wrote {} ({identified} of 6 valve directions) for unit_number `{}`, serial_number `{}`",
+        "wrote {} for unit_number `{}`, serial_number `{}`",
         out.display(),
         config.j1939.unit_number,
         config.j1939.serial_number
@@ -361,33 +411,235 @@ pub fn finish(
 /// A bad configuration (78), the bus (69), an aborted or interrupted sequence (1), an
 /// overlay that cannot be written (73).
 pub fn calibrate_live(options: &LiveOptions) -> Result<PathBuf, DaemonError> {
-    // The data sheet's figures, not a previous overlay: the identification starts afresh.
-    let mut config = match &options.config {
-        Some(path) => DaemonConfig::load(path),
-        None => DaemonConfig::embedded_default(),
-    }?;
-    if let Some(interface) = &options.interface {
-        config.bus.interface.clone_from(interface);
-    }
+    let config = commissioning_config(options.config.as_deref(), options.interface.as_deref())?;
     let interface = config.bus.interface.clone();
     let mut node = commissioning_node(config, &options.valves)?;
     println!(
         "sheetpiler calibrate valves on {interface}: {} directions; hold enable to run each step, release it to stop at once",
         node.commissioning().map_or(0, |s| s.tasks().len())
     );
+    run_live(&mut node, &interface)?;
+    let source = format!(
+        "sheetpilerd {} calibrate valves on {interface}",
+        env!("CARGO_PKG_VERSION")
+    );
+    finish(&node, source, options.out.clone())
+}
+
+/// Says what happened in a sensor zeroing (one line, to the log).
+pub fn log_zero_event(z: &Zeroing, event: &ZeroEvent) {
+    match *event {
+        ZeroEvent::Waiting {
+            release_first: true,
+        } => tracing::warn!(
+            "calibrate sensors: release enable; with the machine still in the measured posture (vibrator off), press and hold it"
+        ),
+        ZeroEvent::Waiting {
+            release_first: false,
+        } => tracing::info!(
+            "calibrate sensors: with the machine still in the measured posture (vibrator off), press and hold enable for {:.1} s; nothing moves",
+            z.window_s()
+        ),
+        ZeroEvent::Started => tracing::info!(
+            "calibrate sensors: averaging for {:.1} s; keep enable held and the machine still",
+            z.window_s()
+        ),
+        ZeroEvent::Released => tracing::warn!(
+            "calibrate sensors: enable released before the window was full: press and hold it again"
+        ),
+        ZeroEvent::Finished => tracing::info!("calibrate sensors: every sensor has its result"),
+        ZeroEvent::Aborted(fault) => {
+            tracing::error!("calibrate sensors: aborted: fault {fault}");
+        }
+    }
+}
+
+/// The reference posture of `calibrate sensors`, as the technician measured it: each link's
+/// absolute angle (the daemon's convention: CCW from the horizontal, degrees) and each
+/// cylinder's pin-to-pin length (m); `None`: that sensor is not zeroed.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Reference {
+    /// Boom, arm and piler (pile axis) angles, degrees.
+    pub angle_deg: [Option<f64>; 3],
+    /// Boom, arm and tilt cylinder pin-to-pin lengths, m.
+    pub length_m: [Option<f64>; 3],
+}
+
+impl Reference {
+    /// The six references in the sensors' own terms: the angles as they are, the lengths as
+    /// the stroke from the configured fully retracted length, mm.
+    #[must_use]
+    pub fn in_sensor_terms(&self, config: &DaemonConfig) -> [Option<f64>; 6] {
+        let j = &config.controller.joints;
+        let retracted = [
+            j.boom.cylinder.retracted_m,
+            j.arm.cylinder.retracted_m,
+            j.tilt.cylinder.retracted_m,
+        ];
+        let [a, b, c] = self.angle_deg;
+        let [l0, l1, l2] = self.length_m;
+        let mm = |l: Option<f64>, r: f64| l.map(|l| (l - r) * 1000.0);
+        [
+            a,
+            b,
+            c,
+            mm(l0, retracted[0]),
+            mm(l1, retracted[1]),
+            mm(l2, retracted[2]),
+        ]
+    }
+}
+
+/// The node for a sensor zeroing against `reference`.
+///
+/// # Errors
+/// The node's configuration error, or a reference with nothing in it.
+pub fn zeroing_node(
+    config: DaemonConfig,
+    reference: &Reference,
+) -> Result<DaemonNode, DaemonError> {
+    let references = reference.in_sensor_terms(&config);
+    if references.iter().all(Option::is_none) {
+        return Err(DaemonError::Check(
+            "no reference given: nothing to zero (--boom-deg, --arm-deg, --piler-deg, --boom-length-m, --arm-length-m, --tilt-length-m)".into(),
+        ));
+    }
+    let mut node = DaemonNode::new(config)?;
+    node.start_zeroing(Zeroing::new(ZeroConfig::default(), references));
+    Ok(node)
+}
+
+/// Prints each sensor's result and writes the overlay's sensor section ([`store`]) from a
+/// node whose zeroing is over; nothing when it was aborted, unfinished or zeroed nothing.
+///
+/// # Errors
+/// An aborted, unfinished or empty zeroing, or [`store`]'s.
+pub fn finish_zeroing(
+    node: &DaemonNode,
+    source: String,
+    out: Option<PathBuf>,
+) -> Result<PathBuf, DaemonError> {
+    let Some(z) = node.zeroing() else {
+        return Err(DaemonError::Check(
+            "the node was not zeroing sensors".into(),
+        ));
+    };
+    if let Some(fault) = z.aborted() {
+        return Err(DaemonError::Check(format!(
+            "sensor zeroing aborted (fault {fault}): nothing written"
+        )));
+    }
+    if !z.is_over() {
+        return Err(DaemonError::Check(
+            "sensor zeroing stopped before its window was full: nothing written".into(),
+        ));
+    }
+    let cal = &node.config().calibration;
+    let configured = [
+        cal.boom_incl.offset,
+        cal.arm_incl.offset,
+        cal.piler_incl.offset,
+        cal.boom_stroke.offset,
+        cal.arm_stroke.offset,
+        cal.tilt_stroke.offset,
+    ];
+    let mut zeroed = 0;
+    for (i, ((name, result), before)) in SENSOR_NAMES
+        .iter()
+        .zip(z.results())
+        .zip(configured)
+        .enumerate()
+    {
+        let unit = if is_inclinometer(i) { "°" } else { " mm" };
+        match result {
+            Ok(f) => {
+                zeroed += 1;
+                println!(
+                    "{name:<11} offset {:.3}{unit} (configured {before:.3}{unit}), standard error {:.4}{unit}, spread {:.3}{unit}, drift {:.3}{unit} over {} readings",
+                    f.offset, f.std_error, f.spread, f.drift, f.samples
+                );
+            }
+            Err(e) => println!("{name:<11} not zeroed: {e} (the configured offset stays)"),
+        }
+    }
+    if zeroed == 0 {
+        return Err(DaemonError::Check(
+            "no sensor was zeroed: no overlay written".into(),
+        ));
+    }
+    let sensors = overlay::OverlaySensors::from_results(z.results());
+    store(node.config(), source, out, |o| o.sensors = sensors)
+}
+
+/// What `sheetpilerd calibrate sensors` runs with.
+#[derive(Debug, Clone)]
+pub struct SensorOptions {
+    /// Daemon configuration; the embedded default when `None`.
+    pub config: Option<PathBuf>,
+    /// SocketCAN interface, instead of the configuration's `bus.interface`.
+    pub interface: Option<String>,
+    /// The measured posture.
+    pub reference: Reference,
+    /// Where the overlay goes (as [`store`]).
+    pub out: Option<PathBuf>,
+}
+
+/// `sheetpilerd calibrate sensors` on the live bus: averages every sensor in the measured
+/// reference posture while enable is held (nothing is driven), then writes the offsets.
+///
+/// # Errors
+/// A bad configuration (78), the bus (69), an aborted or interrupted zeroing (1), an overlay
+/// that cannot be written (73).
+pub fn calibrate_sensors_live(options: &SensorOptions) -> Result<PathBuf, DaemonError> {
+    let config = commissioning_config(options.config.as_deref(), options.interface.as_deref())?;
+    let interface = config.bus.interface.clone();
+    let mut node = zeroing_node(config, &options.reference)?;
+    println!(
+        "sheetpiler calibrate sensors on {interface}: hold enable for the averaging window; nothing moves"
+    );
+    run_live(&mut node, &interface)?;
+    let source = format!(
+        "sheetpilerd {} calibrate sensors on {interface}",
+        env!("CARGO_PKG_VERSION")
+    );
+    finish_zeroing(&node, source, options.out.clone())
+}
+
+/// The configuration commissioning measures against: the file (or the embedded default)
+/// without an overlay (the identification starts from the data sheet; offsets are measured
+/// from the raw readings), on `interface` when one is given.
+///
+/// # Errors
+/// A bad configuration (78).
+fn commissioning_config(
+    path: Option<&std::path::Path>,
+    interface: Option<&str>,
+) -> Result<DaemonConfig, DaemonError> {
+    let mut config = match path {
+        Some(path) => DaemonConfig::load(path),
+        None => DaemonConfig::embedded_default(),
+    }?;
+    if let Some(interface) = interface {
+        interface.clone_into(&mut config.bus.interface);
+    }
+    Ok(config)
+}
+
+/// Runs `node` (commissioning) on SocketCAN until it is over or SIGTERM/SIGINT.
+fn run_live(node: &mut DaemonNode, interface: &str) -> Result<(), DaemonError> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
     let reason = runtime.block_on(async {
         let mut bus = crate::bus::socketcan::SocketCanBus::open(
-            &interface,
+            interface,
             &node.accept_filters(),
             node.config().bus.rx_buffer_bytes,
         )?;
         let mut notifier = super::service::Notifier::from_env();
         let (reason, _) = super::runtime::run(
             &mut bus,
-            &mut node,
+            node,
             &mut notifier,
             super::runtime::RunOptions {
                 max_cycles: None,
@@ -399,9 +651,5 @@ pub fn calibrate_live(options: &LiveOptions) -> Result<PathBuf, DaemonError> {
         Ok::<_, DaemonError>(reason)
     })?;
     tracing::info!(?reason, "calibrate: stopped; valves commanded to zero");
-    let source = format!(
-        "sheetpilerd {} calibrate valves on {interface}",
-        env!("CARGO_PKG_VERSION")
-    );
-    finish(&node, source, options.out.clone())
+    Ok(())
 }

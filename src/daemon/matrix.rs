@@ -389,7 +389,7 @@ pub fn run_case(
         let window = run
             .feed_start_s
             .map(|s| (s, run.feed_end_s.unwrap_or(f64::MAX)));
-        let mut m = measure(&run.trace, window, theta_d, pt.stroke_m, rate);
+        let mut m = measure(&run.trace, window, None, theta_d, pt.stroke_m, rate);
         if !m.completed {
             m.stall_reason = if run.feed_start_s.is_none() {
                 "never level".into()
@@ -443,7 +443,18 @@ pub fn run_case(
         .find(|(_, s)| driving(s))
         .map(|(t, _)| *t);
     let window = first.zip(last);
-    let mut m = measure(&result.trace, window, theta_d, pt.stroke_m, rate);
+    // The stroke operator counts the stroke from where the grip point was when the lever was
+    // pushed (it watches the pile, not the daemon): so does the judge, or a pile that sank
+    // while the daemon aligned would be a stroke the operator ended and the judge called a
+    // silent stall (variant 126 at 413074c).
+    let mut m = measure(
+        &result.trace,
+        window,
+        Some(PUSH_AT_S),
+        theta_d,
+        pt.stroke_m,
+        rate,
+    );
     m.start_delay_s = first.map_or(f64::NAN, |t| t - PUSH_AT_S);
     if !m.completed {
         let mut held: Vec<&Status> = statuses
@@ -492,10 +503,13 @@ pub fn run_case(
     Ok((m, trace, Some(result)))
 }
 
-/// The figures of a trace over the stroke window `(start, end)` (s).
+/// The figures of a trace over the stroke window `(start, end)` (s): the tracking from the
+/// grip point at the window's start, the distance fed from the grip point at `along_from_s`
+/// (the operator's reference: the lever's push) or else at the window's start.
 fn measure(
     trace: &[TraceRecord],
     window: Option<(f64, f64)>,
+    along_from_s: Option<f64>,
     theta_d: f64,
     stroke_m: f64,
     rate_m_per_s: f64,
@@ -526,6 +540,12 @@ fn measure(
     };
     let (mut n, mut lat2, mut ori2) = (0.0_f64, 0.0_f64, 0.0_f64);
     let mut g0: Option<[f64; 2]> = None;
+    let origin = along_from_s.and_then(|t0| {
+        trace
+            .iter()
+            .find(|r| r.time_s >= t0 - 1e-9)
+            .map(|r| r.grip_m)
+    });
     let mut t_reached: Option<f64> = None;
     let mut t_last = a;
     for r in trace
@@ -535,7 +555,8 @@ fn measure(
         let g = *g0.get_or_insert(r.grip_m);
         let dx = [r.grip_m[0] - g[0], r.grip_m[1] - g[1]];
         let lateral = dx[0] * d_d.0 + dx[1] * d_d.1;
-        let along = dx[0] * e_d.0 + dx[1] * e_d.1;
+        let o = origin.unwrap_or(g);
+        let along = (r.grip_m[0] - o[0]) * e_d.0 + (r.grip_m[1] - o[1]) * e_d.1;
         let ori = crate::core::geometry::wrap_angle_rad(r.theta_rad - theta_d);
         m.lateral_max_m = m.lateral_max_m.max(lateral.abs());
         m.orientation_max_rad = m.orientation_max_rad.max(ori.abs());
@@ -1189,5 +1210,61 @@ pub fn simulate_case(
         Ok(m)
     } else {
         Err(DaemonError::Check(m.line()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::per_joint::PerJoint;
+
+    /// A trace whose grip point is at depth `y(t)` below its start (θd = 0: the line points
+    /// down), every 10 ms for `cycles` cycles.
+    fn trace(cycles: u32, y: impl Fn(f64) -> f64) -> Vec<TraceRecord> {
+        (0..=cycles)
+            .map(|k| {
+                let t = f64::from(k) * 0.01;
+                TraceRecord {
+                    time_s: t,
+                    phi_rad: PerJoint::splat(0.0),
+                    phi_dot_rad_per_s: PerJoint::splat(0.0),
+                    theta_rad: 0.0,
+                    cylinder_m: PerJoint::splat(0.0),
+                    p_cap_pa: PerJoint::splat(0.0),
+                    p_rod_pa: PerJoint::splat(0.0),
+                    p_supply_pa: 0.0,
+                    p_m: [0.0; 2],
+                    tip_m: [0.0; 2],
+                    depth_m: 0.0,
+                    valve_current_ma: PerJoint::splat(0.0),
+                    spool: PerJoint::splat(0.0),
+                    grip_m: [0.0, -y(t)],
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_stroke_is_counted_from_the_push_as_the_operator_counts_it() {
+        // The pile sinks 0.1 m between the push (8 s) and the feed's start (10 s), then the
+        // daemon feeds 1.92 m: the operator, counting from the push, is done at 2.02 m.
+        let y = |t: f64| {
+            if t < 8.0 {
+                0.0
+            } else if t < 10.0 {
+                0.05 * (t - 8.0)
+            } else {
+                0.1 + 0.05 * (t - 10.0).min(38.4)
+            }
+        };
+        let tr = trace(5000, y);
+        let window = Some((10.0, 48.4));
+        let from_push = measure(&tr, window, Some(PUSH_AT_S), 0.0, 2.0, 0.05);
+        assert!(from_push.completed, "{:.3} m", from_push.fed_m);
+        assert!((from_push.fed_m - 2.02).abs() < 1e-6);
+        let from_feed = measure(&tr, window, None, 0.0, 2.0, 0.05);
+        assert!(!from_feed.completed, "{:.3} m", from_feed.fed_m);
+        // The tracking is judged from the feed's start either way.
+        assert!(from_push.lateral_max_m.abs() < 1e-12);
     }
 }

@@ -23,6 +23,7 @@ use crate::can::{
     ValveDriverProfile, ValveStatus,
 };
 use crate::core::commission::Sequencer;
+use crate::core::sensor_zero::{ZeroInput, Zeroing};
 use crate::core::supervisor::{
     self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint, SensorInput,
     StrokeInput, Supervisor, SupervisorInput, SupervisorOutput, ValveDriverInput,
@@ -190,6 +191,23 @@ impl Peer {
     }
 }
 
+/// What the node commissions instead of running the control law.
+enum Commission {
+    /// `calibrate valves`.
+    Valves(Sequencer),
+    /// `calibrate sensors`, and the cycle times (µs) its window started and ended in.
+    Sensors(Box<Zeroing>, Option<u64>, Option<u64>),
+}
+
+/// Commissioning's readings of one cycle ([`DaemonNode::commission_readings`]).
+struct CommissionReadings {
+    /// Per cylinder: (speed m/s, + extends; length m).
+    strokes: [Option<(f64, f64)>; 3],
+    /// Per sensor (boom, arm, piler inclinometer, boom, arm, tilt stroke): sign applied, no
+    /// offset; degrees or mm.
+    raw: [Option<f64>; 6],
+}
+
 /// The daemon's whole state between cycles.
 pub struct DaemonNode {
     config: DaemonConfig,
@@ -233,8 +251,8 @@ pub struct DaemonNode {
     bus_off_between_readings: bool,
     /// The last cycle's mode was Standby (DM3/DM11 may clear).
     last_mode_standby: bool,
-    /// `calibrate valves` on the live bus: the control law is off and this drives the valves.
-    commission: Option<Sequencer>,
+    /// `calibrate valves` or `calibrate sensors` on the live bus: the control law is off.
+    commission: Option<Commission>,
 }
 
 use crate::bus::socketcan::IdFilter;
@@ -322,13 +340,42 @@ impl DaemonNode {
             directions = sequencer.tasks().len(),
             "commissioning: the control law is off; valves are stepped only while enable is held"
         );
-        self.commission = Some(sequencer);
+        self.commission = Some(Commission::Valves(sequencer));
     }
 
-    /// The commissioning sequence, in commissioning.
+    /// The valve commissioning sequence, in `calibrate valves`.
     #[must_use]
     pub fn commissioning(&self) -> Option<&Sequencer> {
-        self.commission.as_ref()
+        match &self.commission {
+            Some(Commission::Valves(seq)) => Some(seq),
+            _ => None,
+        }
+    }
+
+    /// Puts the node in sensor zeroing (`calibrate sensors`): as commissioning, but nothing
+    /// is ever driven; `zeroing` averages the sensors while enable is held.
+    pub fn start_zeroing(&mut self, zeroing: Zeroing) {
+        tracing::info!("sensor zeroing: the control law is off; nothing is driven");
+        self.commission = Some(Commission::Sensors(Box::new(zeroing), None, None));
+    }
+
+    /// The sensor zeroing, in `calibrate sensors`.
+    #[must_use]
+    pub fn zeroing(&self) -> Option<&Zeroing> {
+        match &self.commission {
+            Some(Commission::Sensors(z, ..)) => Some(z),
+            _ => None,
+        }
+    }
+
+    /// The cycle times (µs on the node's clock) of the zeroing's averaging window, once it is
+    /// full: the readings of the cycles after the first and up to the second were averaged.
+    #[must_use]
+    pub fn zeroing_window_us(&self) -> Option<(u64, u64)> {
+        match &self.commission {
+            Some(Commission::Sensors(_, Some(start), Some(end))) => Some((*start, *end)),
+            _ => None,
+        }
     }
 
     /// The configuration the node runs with.
@@ -1054,9 +1101,63 @@ impl DaemonNode {
         self.report(frames, sup, control, measurement, commanded_ma)
     }
 
+    /// What commissioning reads this cycle from samples that are fresh (within their DBC
+    /// timeout) and finite: each cylinder's (speed m/s, length m), and each sensor's reading
+    /// with its configured sign and without its offset (inclinometers in degrees, strokes
+    /// in mm).
+    fn commission_readings(&self, now_us: u64, measurement: &Measurement) -> CommissionReadings {
+        let fresh = |at_us: u64, spec: &can::spec::MessageSpec| {
+            spec.timeout().is_none_or(|t| {
+                now_us.saturating_sub(at_us) <= u64::try_from(t.as_micros()).unwrap_or(u64::MAX)
+            })
+        };
+        let cal = &self.config.calibration;
+        let incl = [cal.boom_incl, cal.arm_incl, cal.piler_incl];
+        let stroke = [cal.boom_stroke, cal.arm_stroke, cal.tilt_stroke];
+        let lengths = measurement.cylinder_length_m.into_array();
+        let mut out = CommissionReadings {
+            strokes: [None; 3],
+            raw: [None; 6],
+        };
+        for (i, (&link, c)) in Link::ALL.iter().zip(incl).enumerate() {
+            let Some(s) = self.inputs.incl.get(i).copied().flatten() else {
+                continue;
+            };
+            if fresh(s.at_us, can::codec::incl_spec(link))
+                && let Some(slot) = out.raw.get_mut(i)
+            {
+                *slot = s
+                    .value
+                    .angle(c.axis)
+                    .map(|deg| c.sign * deg)
+                    .filter(|v| v.is_finite());
+            }
+        }
+        for (i, (&cyl, c)) in Cylinder::ALL.iter().zip(stroke).enumerate() {
+            let Some(s) = self.inputs.stroke.get(i).copied().flatten() else {
+                continue;
+            };
+            if !fresh(s.at_us, can::codec::stroke_spec(cyl)) {
+                continue;
+            }
+            let speed_m_per_s = c.sign * s.value.speed_mm_per_s / 1000.0;
+            let length_m = lengths.get(i).copied().unwrap_or(f64::NAN);
+            if let Some(slot) = out.strokes.get_mut(i)
+                && speed_m_per_s.is_finite()
+                && length_m.is_finite()
+            {
+                *slot = Some((speed_m_per_s, length_m));
+            }
+            if let Some(slot) = out.raw.get_mut(3 + i) {
+                *slot = Some(c.sign * s.value.position_mm).filter(|v| v.is_finite());
+            }
+        }
+        out
+    }
+
     /// A commissioning cycle: the sequencer's currents instead of the control law's, zero
     /// unless enable is held, no fault stands and the stroke sample of the valve's cylinder
-    /// is fresh and finite.
+    /// is fresh and finite; in sensor zeroing, zero throughout.
     fn commission_cycle(
         &mut self,
         now_us: u64,
@@ -1069,50 +1170,55 @@ impl DaemonNode {
         self.dtc.update(sup.faults);
         self.last_mode_standby = sup.mode == supervisor::Mode::Standby;
         self.last_supervisor_enabled = false;
-        let fault = sup
-            .faults
-            .most_severe()
-            .map(supervisor_fault::Fault::name)
-            .or((sup.mode == supervisor::Mode::Fault).then_some("fault"));
-        let cal = &self.config.calibration;
-        let signs = [
-            cal.boom_stroke.sign,
-            cal.arm_stroke.sign,
-            cal.tilt_stroke.sign,
-        ];
-        let lengths = measurement.cylinder_length_m.into_array();
-        let mut strokes = [None; 3];
-        for (i, slot) in strokes.iter_mut().enumerate() {
-            let timeout_us = Cylinder::ALL
-                .get(i)
-                .and_then(|&c| can::codec::stroke_spec(c).timeout())
-                .map_or(u64::MAX, |t| {
-                    u64::try_from(t.as_micros()).unwrap_or(u64::MAX)
-                });
-            let sample = self.inputs.stroke.get(i).copied().flatten();
-            let (Some(s), Some(&sign), Some(&length_m)) = (sample, signs.get(i), lengths.get(i))
-            else {
-                continue;
-            };
-            let speed_m_per_s = sign * s.value.speed_mm_per_s / 1000.0;
-            let fresh = now_us.saturating_sub(s.at_us) <= timeout_us;
-            if fresh && speed_m_per_s.is_finite() && length_m.is_finite() {
-                *slot = Some((speed_m_per_s, length_m));
+        let mut faults = sup.faults;
+        let zeroing = matches!(self.commission, Some(Commission::Sensors(..)));
+        if zeroing {
+            // What zeroing corrects: inclinometers that disagree with the strokes are why it
+            // runs, not a reason to stop it (nothing moves).
+            use supervisor_fault::Fault;
+            for f in [
+                Fault::BoomPlausibility,
+                Fault::ArmPlausibility,
+                Fault::PilerPlausibility,
+            ] {
+                faults.remove(f);
             }
         }
-        let input = crate::core::commission::Input {
-            enable,
-            fault,
-            strokes,
-            dt_s,
-        };
+        let fault = faults
+            .most_severe()
+            .map(supervisor_fault::Fault::name)
+            .or((sup.mode == supervisor::Mode::Fault && !zeroing).then_some("fault"));
+        let readings = self.commission_readings(now_us, measurement);
         let (current_ma, over) = match self.commission.as_mut() {
-            Some(seq) => {
+            Some(Commission::Valves(seq)) => {
+                let input = crate::core::commission::Input {
+                    enable,
+                    fault,
+                    strokes: readings.strokes,
+                    dt_s,
+                };
                 let out = seq.step(&input);
                 if let Some(event) = out.event {
                     super::calibrate::log_event(seq, &event);
                 }
                 (out.current_ma, seq.is_over())
+            }
+            Some(Commission::Sensors(z, start_us, end_us)) => {
+                let input = ZeroInput {
+                    enable,
+                    fault,
+                    readings: readings.raw,
+                    dt_s,
+                };
+                if let Some(event) = z.step(&input) {
+                    super::calibrate::log_zero_event(z, &event);
+                    match event {
+                        crate::core::sensor_zero::ZeroEvent::Started => *start_us = Some(now_us),
+                        crate::core::sensor_zero::ZeroEvent::Finished => *end_us = Some(now_us),
+                        _ => {}
+                    }
+                }
+                ([0.0; 3], z.is_over())
             }
             None => ([0.0; 3], true),
         };

@@ -16,8 +16,11 @@
 //!
 //! What it changes: each measured direction's start current, `controller.valves.<valve>.
 //! deadband_ma` (extend, a positive coil current) and `deadband_retract_ma` (retract); a
-//! direction it has no fit for keeps the configured figure. Nothing else is taken from it
-//! yet: the speed gains are reported for the technician, not applied.
+//! direction it has no fit for keeps the configured figure; and each zeroed sensor's offset,
+//! `calibration.<sensor>.offset` (`calibrate sensors`). Nothing else is taken from it yet:
+//! the speed gains are reported for the technician, not applied. `calibrate valves` and
+//! `calibrate sensors` each replace their own section of an existing overlay of the same
+//! machine and keep the other.
 
 use std::path::{Path, PathBuf};
 
@@ -25,6 +28,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{ConfigError, DaemonConfig};
 use crate::core::per_joint::PerJoint;
+use crate::core::sensor_zero::{SENSOR_NAMES, ZeroFit, is_inclinometer};
 use crate::core::validate::{ConfigError as Refused, check_f64};
 use crate::core::valve_id::ValveFit;
 
@@ -123,6 +127,96 @@ pub struct OverlayValves {
     pub tilt: ValveDirections,
 }
 
+/// One sensor's offset, as zeroed (`calibrate sensors`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorOffset {
+    /// The offset the daemon adds (`calibration.<sensor>.offset`): degrees for an
+    /// inclinometer, mm for a stroke sensor.
+    pub offset: f64,
+    /// Standard error of the averaged reading (same unit): what the averaging leaves, not the
+    /// reference's own accuracy.
+    pub std_error: f64,
+    /// Max − min of the readings over the window (same unit).
+    pub spread: f64,
+    /// The rise of the line fitted through the readings over the window (same unit).
+    pub drift: f64,
+    /// Readings averaged.
+    pub samples: u32,
+}
+
+impl SensorOffset {
+    /// The overlay's record of one zeroing.
+    #[must_use]
+    pub const fn from_fit(fit: &ZeroFit) -> Self {
+        Self {
+            offset: fit.offset,
+            std_error: fit.std_error,
+            spread: fit.spread,
+            drift: fit.drift,
+            samples: fit.samples,
+        }
+    }
+}
+
+/// The six sensors' offsets; a sensor not zeroed is absent (its configured offset stays).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OverlaySensors {
+    /// Boom inclinometer, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boom_incl: Option<SensorOffset>,
+    /// Arm inclinometer, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_incl: Option<SensorOffset>,
+    /// Piler inclinometer, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub piler_incl: Option<SensorOffset>,
+    /// Boom stroke sensor, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boom_stroke: Option<SensorOffset>,
+    /// Arm stroke sensor, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_stroke: Option<SensorOffset>,
+    /// Tilt stroke sensor, mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_stroke: Option<SensorOffset>,
+}
+
+impl OverlaySensors {
+    /// The six, in [`crate::core::sensor_zero::SENSOR_NAMES`] order.
+    #[must_use]
+    pub const fn as_array(&self) -> [&Option<SensorOffset>; 6] {
+        [
+            &self.boom_incl,
+            &self.arm_incl,
+            &self.piler_incl,
+            &self.boom_stroke,
+            &self.arm_stroke,
+            &self.tilt_stroke,
+        ]
+    }
+
+    /// From a zeroing's results (a sensor without a fit is absent).
+    #[must_use]
+    pub fn from_results<E>(results: &[Result<ZeroFit, E>; 6]) -> Self {
+        let f = |i: usize| {
+            results
+                .get(i)
+                .and_then(|r| r.as_ref().ok())
+                .map(SensorOffset::from_fit)
+        };
+        Self {
+            boom_incl: f(0),
+            arm_incl: f(1),
+            piler_incl: f(2),
+            boom_stroke: f(3),
+            arm_stroke: f(4),
+            tilt_stroke: f(5),
+        }
+    }
+}
+
 /// The whole overlay file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -138,6 +232,9 @@ pub struct CalibrationOverlay {
     /// What was identified, per valve and direction.
     #[serde(default)]
     pub valves: OverlayValves,
+    /// The sensors' offsets (`calibrate sensors`).
+    #[serde(default)]
+    pub sensors: OverlaySensors,
 }
 
 /// One valve's start currents on loading an overlay: its name, the configured `[extend,
@@ -154,6 +251,9 @@ pub struct Applied {
     /// Per valve (boom, arm, tilt): the name, the configured start currents `[extend,
     /// retract]` and the measured ones that replaced them (`None`: not measured, kept), mA.
     pub deadband_ma: [ValveChange; 3],
+    /// Per sensor (in [`crate::core::sensor_zero::SENSOR_NAMES`] order): the configured
+    /// offset and the zeroed one that replaced it (`None`: not zeroed, kept).
+    pub offsets: [(f64, Option<f64>); 6],
 }
 
 impl Applied {
@@ -173,6 +273,12 @@ impl Applied {
             })
             .collect();
         parts.push("(start currents extend/retract)".into());
+        for (i, (name, (before, after))) in SENSOR_NAMES.iter().zip(self.offsets).enumerate() {
+            if let Some(after) = after {
+                let unit = if is_inclinometer(i) { "°" } else { " mm" };
+                parts.push(format!("{name} offset {before:.3} → {after:.3}{unit}"));
+            }
+        }
         parts.join(", ")
     }
 }
@@ -201,6 +307,7 @@ impl CalibrationOverlay {
                 arm: directions(&fits.arm),
                 tilt: directions(&fits.piler),
             },
+            sensors: OverlaySensors::default(),
         }
     }
 
@@ -212,8 +319,9 @@ impl CalibrationOverlay {
         Ok(format!(
             "# sheetpiler calibration overlay: measured on the machine below, loaded by sheetpilerd\n\
              # on top of its configuration (controller.valves.<valve>.deadband_ma = extend's\n\
-             # start_current_ma, deadband_retract_ma = retract's). Refused on a machine with another unit_number or\n\
-             # serial_number in [j1939]. Written by `sheetpilerd calibrate valves`.\n{}",
+             # start_current_ma, deadband_retract_ma = retract's; calibration.<sensor>.offset = [sensors]'s offset).\n\
+             # Refused on a machine with another unit_number or serial_number in [j1939].\n\
+             # Written by `sheetpilerd calibrate valves` and `calibrate sensors`.\n{}",
             toml::to_string(self)?
         ))
     }
@@ -294,6 +402,17 @@ impl CalibrationOverlay {
                 }
             }
         }
+        for (i, (name, fit)) in SENSOR_NAMES.iter().zip(self.sensors.as_array()).enumerate() {
+            let Some(fit) = fit else { continue };
+            let key = |field: &str| format!("sensors.{name}.{field}");
+            // 45° off a pin line is a wrong sensor or posture, not a mounting; 360 mm is the
+            // configuration's own bound on an offset.
+            let bound = if is_inclinometer(i) { 45.0 } else { 360.0 };
+            check_f64(&key("offset"), fit.offset, -bound, bound, true)?;
+            check_f64(&key("std_error"), fit.std_error, 0.0, bound, true)?;
+            check_f64(&key("spread"), fit.spread, 0.0, bound, true)?;
+            check_f64(&key("drift"), fit.drift, -bound, bound, true)?;
+        }
         Ok(())
     }
 
@@ -330,6 +449,26 @@ impl CalibrationOverlay {
             }
             *slot = (slot.0, before, measured);
         }
+        let cal = &mut config.calibration;
+        let mut configured = [
+            &mut cal.boom_incl.offset,
+            &mut cal.arm_incl.offset,
+            &mut cal.piler_incl.offset,
+            &mut cal.boom_stroke.offset,
+            &mut cal.arm_stroke.offset,
+            &mut cal.tilt_stroke.offset,
+        ];
+        let mut offsets = [(0.0, None); 6];
+        for ((slot, configured), found) in offsets
+            .iter_mut()
+            .zip(configured.iter_mut())
+            .zip(self.sensors.as_array())
+        {
+            *slot = (**configured, found.map(|f| f.offset));
+            if let Some(f) = found {
+                **configured = f.offset;
+            }
+        }
         config.validate().map_err(|e| ConfigError::Overlay {
             path: path.display().to_string(),
             message: e.to_string(),
@@ -338,6 +477,7 @@ impl CalibrationOverlay {
             path: path.to_owned(),
             created: self.created.clone(),
             deadband_ma,
+            offsets,
         })
     }
 }

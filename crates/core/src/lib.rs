@@ -20,6 +20,8 @@
 //! - [`metrics`]: the tracking figures of a stroke (max/RMS lateral deviation and orientation
 //!   error over the feed), the one implementation used by simulate, the pile log and the tests.
 //! - [`fault`]: the fault catalogue (codes, J1939 SPN/FMI, severity) and the `FaultSet` bitset.
+//! - [`sensor_zero`]: commissioning's sensor zeroing (each sensor's offset from a measured,
+//!   still reference posture).
 //! - [`supervisor`]: the safety supervisor state machine.
 //! - [`valve_id`]: commissioning's valve identification (start current and speed gain per
 //!   valve and direction, from current steps and the stroke-speed signal).
@@ -43,6 +45,7 @@ pub mod metrics;
 pub mod per_joint;
 pub mod pid;
 pub mod reach;
+pub mod sensor_zero;
 pub mod supervisor;
 pub mod validate;
 pub mod valve_id;
