@@ -163,6 +163,26 @@ fn run_feed(
 }
 
 #[test]
+fn a_feed_forward_scale_of_zero_is_the_pid_only_law_and_one_the_full_law() {
+    let mut cfg = ControllerConfig::default();
+    cfg.alignment.settle_s = 0.0;
+    let full = run_feed(&cfg, [5.5, 2.5], 0.0, 0.0, 0.05, 300);
+    let mut zero = cfg.clone();
+    zero.feed_forward.scale = [0.0; 3];
+    let zero = run_feed(&zero, [5.5, 2.5], 0.0, 0.0, 0.05, 300);
+    let mut off = cfg.clone();
+    off.feed_forward.enabled = false;
+    let off = run_feed(&off, [5.5, 2.5], 0.0, 0.0, 0.05, 300);
+    let mut half = cfg.clone();
+    half.feed_forward.scale = [0.5, 0.5, 1.0];
+    let half = run_feed(&half, [5.5, 2.5], 0.0, 0.0, 0.05, 300);
+    let currents = |r: &Run| r.outs.iter().map(|o| o.valve_ma).collect::<Vec<_>>();
+    assert_eq!(currents(&zero), currents(&off));
+    assert_ne!(currents(&half), currents(&full));
+    assert_ne!(currents(&half), currents(&off));
+}
+
+#[test]
 fn feed_tracks_stroke_a_and_feed_forward_helps() {
     // Aligned from the first cycle (no settling time), so the feed runs the whole 25 s.
     let mut cfg = ControllerConfig::default();

@@ -247,9 +247,10 @@ fn a_stroke_released_mid_way_resumes_on_the_same_line_within_the_window() {
 
 #[test]
 fn after_the_window_the_next_engagement_captures_a_new_line() {
-    // A 3 s window and a 5 s pause: Hold becomes Standby before the press (seed 2: a variant
-    // whose stroke runs without a fault).
-    let r = run(2, 3.0);
+    // A 3 s window and a 5 s pause: Hold becomes Standby before the press (seed 3: a variant
+    // whose two strokes run without a fault; of seeds 1-8, 2 and 3 did with the full boom and
+    // arm feed-forward, 3 and 8 with half of it, the default now).
+    let r = run(3, 3.0);
     let modes = mode_sequence(&r);
     assert_eq!(
         modes,

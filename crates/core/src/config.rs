@@ -235,6 +235,16 @@ pub struct FeedForwardConfig {
     /// On: ḋ·E_d is mapped to valve commands and added to the PID outputs. Off: the paper's
     /// PID-only law.
     pub enabled: bool,
+    /// Factor on each joint's feed-forward (boom, arm, tilt), 0..=2 (optional, default 1):
+    /// the feed-forward comes from the data-sheet valve law at the nominal pressure drop, and
+    /// where a machine's valves differ the integrals fight it.
+    #[serde(default = "unit_scale")]
+    pub scale: [f64; 3],
+}
+
+/// The feed-forward's default factors: as computed.
+const fn unit_scale() -> [f64; 3] {
+    [1.0; 3]
 }
 
 /// Limits of the feed of the angular-space law.
@@ -413,7 +423,10 @@ impl Default for ControllerConfig {
                 },
                 depth_schedule: Vec::new(),
             },
-            feed_forward: FeedForwardConfig { enabled: true },
+            feed_forward: FeedForwardConfig {
+                enabled: true,
+                scale: unit_scale(),
+            },
             feed: FeedConfig {
                 d_dot_min_m_per_s: -0.1,
                 d_dot_max_m_per_s: 0.1,
@@ -710,6 +723,9 @@ impl ControllerConfig {
         )?;
         check("feed.max_stroke_m", f.max_stroke_m, 0.0, 20.0, true)?;
         check("feed.theta_d_max_deg", f.theta_d_max_deg, 0.0, 45.0, false)?;
+        for (name, &k) in ["boom", "arm", "tilt"].iter().zip(&self.feed_forward.scale) {
+            check(&format!("feed_forward.scale.{name}"), k, 0.0, 2.0, false)?;
+        }
         check(
             "semi_auto.boom_lever_gain",
             self.semi_auto.boom_lever_gain,
@@ -855,5 +871,17 @@ mod tests {
         cfg.joints.tilt.sigma = Some(2);
         let e = cfg.validate().unwrap_err().to_string();
         assert!(e.contains("joints.tilt.sigma"), "{e}");
+    }
+
+    #[test]
+    fn the_feed_forward_scale_defaults_to_one_and_is_bounded_per_joint() {
+        let cfg: FeedForwardConfig = toml::from_str("enabled = true").unwrap();
+        assert_eq!(cfg.scale, [1.0; 3]);
+        for bad in [-0.1, 2.5, f64::NAN] {
+            let mut cfg = ControllerConfig::default();
+            cfg.feed_forward.scale[1] = bad;
+            let e = cfg.validate().unwrap_err().to_string();
+            assert!(e.contains("feed_forward.scale.arm"), "{bad}: {e}");
+        }
     }
 }

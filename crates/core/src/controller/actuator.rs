@@ -200,7 +200,10 @@ impl Controller {
         let u_boom = lever * self.boom_lever_gain;
         let ff = match slope {
             Some(slope) if self.ff_enabled => {
-                self.follower_feed_forward(u_boom, phi1, slope, [st.phi2_d_rad, phi3_d])
+                let [a, t] =
+                    self.follower_feed_forward(u_boom, phi1, slope, [st.phi2_d_rad, phi3_d]);
+                let [_, ka, kt] = self.ff_scale;
+                [a * ka, t * kt]
             }
             _ => [0.0; 2],
         };

@@ -215,7 +215,10 @@ impl Controller {
         let e1 = wrap_angle_rad(sol.angles.theta1_rad - measured.theta1_rad);
         let e2 = wrap_angle_rad(sol.angles.theta2_rad - measured.theta2_rad);
         let ff = if self.ff_enabled && d_dot_applied != 0.0 {
-            self.feed_forward(&sol, theta_d, line.frame.e_d() * d_dot_applied)
+            let ff = self.feed_forward(&sol, theta_d, line.frame.e_d() * d_dot_applied);
+            std::array::from_fn(|k| {
+                ff.get(k).copied().unwrap_or(0.0) * self.ff_scale.get(k).copied().unwrap_or(1.0)
+            })
         } else {
             [0.0; 3]
         };

@@ -353,6 +353,8 @@ pub struct Controller {
     actuator: [Pid; 2],
     schedule: Vec<GainPoint>,
     ff_enabled: bool,
+    /// Factor on each joint's feed-forward (boom, arm, tilt).
+    ff_scale: [f64; 3],
     /// The tilt loop's integral accumulates only while a stroke runs.
     tilt_integrates_feeding_only: bool,
     d_dot_min_m_per_s: f64,
@@ -427,6 +429,7 @@ impl Controller {
             actuator: [Pid::new(&p.actuator.arm), Pid::new(&p.actuator.tilt)],
             schedule: p.depth_schedule.clone(),
             ff_enabled: cfg.feed_forward.enabled,
+            ff_scale: cfg.feed_forward.scale,
             tilt_integrates_feeding_only: cfg.pid.angular.tilt_integrate
                 == crate::config::IntegrateWhen::Feeding,
             d_dot_min_m_per_s: cfg.feed.d_dot_min_m_per_s,
