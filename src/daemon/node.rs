@@ -944,20 +944,21 @@ impl DaemonNode {
         let mut sup_input = self.supervisor_input(now_us, &measurement);
         // Commissioning: the supervisor never engages (enable is the sequencer's), but it
         // judges every input as in Standby.
-        let joystick_fresh = sup_input.joystick.last_rx_us.is_some_and(|at| {
-            can::spec::joystick::MESSAGE.timeout().is_some_and(|t| {
-                now_us.saturating_sub(at) <= u64::try_from(t.as_micros()).unwrap_or(u64::MAX)
-            })
-        });
-        let commission_enable = match sup_input.joystick.enable {
-            supervisor::ButtonState::Pressed if joystick_fresh => Some(true),
-            supervisor::ButtonState::Released if joystick_fresh => Some(false),
-            _ => None,
-        };
-        if self.commission.is_some()
-            && sup_input.joystick.enable == supervisor::ButtonState::Pressed
-        {
-            sup_input.joystick.enable = supervisor::ButtonState::Released;
+        let mut commission_enable = None;
+        if self.commission.is_some() {
+            let fresh = sup_input.joystick.last_rx_us.is_some_and(|at| {
+                can::spec::joystick::MESSAGE.timeout().is_some_and(|t| {
+                    now_us.saturating_sub(at) <= u64::try_from(t.as_micros()).unwrap_or(u64::MAX)
+                })
+            });
+            commission_enable = match sup_input.joystick.enable {
+                supervisor::ButtonState::Pressed if fresh => Some(true),
+                supervisor::ButtonState::Released if fresh => Some(false),
+                _ => None,
+            };
+            if sup_input.joystick.enable == supervisor::ButtonState::Pressed {
+                sup_input.joystick.enable = supervisor::ButtonState::Released;
+            }
         }
         let mut sup = self.supervisor.step(&sup_input);
         if matches!(self.claimer.state(), ClaimState::Lost { .. }) {

@@ -90,8 +90,8 @@ pub enum TaskError {
         /// The end margin, mm.
         margin_mm: f64,
     },
-    /// The sequence was aborted before this task finished.
-    #[error("not run: the sequence was aborted")]
+    /// Not run: not asked for, or the sequence stopped before it.
+    #[error("not run (not asked for, or the sequence stopped before it)")]
     NotRun,
 }
 
