@@ -490,6 +490,34 @@ async fn lockstep_keeps_going_without_a_daemon_and_the_driver_times_out() {
     assert_eq!(trace[9].valve_current_ma.into_array(), [0.0; 3]);
 }
 
+#[tokio::test]
+async fn lockstep_counts_cycles_before_any_daemon_apart_from_missed_commands() {
+    // No daemon ever heard (a daemon still starting): the cycles advance, but none is a
+    // command the daemon missed.
+    let bus = MemoryBus::new();
+    let mut plant_ep = bus.endpoint();
+    let mut n = node();
+    let options = PlantRunOptions {
+        clock: Clock::LockStep {
+            command_timeout: Duration::from_millis(1),
+        },
+        duration_s: Some(0.05),
+    };
+    let s = runtime::run(
+        &mut plant_ep,
+        &mut n,
+        &options,
+        None,
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(
+        (s.cycles, s.cycles_before_daemon, s.command_timeouts),
+        (5, 5, 0)
+    );
+}
+
 /// The `cansend` lines documented in `plant::faults` and `config/plant.toml` do what they say.
 #[test]
 fn documented_cansend_lines_inject_the_documented_faults() {

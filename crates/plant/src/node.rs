@@ -151,6 +151,12 @@ impl PlantNode {
         })
     }
 
+    /// Whether the daemon has been heard at all (an address claim or a valve command): until
+    /// then a lock-step cycle without a command is a daemon still starting, not a missed one.
+    pub fn daemon_heard(&self) -> bool {
+        self.daemon_claim_cycle.is_some() || self.last_command_cycle.is_some()
+    }
+
     /// Index of the cycle the next [`PlantNode::emit`] belongs to (= cycles advanced).
     pub fn cycle_index(&self) -> u32 {
         self.cycle_index

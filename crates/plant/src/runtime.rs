@@ -72,8 +72,13 @@ pub struct PlantRunSummary {
     pub commands_accepted: u64,
     /// Valve commands the driver refused (bad checksum or counter, driver stopped).
     pub commands_refused: u64,
-    /// Lock-step cycles that advanced without a valve command (the wait timed out).
+    /// Lock-step cycles that advanced without a valve command (the wait timed out) after the
+    /// daemon was first heard.
     pub command_timeouts: u64,
+    /// Lock-step cycles that advanced without a valve command before the daemon was heard at
+    /// all (no address claim, no command yet): a daemon still starting, counted apart so that
+    /// a slow start is not mistaken for a missed cycle.
+    pub cycles_before_daemon: u64,
     /// Starts of the daemon seen: its address claim after a silence (the lock-step clock
     /// does not wait for commands in the 250 ms that follow).
     pub daemon_claims: u64,
@@ -97,6 +102,7 @@ impl PlantRunSummary {
             commands_accepted: 0,
             commands_refused: 0,
             command_timeouts: 0,
+            cycles_before_daemon: 0,
             daemon_claims: 0,
             faults_applied: 0,
             frames_rejected: 0,
@@ -240,7 +246,11 @@ pub async fn run_streaming<B: Bus>(
                 }
             }
             if !answered {
-                summary.command_timeouts += 1;
+                if node.daemon_heard() {
+                    summary.command_timeouts += 1;
+                } else {
+                    summary.cycles_before_daemon += 1;
+                }
             }
             let record = node.advance()?;
             summary.cycles += 1;

@@ -7,10 +7,10 @@
 # byte for byte with `simulate`; here it would add 1-3 min to the suite).
 #
 # Asserts: the plant unit ends by itself with success; every SimSync cycle after the
-# daemon's address claim (J1939-81: 250 ms without commands) got exactly one ValveCmd; the
-# plant never advanced without a command; the daemon drove (non-zero currents) and went
-# through align and feed (journal); a plant frozen for 3 s (longer than WatchdogSec) does not
-# get the waiting daemon restarted.
+# daemon's address claim (J1939-81: 250 ms without commands) got exactly one ValveCmd; once
+# the daemon was heard the plant never advanced without a command (before it, at most two
+# waits); the daemon drove (non-zero currents) and went through align and feed (journal); a
+# plant frozen for 3 s (longer than WatchdogSec) does not get the waiting daemon restarted.
 # shellcheck source=vcan-tests/systemd/units.sh
 source "$VCAN_TESTS_DIR/systemd/units.sh"
 trap 'stop_units; _vcan_cleanup' EXIT
@@ -43,6 +43,12 @@ unit_journal "$DAEMON_UNIT"
 journalctl --no-pager -b -u "$PLANT_UNIT" -o json MESSAGE="plant stopped" >"$SCENARIO_DIR/plant-stopped.json" || true
 timeouts="$(sed -n 's/.*command_timeouts: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant-stopped.json" | tail -n1)"
 assert_eq "cycles the plant advanced without a valve command" 0 "${timeouts:-missing}"
+# Cycles before the daemon was heard at all: the plant starts first (Before=), and a daemon
+# slower to claim its address than the plant's wait (a loaded emulated VM) costs one of them.
+early="$(sed -n 's/.*cycles_before_daemon: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant-stopped.json" | tail -n1)"
+[[ -n "$early" ]] || fail "no cycles_before_daemon figure in the plant's journal"
+# (at most 2: the daemon heard within three of the plant's waits, 15 s at the default)
+assert_le "cycles the plant advanced before the daemon was heard" "$early" 2
 syncs="$(count_frames bus "$ID_SIM_SYNC")"
 cmds="$(count_frames bus "$ID_VALVE_CMD")"
 log "SimSync frames $syncs, ValveCmd frames $cmds"
@@ -54,9 +60,9 @@ claims="$(sed -n 's/.*daemon_claims: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant-sto
 assert_eq "daemon starts (address claims) the plant saw" 1 "${claims:-missing}"
 accepted="$(sed -n 's/.*commands_accepted: \([0-9]*\).*/\1/p' "$SCENARIO_DIR/plant-stopped.json" | tail -n1)"
 assert_eq "valve commands the plant obeyed (one per cycle after the address claim)" \
-    $((syncs - CLAIM_CYCLES)) "${accepted:-missing}"
-assert_ge "ValveCmd frames" "$cmds" $((syncs - CLAIM_CYCLES))
-assert_le "ValveCmd frames" "$cmds" $((syncs - CLAIM_CYCLES + 1))
+    $((syncs - CLAIM_CYCLES - early)) "${accepted:-missing}"
+assert_ge "ValveCmd frames" "$cmds" $((syncs - CLAIM_CYCLES - early))
+assert_le "ValveCmd frames" "$cmds" $((syncs - CLAIM_CYCLES - early + 1))
 driving="$(frames bus | grep "^$ID_VALVE_CMD#" | grep -vc "^$ID_VALVE_CMD#000000000000" || true)"
 assert_ge "ValveCmd frames with a non-zero current" "$driving" $(((STROKE_S - 10) * 100))
 # (into a file first: `journalctl | grep -q` fails under pipefail when grep stops early)
