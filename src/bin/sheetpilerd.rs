@@ -231,6 +231,45 @@ enum CalibrateStep {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Each joint's pin geometry from a slow sweep (20 mm/s of cylinder, some 15° of joint,
+    /// out and back) recorded as inclinometer angle against stroke length, fitted by least
+    /// squares; a fit whose residual or uncertainty is poor is refused and says which range
+    /// to add. Hold-to-run as `valves`. Zero the sensors first (`calibrate sensors`): the
+    /// fit takes their readings as true.
+    Linkage {
+        /// Run on the in-process plant model instead of the bus.
+        #[cfg(feature = "sim")]
+        #[arg(long)]
+        plant: bool,
+        /// SocketCAN interface (live); else the configuration's `bus.interface`.
+        #[arg(long)]
+        interface: Option<String>,
+        /// Joints to sweep, in this order whatever the order given.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "boom,arm,tilt"
+        )]
+        joints: Vec<ValveName>,
+        /// Daemon configuration (the drawing's pins, the machine's identity); the embedded
+        /// default when omitted. Its overlay is applied first (zeroed sensors, start currents).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// `--plant`: sweep this plant variant (pins moved from the drawing, valves and
+        /// masses that differ); the twin plant when omitted.
+        #[cfg(feature = "sim")]
+        #[arg(long, requires = "plant")]
+        variant_seed: Option<u64>,
+        /// `--plant`: sensor noise seed.
+        #[cfg(feature = "sim")]
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Overlay file to write (its other sections are kept); else `[commissioning]
+        /// overlay`, else calibration.toml in $STATE_DIRECTORY, else in the current directory.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[cfg(feature = "sim")]
@@ -410,6 +449,42 @@ fn main() -> ExitCode {
             config,
             interface,
             valves: valves.into_iter().map(ValveName::channel).collect(),
+            out,
+        })
+        .map(|_| ()),
+        #[cfg(feature = "sim")]
+        Command::Calibrate {
+            step:
+                CalibrateStep::Linkage {
+                    plant: true,
+                    config,
+                    joints,
+                    variant_seed,
+                    seed,
+                    out,
+                    ..
+                },
+        } => daemon::commission::linkage_on_plant(&daemon::commission::LinkagePlantOptions {
+            config,
+            joints: joints.into_iter().map(ValveName::channel).collect(),
+            variant_seed,
+            noise_seed: seed,
+            out,
+        })
+        .map(|_| ()),
+        Command::Calibrate {
+            step:
+                CalibrateStep::Linkage {
+                    config,
+                    interface,
+                    joints,
+                    out,
+                    ..
+                },
+        } => daemon::calibrate::calibrate_linkage_live(&daemon::calibrate::LinkageOptions {
+            config,
+            interface,
+            joints: joints.into_iter().map(ValveName::channel).collect(),
             out,
         })
         .map(|_| ()),

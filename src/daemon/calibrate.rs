@@ -1,7 +1,8 @@
-//! `sheetpilerd calibrate valves` and `calibrate sensors` on the live bus: the daemon's node in
-//! commissioning ([`DaemonNode::start_commissioning`], [`DaemonNode::start_zeroing`]) on
-//! SocketCAN, the core's hold-to-run [`Sequencer`] stepping one valve at a time or its
-//! [`Zeroing`] averaging the sensors in a measured posture, then the calibration overlay.
+//! `sheetpilerd calibrate valves`, `calibrate sensors` and `calibrate linkage` on the live
+//! bus: the daemon's node in commissioning ([`DaemonNode::start_commissioning`],
+//! [`DaemonNode::start_zeroing`], [`DaemonNode::start_linkage`]) on SocketCAN, the core's
+//! hold-to-run [`Sequencer`] stepping one valve at a time or sweeping one joint at a time, or
+//! its [`Zeroing`] averaging the sensors in a measured posture, then the calibration overlay.
 //!
 //! This module holds what the live procedure and the plant model's (`--plant`,
 //! [`super::commission`], feature `sim`) share: the identification's settings per valve, the
@@ -15,7 +16,8 @@ use super::DaemonError;
 use super::config::DaemonConfig;
 use super::node::DaemonNode;
 use super::overlay::{self, CalibrationOverlay, MachineIdentity};
-use crate::core::commission::{Event, Guards, Sequencer, Task, TaskError};
+use crate::core::commission::{Event, Guards, Outcome, Sequencer, Task, TaskError, TaskKind};
+use crate::core::linkage::{self, FitLimits, LinkageError, LinkageFit, SweepConfig};
 use crate::core::per_joint::PerJoint;
 use crate::core::sensor_zero::{SENSOR_NAMES, ZeroConfig, ZeroEvent, Zeroing, is_inclinometer};
 use crate::core::valve_id::{Direction, ValveFit, ValveIdConfig};
@@ -86,7 +88,7 @@ pub fn tasks(config: &DaemonConfig, valves: &[usize]) -> Vec<Task> {
             out.push(Task {
                 valve,
                 direction,
-                cfg: settings(valve, deadband_ma),
+                kind: TaskKind::Valve(settings(valve, deadband_ma)),
                 new_posture: new_posture && k == 0,
             });
         }
@@ -138,43 +140,62 @@ pub fn log_event(seq: &Sequencer, event: &Event) {
             let Some(t) = seq.tasks().get(index) else {
                 return;
             };
+            let (posture, verb) = match t.kind {
+                TaskKind::Valve(_) => (posture(t.valve), "identify"),
+                TaskKind::Sweep(_) => (LINKAGE_POSTURE, "sweep"),
+            };
             if release_first {
                 tracing::warn!(
-                    "calibrate: release enable, then set the posture: {}; press and hold enable to identify {}",
-                    posture(t.valve),
+                    "calibrate: release enable, then set the posture: {posture}; press and hold enable to {verb} {}",
                     name(index)
                 );
-            } else {
+            } else if let TaskKind::Sweep(c) = t.kind {
                 tracing::info!(
-                    "calibrate: with {}, press and hold enable to identify {}: the cylinder will {} by at most {:.0} mm, in {:.0} mA steps from {:.0} mA up to {:.0} mA; release enable to stop at once",
-                    posture(t.valve),
+                    "calibrate: with {posture}, press and hold enable to sweep {}: the cylinder will {} by up to {:.0} mm (less near its end stop) at {:.0} mm/s, from {:.0} mA up to at most {:.0} mA; release enable to stop at once",
                     name(index),
                     direction_name(t.direction),
-                    t.cfg.max_travel_m * 1e3,
-                    t.cfg.step_ma,
-                    t.cfg.start_ma,
-                    t.cfg.max_ma
+                    c.travel_m * 1e3,
+                    c.speed_m_per_s * 1e3,
+                    c.start_ma,
+                    c.max_ma
+                );
+            } else if let TaskKind::Valve(c) = t.kind {
+                tracing::info!(
+                    "calibrate: with {}, press and hold enable to identify {}: the cylinder will {} by at most {:.0} mm, in {:.0} mA steps from {:.0} mA up to {:.0} mA; release enable to stop at once",
+                    posture,
+                    name(index),
+                    direction_name(t.direction),
+                    c.max_travel_m * 1e3,
+                    c.step_ma,
+                    c.start_ma,
+                    c.max_ma
                 );
             }
         }
-        Event::Started { index } => {
-            let t = seq.tasks().get(index);
-            tracing::info!(
+        Event::Started { index } => match seq.tasks().get(index).map(|t| t.kind) {
+            Some(TaskKind::Valve(c)) => tracing::info!(
                 "calibrate: {}: zero current for {:.1} s (the drift), then the steps",
                 name(index),
-                t.map_or(0.0, |t| t.cfg.drift_settle_s + t.cfg.dwell_s)
-            );
-        }
+                c.drift_settle_s + c.dwell_s
+            ),
+            Some(TaskKind::Sweep(_)) | None => {
+                tracing::info!("calibrate: {}: sweeping", name(index));
+            }
+        },
         Event::Step { index, current_ma } => {
             tracing::info!("calibrate: {}: step {current_ma:.0} mA", name(index));
         }
         Event::Released { index } => tracing::warn!(
-            "calibrate: enable released: zero current; {} starts again from its drift measurement on the next press",
+            "calibrate: enable released: zero current; {} starts again on the next press",
             name(index)
         ),
         Event::Finished {
             index,
-            result: Ok(fit),
+            result: Ok(Outcome::Swept { samples }),
+        } => tracing::info!("calibrate: {}: swept, {samples} samples", name(index)),
+        Event::Finished {
+            index,
+            result: Ok(Outcome::Valve(fit)),
         } => tracing::info!(
             "calibrate: {}: start current {:.1} mA (between {:.0} and {:.0} mA)",
             name(index),
@@ -185,7 +206,7 @@ pub fn log_event(seq: &Sequencer, event: &Event) {
         Event::Finished {
             index,
             result: Err(e),
-        } => tracing::warn!("calibrate: {}: not identified: {e}", name(index)),
+        } => tracing::warn!("calibrate: {}: not done: {e}", name(index)),
         Event::Blocked(Some(fault)) => tracing::warn!(
             "calibrate: fault {fault}: nothing moves until it clears (see DM1 and the log)"
         ),
@@ -205,7 +226,7 @@ pub fn fits_by_valve(seq: &Sequencer) -> PerJoint<[Result<ValveFit, TaskError>; 
     for (task, result) in seq.tasks().iter().zip(seq.results()) {
         let k = usize::from(task.direction == Direction::Retract);
         if let Some(slot) = out.get_mut(task.valve).and_then(|pair| pair.get_mut(k)) {
-            *slot = *result;
+            *slot = result.and_then(|o| o.valve_fit().ok_or(TaskError::NotRun));
         }
     }
     PerJoint::from(out)
@@ -388,19 +409,219 @@ pub fn finish(
         return Err(DaemonError::Check("the node was not commissioning".into()));
     };
     let fits = fits_by_valve(seq);
-    if let Some(why) = seq.aborted() {
+    if let Err(e) = sequence_over(seq) {
         print_fits(&fits);
+        return Err(e);
+    }
+    write_overlay(node.config(), &fits, source, out)
+}
+
+/// Refuses a sequence that was aborted or did not finish (nothing is written from it).
+fn sequence_over(seq: &Sequencer) -> Result<(), DaemonError> {
+    if let Some(why) = seq.aborted() {
         return Err(DaemonError::Check(format!(
             "calibration aborted ({why}): nothing written"
         )));
     }
     if !seq.is_over() {
-        print_fits(&fits);
         return Err(DaemonError::Check(
             "calibration stopped before every direction had its result: nothing written".into(),
         ));
     }
-    write_overlay(node.config(), &fits, source, out)
+    Ok(())
+}
+
+/// The posture of `calibrate linkage`, as the technician is asked for it: every joint free
+/// to move (the soil would hold the pile), room for the sweeps.
+pub const LINKAGE_POSTURE: &str = "the piler empty, or the pile hanging with its toe at least 3 m above the ground (the boom's sweep lowers it some 2.5 m), nothing within reach of the boom, the arm or the pile";
+
+/// Each cylinder's sweep either side of where it starts, m (boom, arm, tilt): some 15° of
+/// each joint either way, enough to pin its triangle down ([`crate::core::linkage::fit`]
+/// refuses less).
+pub const SWEEP_TRAVEL_M: [f64; 3] = [0.3, 0.3, 0.12];
+
+/// The sweep tasks for `joints` (channel numbers, each once, in channel order): extend by
+/// the travel, retract by twice it, extend back to where the first started (each stretch
+/// swept once each way, so that the sensors' different lags cancel; each clipped at the end
+/// margin and the joint's range), from the configuration's start current of that coil
+/// direction, all in [`LINKAGE_POSTURE`].
+#[must_use]
+pub fn linkage_tasks(config: &DaemonConfig, joints: &[usize]) -> Vec<Task> {
+    let v = &config.controller.valves;
+    let j = &config.controller.joints;
+    let mut out = Vec::new();
+    for (valve, ((cfg, joint), travel_m)) in [&v.boom, &v.arm, &v.tilt]
+        .into_iter()
+        .zip([&j.boom, &j.arm, &j.tilt])
+        .zip(SWEEP_TRAVEL_M)
+        .enumerate()
+    {
+        // The joint's end stops are at its working range: the sweep keeps 2° from them.
+        let margin_deg = 2.0;
+        let phi_limits_rad = (
+            (joint.phi_min_deg + margin_deg).to_radians(),
+            (joint.phi_max_deg - margin_deg).to_radians(),
+        );
+        if !joints.contains(&valve) {
+            continue;
+        }
+        for (direction, times, to_start) in [
+            (Direction::Extend, 1.0, false),
+            (Direction::Retract, 2.0, false),
+            (Direction::Extend, 1.0, true),
+        ] {
+            let start_ma = if direction == Direction::Extend {
+                cfg.deadband_ma
+            } else {
+                cfg.deadband_retract_ma.unwrap_or(cfg.deadband_ma)
+            };
+            out.push(Task {
+                valve,
+                direction,
+                kind: TaskKind::Sweep(SweepConfig {
+                    phi_limits_rad,
+                    to_start,
+                    ..SweepConfig::around(start_ma, times * travel_m)
+                }),
+                new_posture: false,
+            });
+        }
+    }
+    out
+}
+
+/// The node for a linkage sweep of `joints` on `config` ([`linkage_tasks`] under
+/// [`guards`]).
+///
+/// # Errors
+/// The node's configuration error, or no joint to sweep.
+pub fn linkage_node(config: DaemonConfig, joints: &[usize]) -> Result<DaemonNode, DaemonError> {
+    let tasks = linkage_tasks(&config, joints);
+    if tasks.is_empty() {
+        return Err(DaemonError::Check("no joint to sweep".into()));
+    }
+    let guards = guards(&config);
+    let mut node = DaemonNode::new(config)?;
+    node.start_linkage(Sequencer::new(tasks, guards));
+    Ok(node)
+}
+
+/// Each joint's fit from a finished sweep (`None`: the joint was not swept), against the
+/// node's configured pins as the drawing.
+#[must_use]
+pub fn linkage_fits(
+    node: &DaemonNode,
+    limits: &FitLimits,
+) -> [Option<Result<LinkageFit, LinkageError>>; 3] {
+    let j = &node.config().controller.joints;
+    let drawings = [&j.boom, &j.arm, &j.tilt];
+    let Some(seq) = node.commissioning() else {
+        return [None, None, None];
+    };
+    std::array::from_fn(|valve| {
+        let swept = seq.tasks().iter().any(|t| t.valve == valve);
+        let drawing = drawings.get(valve)?;
+        swept.then(|| linkage::fit(drawing, seq.sweep_samples(valve), limits))
+    })
+}
+
+/// Prints each joint's fit (or why not) and returns how many were fitted.
+pub fn print_linkage_fits(fits: &[Option<Result<LinkageFit, LinkageError>>; 3]) -> usize {
+    let mut fitted = 0;
+    for (name, fit) in VALVE_NAMES.iter().zip(fits) {
+        match fit {
+            None => {}
+            Some(Ok(f)) => {
+                fitted += 1;
+                println!(
+                    "{name:<4} pin A [{:.4}, {:.4}] m ±{:.2} mm, pin B [{:.4}, {:.4}] m ±{:.2} mm (moved {:.1} / {:.1} mm from the configuration); residual RMS {:.3} mm, max {:.3} mm; {} samples over {:.1}..{:.1} deg; condition {:.0}",
+                    f.pin_a_m[0],
+                    f.pin_a_m[1],
+                    f.pin_a_std_error_m * 1e3,
+                    f.pin_b_m[0],
+                    f.pin_b_m[1],
+                    f.pin_b_std_error_m * 1e3,
+                    f.moved_m[0] * 1e3,
+                    f.moved_m[1] * 1e3,
+                    f.rms_residual_m * 1e3,
+                    f.max_residual_m * 1e3,
+                    f.samples,
+                    f.swept_rad.0.to_degrees(),
+                    f.swept_rad.1.to_degrees(),
+                    f.condition
+                );
+            }
+            Some(Err(e)) => println!("{name:<4} not fitted: {e} (the configured pins stay)"),
+        }
+    }
+    fitted
+}
+
+/// The overlay's linkage section from a node whose sweeps are over: refused (nothing
+/// written) when the sequence was aborted or unfinished, or no joint was fitted.
+///
+/// # Errors
+/// An aborted, unfinished or unfitted sweep, or [`store`]'s.
+pub fn finish_linkage(
+    node: &DaemonNode,
+    source: String,
+    out: Option<PathBuf>,
+) -> Result<PathBuf, DaemonError> {
+    let Some(seq) = node.commissioning() else {
+        return Err(DaemonError::Check("the node was not sweeping".into()));
+    };
+    sequence_over(seq)?;
+    let fits = linkage_fits(node, &FitLimits::default());
+    if print_linkage_fits(&fits) == 0 {
+        return Err(DaemonError::Check(
+            "no joint was fitted: no overlay written".into(),
+        ));
+    }
+    let linkage = overlay::OverlayLinkage::from_fits(&fits);
+    store(node.config(), source, out, |o| o.linkage = linkage)
+}
+
+/// What `sheetpilerd calibrate linkage` (live) runs with.
+#[derive(Debug, Clone)]
+pub struct LinkageOptions {
+    /// Daemon configuration; the embedded default when `None`.
+    pub config: Option<PathBuf>,
+    /// SocketCAN interface, instead of the configuration's `bus.interface`.
+    pub interface: Option<String>,
+    /// Joints to sweep (0 boom, 1 arm, 2 tilt).
+    pub joints: Vec<usize>,
+    /// Where the overlay goes (as [`store`]).
+    pub out: Option<PathBuf>,
+}
+
+/// `sheetpilerd calibrate linkage` on the live bus: sweeps each joint slowly while enable is
+/// held, then fits and writes each joint's pins. Runs with the machine's overlay applied (the
+/// zeroed sensors are what the fit relies on; the valves' start currents start the sweeps).
+///
+/// # Errors
+/// A bad configuration or overlay (78), the bus (69), an aborted or interrupted sweep or no
+/// fit (1), an overlay that cannot be written (73).
+pub fn calibrate_linkage_live(options: &LinkageOptions) -> Result<PathBuf, DaemonError> {
+    let mut config = commissioning_config(options.config.as_deref(), options.interface.as_deref())?;
+    if let Some(applied) = overlay::load_and_apply(&mut config)? {
+        println!(
+            "with the overlay {}: {}",
+            applied.path.display(),
+            applied.summary()
+        );
+    }
+    let interface = config.bus.interface.clone();
+    let mut node = linkage_node(config, &options.joints)?;
+    println!(
+        "sheetpiler calibrate linkage on {interface}: {} sweeps; hold enable to move, release it to stop at once",
+        node.commissioning().map_or(0, |s| s.tasks().len())
+    );
+    run_live(&mut node, &interface)?;
+    let source = format!(
+        "sheetpilerd {} calibrate linkage on {interface}",
+        env!("CARGO_PKG_VERSION")
+    );
+    finish_linkage(&node, source, options.out.clone())
 }
 
 /// `sheetpilerd calibrate valves` on the live bus: the hold-to-run sequence on SocketCAN,

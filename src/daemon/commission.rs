@@ -180,3 +180,109 @@ pub fn calibrate_on_plant(
     );
     super::calibrate::write_overlay(&config, &fits, source, options.out.clone())
 }
+
+/// The pile's toe for `calibrate linkage` on the plant: 4 m above the ground, m. Every joint
+/// is free, and the boom's sweep below its start (some 2.5 m at the boom end) stays clear of
+/// the ground: a pile that reaches the soil holds the joints, and the fit is of the soil.
+pub const LINKAGE_TOE_EMBED_M: f64 = -4.0;
+
+/// Longest linkage run on the plant, simulated s (the nine sweeps take about 3 min).
+pub const LINKAGE_DURATION_S: f64 = 480.0;
+
+/// What `sheetpilerd calibrate linkage --plant` runs with.
+#[derive(Debug, Clone)]
+pub struct LinkagePlantOptions {
+    /// Daemon configuration; the embedded default when `None`.
+    pub config: Option<std::path::PathBuf>,
+    /// Joints to sweep (0 boom, 1 arm, 2 tilt).
+    pub joints: Vec<usize>,
+    /// Plant variant (its pins moved from the drawing, [`Variant::with_moved_pins`]); the
+    /// twin when `None`.
+    pub variant_seed: Option<u64>,
+    /// Sensor noise seed.
+    pub noise_seed: u64,
+    /// Where the overlay goes.
+    pub out: Option<std::path::PathBuf>,
+}
+
+/// The plant `calibrate linkage` sweeps on: `variant`, its pins moved, in the sweep's posture
+/// (as [`super::calibrate::LINKAGE_POSTURE`] asks: boom end at stroke start A, the pile
+/// hanging plumb, its toe [`LINKAGE_TOE_EMBED_M`] above the ground).
+///
+/// # Errors
+/// The variant's plant parameters are invalid.
+pub fn linkage_plant(variant: &Variant, noise_seed: u64) -> Result<PlantParams, String> {
+    let mut v = variant.clone().with_moved_pins();
+    v.point.toe_embed_m = LINKAGE_TOE_EMBED_M;
+    v.point.start = crate::plant::variants::StrokeStart::A;
+    v.point.theta_d_deg = 0.0;
+    if let Some(m) = v.machine.as_mut() {
+        m.initial_tilt_deg = 0.0;
+    }
+    v.plant_params(noise_seed).map_err(|e| e.to_string())
+}
+
+/// The technician of the plant runs: enable released at first, pressed after 1 s and held.
+#[must_use]
+pub fn held_enable() -> OperatorScript {
+    OperatorScript {
+        neutral_band_pct: 2.0,
+        steps: [(0.0, false), (1.0, true)]
+            .into_iter()
+            .map(|(at_s, enable)| crate::plant::operator::OperatorStep {
+                at_s,
+                feed_axis_pct: 0.0,
+                boom_axis_pct: 0.0,
+                enable,
+            })
+            .collect(),
+    }
+}
+
+/// Runs the linkage sweep of `joints` through the daemon's node and loop against the plant
+/// (lock-step, in process) and returns the node, whose sequence holds the samples.
+///
+/// # Errors
+/// The node's configuration, or the plant run.
+pub fn sweep_on_plant(
+    mut config: super::config::DaemonConfig,
+    joints: &[usize],
+    params: PlantParams,
+) -> Result<super::node::DaemonNode, super::DaemonError> {
+    config.cycle.trigger = super::config::CycleTrigger::SimSync;
+    let node = super::calibrate::linkage_node(config, joints)?;
+    let (_, node) =
+        super::simulate::run_node_lockstep(node, params, held_enable(), &[], LINKAGE_DURATION_S)?;
+    Ok(node)
+}
+
+/// `sheetpilerd calibrate linkage --plant`: the sweeps on the plant model through the live
+/// node, then the fits and the overlay.
+///
+/// # Errors
+/// A bad configuration (78), a plant failure, an aborted sweep or no fit (1), an overlay
+/// that cannot be written (73).
+pub fn linkage_on_plant(
+    options: &LinkagePlantOptions,
+) -> Result<std::path::PathBuf, super::DaemonError> {
+    use super::DaemonError;
+    let config = match &options.config {
+        Some(path) => super::config::DaemonConfig::load(path),
+        None => super::config::DaemonConfig::embedded_default(),
+    }?;
+    let variant = options
+        .variant_seed
+        .map_or_else(Variant::nominal, Variant::generate);
+    let params = linkage_plant(&variant, options.noise_seed).map_err(DaemonError::Check)?;
+    let node = sweep_on_plant(config, &options.joints, params)?;
+    let source = format!(
+        "sheetpilerd {} calibrate linkage --plant ({}, noise seed {})",
+        env!("CARGO_PKG_VERSION"),
+        options.variant_seed.map_or_else(
+            || "the twin plant, pins moved".to_owned(),
+            |s| format!("plant variant {s}, pins moved")
+        ),
+        options.noise_seed
+    );
+    super::calibrate::finish_linkage(&node, source, options.out.clone())
+}

@@ -195,6 +195,8 @@ impl Peer {
 enum Commission {
     /// `calibrate valves`.
     Valves(Sequencer),
+    /// `calibrate linkage`: the same hold-to-run sequencer, sweeping.
+    Linkage(Sequencer),
     /// `calibrate sensors`, and the cycle times (µs) its window started and ended in.
     Sensors(Box<Zeroing>, Option<u64>, Option<u64>),
 }
@@ -206,6 +208,9 @@ struct CommissionReadings {
     /// Per sensor (boom, arm, piler inclinometer, boom, arm, tilt stroke): sign applied, no
     /// offset; degrees or mm.
     raw: [Option<f64>; 6],
+    /// Per joint: the relative joint angle from the (calibrated) inclinometers, rad, when
+    /// both of its inclinometers are fresh.
+    angles_rad: [Option<f64>; 3],
 }
 
 /// The daemon's whole state between cycles.
@@ -343,11 +348,23 @@ impl DaemonNode {
         self.commission = Some(Commission::Valves(sequencer));
     }
 
-    /// The valve commissioning sequence, in `calibrate valves`.
+    /// Puts the node in the linkage sweep (`calibrate linkage`): as commissioning, with
+    /// `sequencer` sweeping one joint at a time; the inclinometer/stroke plausibility checks
+    /// do not stop it (a wrong pin geometry is what makes them disagree, and what the sweep
+    /// measures).
+    pub fn start_linkage(&mut self, sequencer: Sequencer) {
+        tracing::info!(
+            sweeps = sequencer.tasks().len(),
+            "linkage sweep: the control law is off; joints move only while enable is held"
+        );
+        self.commission = Some(Commission::Linkage(sequencer));
+    }
+
+    /// The commissioning sequence, in `calibrate valves` or `calibrate linkage`.
     #[must_use]
     pub fn commissioning(&self) -> Option<&Sequencer> {
         match &self.commission {
-            Some(Commission::Valves(seq)) => Some(seq),
+            Some(Commission::Valves(seq) | Commission::Linkage(seq)) => Some(seq),
             _ => None,
         }
     }
@@ -1119,6 +1136,7 @@ impl DaemonNode {
         let mut out = CommissionReadings {
             strokes: [None; 3],
             raw: [None; 6],
+            angles_rad: [None; 3],
         };
         for (i, (&link, c)) in Link::ALL.iter().zip(incl).enumerate() {
             let Some(s) = self.inputs.incl.get(i).copied().flatten() else {
@@ -1153,6 +1171,17 @@ impl DaemonNode {
                 *slot = Some(c.sign * s.value.position_mm).filter(|v| v.is_finite());
             }
         }
+        let m = measurement;
+        let fresh_incl = |i: usize| out.raw.get(i).copied().flatten().is_some();
+        let relative = |a: usize, b: Option<usize>, angle_rad: f64| {
+            (fresh_incl(a) && b.is_none_or(fresh_incl) && angle_rad.is_finite())
+                .then_some(angle_rad)
+        };
+        out.angles_rad = [
+            relative(0, None, m.boom_angle_rad),
+            relative(1, Some(0), m.arm_angle_rad - m.boom_angle_rad),
+            relative(2, Some(1), m.piler_angle_rad - m.arm_angle_rad),
+        ];
         out
     }
 
@@ -1172,10 +1201,15 @@ impl DaemonNode {
         self.last_mode_standby = sup.mode == supervisor::Mode::Standby;
         self.last_supervisor_enabled = false;
         let mut faults = sup.faults;
-        let zeroing = matches!(self.commission, Some(Commission::Sensors(..)));
+        let zeroing = matches!(
+            self.commission,
+            Some(Commission::Sensors(..) | Commission::Linkage(_))
+        );
         if zeroing {
-            // What zeroing corrects: inclinometers that disagree with the strokes are why it
-            // runs, not a reason to stop it (nothing moves).
+            // What zeroing and the linkage fit correct: inclinometers that disagree with the
+            // strokes are why they run, not a reason to stop them (zeroing moves nothing; a
+            // sweep is slow, hold-to-run, and bounded by the stroke sensor's end margins and
+            // speed limit).
             use supervisor_fault::Fault;
             for f in [
                 Fault::BoomPlausibility,
@@ -1191,11 +1225,12 @@ impl DaemonNode {
             .or((sup.mode == supervisor::Mode::Fault && !zeroing).then_some("fault"));
         let readings = self.commission_readings(now_us, measurement);
         let (current_ma, over) = match self.commission.as_mut() {
-            Some(Commission::Valves(seq)) => {
+            Some(Commission::Valves(seq) | Commission::Linkage(seq)) => {
                 let input = crate::core::commission::Input {
                     enable,
                     fault,
                     strokes: readings.strokes,
+                    angles_rad: readings.angles_rad,
                     dt_s,
                 };
                 let out = seq.step(&input);

@@ -17,16 +17,18 @@
 //! What it changes: each measured direction's start current, `controller.valves.<valve>.
 //! deadband_ma` (extend, a positive coil current) and `deadband_retract_ma` (retract); a
 //! direction it has no fit for keeps the configured figure; and each zeroed sensor's offset,
-//! `calibration.<sensor>.offset` (`calibrate sensors`). Nothing else is taken from it yet:
-//! the speed gains are reported for the technician, not applied. `calibrate valves` and
-//! `calibrate sensors` each replace their own section of an existing overlay of the same
-//! machine and keep the other.
+//! `calibration.<sensor>.offset` (`calibrate sensors`); and each fitted joint's pins,
+//! `controller.joints.<joint>.pin_a_m` and `pin_b_m` (`calibrate linkage`, refused more than
+//! 50 mm from the configured pins). Nothing else is taken from it yet: the speed gains are
+//! reported for the technician, not applied. Each `calibrate` step replaces its own section
+//! of an existing overlay of the same machine and keeps the others.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use super::config::{ConfigError, DaemonConfig};
+use crate::core::linkage::LinkageFit;
 use crate::core::per_joint::PerJoint;
 use crate::core::sensor_zero::{SENSOR_NAMES, ZeroFit, is_inclinometer};
 use crate::core::validate::{ConfigError as Refused, check_f64};
@@ -217,6 +219,89 @@ impl OverlaySensors {
     }
 }
 
+/// One joint's pins as fitted (`calibrate linkage`): they replace `joints.<joint>.pin_a_m`
+/// and `pin_b_m`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointPins {
+    /// Pin A on the proximal element (proximal frame, from the joint axis), m.
+    pub pin_a_m: [f64; 2],
+    /// Pin B on the distal element (distal frame), m.
+    pub pin_b_m: [f64; 2],
+    /// Standard error of pin A's position, mm.
+    pub pin_a_std_error_mm: f64,
+    /// Standard error of pin B's position, mm.
+    pub pin_b_std_error_mm: f64,
+    /// RMS length residual of the fit, mm.
+    pub rms_residual_mm: f64,
+    /// Largest length residual, mm.
+    pub max_residual_mm: f64,
+    /// The joint angles swept, degrees (lowest, highest).
+    pub swept_deg: [f64; 2],
+    /// Samples fitted.
+    pub samples: usize,
+}
+
+impl JointPins {
+    /// The overlay's record of one fit.
+    #[must_use]
+    pub fn from_fit(fit: &LinkageFit) -> Self {
+        Self {
+            pin_a_m: fit.pin_a_m,
+            pin_b_m: fit.pin_b_m,
+            pin_a_std_error_mm: fit.pin_a_std_error_m * 1e3,
+            pin_b_std_error_mm: fit.pin_b_std_error_m * 1e3,
+            rms_residual_mm: fit.rms_residual_m * 1e3,
+            max_residual_mm: fit.max_residual_m * 1e3,
+            swept_deg: [fit.swept_rad.0.to_degrees(), fit.swept_rad.1.to_degrees()],
+            samples: fit.samples,
+        }
+    }
+}
+
+/// The joints' fitted pins; a joint not fitted is absent (its configured pins stay).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OverlayLinkage {
+    /// Boom joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boom: Option<JointPins>,
+    /// Arm joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<JointPins>,
+    /// Piler tilt joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt: Option<JointPins>,
+}
+
+/// Largest distance a fitted pin may lie from the configured one, m: beyond it the drawing,
+/// the sweep or a sensor is wrong, not the brackets' tolerance.
+pub const MAX_PIN_MOVE_M: f64 = 0.05;
+
+impl OverlayLinkage {
+    /// From each joint's fit (boom, arm, tilt; a joint without a fit is absent).
+    #[must_use]
+    pub fn from_fits<E>(fits: &[Option<Result<LinkageFit, E>>; 3]) -> Self {
+        let f = |i: usize| {
+            fits.get(i)
+                .and_then(Option::as_ref)
+                .and_then(|r| r.as_ref().ok())
+                .map(JointPins::from_fit)
+        };
+        Self {
+            boom: f(0),
+            arm: f(1),
+            tilt: f(2),
+        }
+    }
+
+    /// The three, boom, arm, tilt.
+    #[must_use]
+    pub const fn as_array(&self) -> [&Option<JointPins>; 3] {
+        [&self.boom, &self.arm, &self.tilt]
+    }
+}
+
 /// The whole overlay file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -235,6 +320,9 @@ pub struct CalibrationOverlay {
     /// The sensors' offsets (`calibrate sensors`).
     #[serde(default)]
     pub sensors: OverlaySensors,
+    /// The joints' fitted pins (`calibrate linkage`).
+    #[serde(default)]
+    pub linkage: OverlayLinkage,
 }
 
 /// One valve's start currents on loading an overlay: its name, the configured `[extend,
@@ -254,6 +342,9 @@ pub struct Applied {
     /// Per sensor (in [`crate::core::sensor_zero::SENSOR_NAMES`] order): the configured
     /// offset and the zeroed one that replaced it (`None`: not zeroed, kept).
     pub offsets: [(f64, Option<f64>); 6],
+    /// Per joint (boom, arm, tilt): how far the fitted pins A and B lie from the configured
+    /// ones, mm (`None`: not fitted, kept).
+    pub pins_moved_mm: [Option<[f64; 2]>; 3],
 }
 
 impl Applied {
@@ -277,6 +368,13 @@ impl Applied {
             if let Some(after) = after {
                 let unit = if is_inclinometer(i) { "°" } else { " mm" };
                 parts.push(format!("{name} offset {before:.3} → {after:.3}{unit}"));
+            }
+        }
+        for (name, moved) in ["boom", "arm", "tilt"].iter().zip(self.pins_moved_mm) {
+            if let Some([a, b]) = moved {
+                parts.push(format!(
+                    "{name} pins fitted (A moved {a:.1} mm, B {b:.1} mm)"
+                ));
             }
         }
         parts.join(", ")
@@ -308,6 +406,7 @@ impl CalibrationOverlay {
                 tilt: directions(&fits.piler),
             },
             sensors: OverlaySensors::default(),
+            linkage: OverlayLinkage::default(),
         }
     }
 
@@ -319,9 +418,10 @@ impl CalibrationOverlay {
         Ok(format!(
             "# sheetpiler calibration overlay: measured on the machine below, loaded by sheetpilerd\n\
              # on top of its configuration (controller.valves.<valve>.deadband_ma = extend's\n\
-             # start_current_ma, deadband_retract_ma = retract's; calibration.<sensor>.offset = [sensors]'s offset).\n\
+             # start_current_ma, deadband_retract_ma = retract's; calibration.<sensor>.offset = [sensors]'s offset;\n\
+             # controller.joints.<joint>.pin_a_m, pin_b_m = [linkage]'s).\n\
              # Refused on a machine with another unit_number or serial_number in [j1939].\n\
-             # Written by `sheetpilerd calibrate valves` and `calibrate sensors`.\n{}",
+             # Written by `sheetpilerd calibrate valves`, `calibrate sensors` and `calibrate linkage`.\n{}",
             toml::to_string(self)?
         ))
     }
@@ -413,6 +513,43 @@ impl CalibrationOverlay {
             check_f64(&key("spread"), fit.spread, 0.0, bound, true)?;
             check_f64(&key("drift"), fit.drift, -bound, bound, true)?;
         }
+        let j = &config.controller.joints;
+        for ((name, pins), configured) in ["boom", "arm", "tilt"]
+            .iter()
+            .zip(self.linkage.as_array())
+            .zip([&j.boom, &j.arm, &j.tilt])
+        {
+            let Some(pins) = pins else { continue };
+            let key = |field: &str| format!("linkage.{name}.{field}");
+            for (field, fitted, drawn) in [
+                ("pin_a_m", pins.pin_a_m, configured.pin_a_m),
+                ("pin_b_m", pins.pin_b_m, configured.pin_b_m),
+            ] {
+                let moved_m = (fitted[0] - drawn[0]).hypot(fitted[1] - drawn[1]);
+                check_f64(&key(field), moved_m, 0.0, MAX_PIN_MOVE_M, false).map_err(|_| {
+                    Refused::Inconsistent {
+                        key: key(field),
+                        reason: format!(
+                            "[{:.4}, {:.4}] lies {:.0} mm from the configured [{:.4}, {:.4}] (at most {:.0} mm): a wrong drawing, sweep or sensor",
+                            fitted[0],
+                            fitted[1],
+                            moved_m * 1e3,
+                            drawn[0],
+                            drawn[1],
+                            MAX_PIN_MOVE_M * 1e3
+                        ),
+                    }
+                })?;
+            }
+            for (field, v) in [
+                ("pin_a_std_error_mm", pins.pin_a_std_error_mm),
+                ("pin_b_std_error_mm", pins.pin_b_std_error_mm),
+                ("rms_residual_mm", pins.rms_residual_mm),
+                ("max_residual_mm", pins.max_residual_mm),
+            ] {
+                check_f64(&key(field), v, 0.0, 100.0, false)?;
+            }
+        }
         Ok(())
     }
 
@@ -469,6 +606,23 @@ impl CalibrationOverlay {
                 **configured = f.offset;
             }
         }
+        let joints = &mut config.controller.joints;
+        let mut pins_moved_mm = [None; 3];
+        for ((slot, joint), found) in pins_moved_mm
+            .iter_mut()
+            .zip([&mut joints.boom, &mut joints.arm, &mut joints.tilt])
+            .zip(self.linkage.as_array())
+        {
+            if let Some(p) = found {
+                let moved = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) * 1e3;
+                *slot = Some([
+                    moved(p.pin_a_m, joint.pin_a_m),
+                    moved(p.pin_b_m, joint.pin_b_m),
+                ]);
+                joint.pin_a_m = p.pin_a_m;
+                joint.pin_b_m = p.pin_b_m;
+            }
+        }
         config.validate().map_err(|e| ConfigError::Overlay {
             path: path.display().to_string(),
             message: e.to_string(),
@@ -478,6 +632,7 @@ impl CalibrationOverlay {
             created: self.created.clone(),
             deadband_ma,
             offsets,
+            pins_moved_mm,
         })
     }
 }

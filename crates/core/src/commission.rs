@@ -1,6 +1,7 @@
-//! Hold-to-run supervision of the valve identification on the live machine (issue 11's
-//! `calibrate valves`): the sequence of valve sections and directions to identify, run one
-//! [`ValveIdentification`] at a time while the technician holds enable.
+//! Hold-to-run supervision of commissioning motions on the live machine (issue 11's
+//! `calibrate valves` and `calibrate linkage`): the sequence of valve sections and directions
+//! to identify or sweep, run one [`ValveIdentification`] or [`Sweep`] at a time while the
+//! technician holds enable.
 //!
 //! Why here, pure: every rule that keeps the machine safe while a valve is stepped open is a
 //! rule about plain values (enable, a fault, the cylinder's speed and length), and each one
@@ -25,17 +26,70 @@
 //! until it has been released once; so does a direction stopped by a joystick that fell
 //! silent.
 
+use crate::linkage::{LinkageSample, Sweep, SweepConfig, SweepError};
 use crate::valve_id::{Direction, ValveFit, ValveIdConfig, ValveIdError, ValveIdentification};
+
+/// What a task does with its valve section.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TaskKind {
+    /// Identify the start current and gain (`calibrate valves`).
+    Valve(ValveIdConfig),
+    /// Sweep the joint slowly, recording angle against length (`calibrate linkage`).
+    Sweep(SweepConfig),
+}
+
+impl TaskKind {
+    /// The most the cylinder travels in the task, m (the room it needs, with the margin).
+    #[must_use]
+    pub fn travel_m(&self) -> f64 {
+        match self {
+            Self::Valve(c) => c.max_travel_m,
+            Self::Sweep(c) => c.travel_m,
+        }
+    }
+}
+
+/// What a finished task gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Outcome {
+    /// A valve direction's fit.
+    Valve(ValveFit),
+    /// A sweep direction covered its travel, with this many samples
+    /// ([`Sequencer::sweep_samples`] holds them).
+    Swept {
+        /// Samples recorded in the direction.
+        samples: usize,
+    },
+}
+
+impl Outcome {
+    /// The valve fit, for a valve task.
+    #[must_use]
+    pub fn valve_fit(&self) -> Option<ValveFit> {
+        match self {
+            Self::Valve(f) => Some(*f),
+            Self::Swept { .. } => None,
+        }
+    }
+}
+
+/// The motion a running task is in (boxed in the phase, so its size does not matter).
+#[derive(Debug, Clone, PartialEq)]
+#[allow(clippy::large_enum_variant)]
+enum Procedure {
+    Valve(ValveIdentification),
+    Sweep(Sweep),
+}
 
 /// One valve section in one direction, with the identification's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Task {
     /// Valve channel: 0 boom, 1 arm, 2 tilt.
     pub valve: usize,
-    /// Direction identified.
+    /// Direction identified or swept.
     pub direction: Direction,
-    /// The identification's settings.
-    pub cfg: ValveIdConfig,
+    /// What the task does, with its settings.
+    pub kind: TaskKind,
     /// The task needs another posture than the one before (the technician is prompted and
     /// must release and press enable again).
     pub new_posture: bool,
@@ -64,16 +118,22 @@ pub struct Input {
     /// Per valve channel: the cylinder's speed (m/s, + extends) and length (m), `None` when
     /// the stroke sample is missing, stale or not finite.
     pub strokes: [Option<(f64, f64)>; 3],
+    /// Per joint (boom, arm, tilt): the relative joint angle from the inclinometers, rad,
+    /// `None` when one of them is missing, stale or not finite (a sweep records nothing).
+    pub angles_rad: [Option<f64>; 3],
     /// Time since the previous cycle, s.
     pub dt_s: f64,
 }
 
-/// Why a direction was not identified.
+/// Why a direction was not identified or swept.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum TaskError {
     /// The identification itself stopped without a fit.
     #[error("{0}")]
     Identification(ValveIdError),
+    /// The sweep stopped without its travel.
+    #[error("{0}")]
+    Sweep(SweepError),
     /// The cylinder was too near the end stop it would move towards.
     #[error(
         "{room_mm:.0} mm from the end stop, {needed_mm:.0} mm needed: move the cylinder away from it and run again"
@@ -153,7 +213,7 @@ pub enum Event {
         /// Task index.
         index: usize,
         /// The fit, or why not.
-        result: Result<ValveFit, TaskError>,
+        result: Result<Outcome, TaskError>,
     },
     /// A fault keeps the next direction from starting (`None`: it has cleared).
     Blocked(Option<&'static str>),
@@ -180,7 +240,7 @@ enum Phase {
     /// Waiting for a press.
     WaitPress,
     /// Identifying task `index`.
-    Running(Box<ValveIdentification>, Option<f64>),
+    Running(Box<Procedure>, Option<f64>),
     /// Finished or aborted.
     Over,
 }
@@ -192,7 +252,10 @@ pub struct Sequencer {
     guards: Guards,
     index: usize,
     phase: Phase,
-    results: Vec<Result<ValveFit, TaskError>>,
+    results: Vec<Result<Outcome, TaskError>>,
+    swept: [Vec<LinkageSample>; 3],
+    /// Per valve channel: the cylinder length its first sweep started at, m.
+    sweep_start_m: [Option<f64>; 3],
     abort: Option<Abort>,
     announced: bool,
     blocked: Option<&'static str>,
@@ -209,6 +272,8 @@ impl Sequencer {
             index: 0,
             phase: Phase::WaitRelease,
             results,
+            swept: [Vec::new(), Vec::new(), Vec::new()],
+            sweep_start_m: [None; 3],
             abort: None,
             announced: false,
             blocked: None,
@@ -222,8 +287,15 @@ impl Sequencer {
     }
 
     /// Each task's result so far (`NotRun` for those not reached).
-    pub fn results(&self) -> &[Result<ValveFit, TaskError>] {
+    pub fn results(&self) -> &[Result<Outcome, TaskError>] {
         &self.results
+    }
+
+    /// The samples the sweeps of valve channel `valve` recorded, both directions, every
+    /// press (a sweep released midway keeps what it recorded).
+    #[must_use]
+    pub fn sweep_samples(&self, valve: usize) -> &[LinkageSample] {
+        self.swept.get(valve).map_or(&[], Vec::as_slice)
     }
 
     /// Why the sequence stopped early, if it did.
@@ -301,7 +373,24 @@ impl Sequencer {
                     return zero(Some(self.stop(Abort::StrokeInvalid { valve: task.valve })));
                 };
                 let room_m = self.room_m(task, length_m);
-                let needed_m = task.cfg.max_travel_m + self.margin_m(task.valve);
+                let margin_m = self.margin_m(task.valve);
+                let kind = match task.kind {
+                    // A sweep goes as far as it may, up to its travel, and stops a margin's
+                    // width short of the end margin (its speed loop may overshoot a little).
+                    TaskKind::Sweep(mut c) => {
+                        let first = self.sweep_start_m.get_mut(task.valve);
+                        let start_m = first.map(|s| *s.get_or_insert(length_m));
+                        if c.to_start
+                            && let Some(start_m) = start_m
+                        {
+                            c.travel_m = (start_m - length_m) * task.direction.sign();
+                        }
+                        c.travel_m = c.travel_m.min(room_m - 2.0 * margin_m).max(c.min_travel_m);
+                        TaskKind::Sweep(c)
+                    }
+                    valve @ TaskKind::Valve(_) => valve,
+                };
+                let needed_m = kind.travel_m() + margin_m;
                 if room_m < needed_m {
                     return zero(Some(self.finish(
                         index,
@@ -311,10 +400,13 @@ impl Sequencer {
                         }),
                     )));
                 }
-                self.phase = Phase::Running(
-                    Box::new(ValveIdentification::new(task.cfg, task.direction)),
-                    None,
-                );
+                let procedure = match kind {
+                    TaskKind::Valve(cfg) => {
+                        Procedure::Valve(ValveIdentification::new(cfg, task.direction))
+                    }
+                    TaskKind::Sweep(cfg) => Procedure::Sweep(Sweep::new(cfg, task.direction)),
+                };
+                self.phase = Phase::Running(Box::new(procedure), None);
                 zero(Some(Event::Started { index }))
             }
             Phase::Running(..) => self.run_step(index, task, input),
@@ -331,10 +423,12 @@ impl Sequencer {
         match input.enable {
             Some(true) => {}
             Some(false) => {
+                self.keep_samples();
                 self.phase = Phase::WaitPress;
                 return zero(Some(Event::Released { index }));
             }
             None => {
+                self.keep_samples();
                 self.phase = Phase::WaitRelease;
                 self.announced = false;
                 return zero(Some(Event::Released { index }));
@@ -363,20 +457,36 @@ impl Sequencer {
                 }),
             )));
         }
-        let Phase::Running(id, last_step) = &mut self.phase else {
+        let Phase::Running(procedure, last_step) = &mut self.phase else {
             return zero(None);
         };
-        let current_ma = id.step(speed_m_per_s, length_m, input.dt_s);
-        let step = id.step_ma();
+        let (current_ma, step, result) = match procedure.as_mut() {
+            Procedure::Valve(id) => {
+                let current_ma = id.step(speed_m_per_s, length_m, input.dt_s);
+                let result = id
+                    .result()
+                    .map(|r| r.map(Outcome::Valve).map_err(TaskError::Identification));
+                (current_ma, id.step_ma(), result)
+            }
+            Procedure::Sweep(sweep) => {
+                let phi_rad = input.angles_rad.get(task.valve).copied().flatten();
+                let current_ma = sweep.step(speed_m_per_s, length_m, phi_rad, input.dt_s);
+                let samples = sweep.samples().len();
+                let result = sweep.result().map(|r| {
+                    r.map(|()| Outcome::Swept { samples })
+                        .map_err(TaskError::Sweep)
+                });
+                // The sweep's current moves with its speed loop: no steps to announce.
+                (current_ma, None, result)
+            }
+        };
         let event = (step != *last_step)
             .then_some(step)
             .flatten()
             .map(|current_ma| Event::Step { index, current_ma });
         *last_step = step;
-        if let Some(result) = id.result() {
-            return zero(Some(
-                self.finish(index, result.map_err(TaskError::Identification)),
-            ));
+        if let Some(result) = result {
+            return zero(Some(self.finish(index, result)));
         }
         let mut out = [0.0; 3];
         if let Some(slot) = out.get_mut(task.valve)
@@ -387,6 +497,17 @@ impl Sequencer {
         Output {
             current_ma: out,
             event,
+        }
+    }
+
+    /// Moves a running sweep's samples to its valve's record (on a finish or a release).
+    fn keep_samples(&mut self) {
+        let valve = self.tasks.get(self.index).map(|t| t.valve);
+        if let (Phase::Running(procedure, _), Some(valve)) = (&mut self.phase, valve)
+            && let Procedure::Sweep(sweep) = procedure.as_mut()
+            && let Some(record) = self.swept.get_mut(valve)
+        {
+            record.extend(sweep.take_samples());
         }
     }
 
@@ -414,7 +535,8 @@ impl Sequencer {
         self.guards.end_margin_m.get(valve).copied().unwrap_or(0.0)
     }
 
-    fn finish(&mut self, index: usize, result: Result<ValveFit, TaskError>) -> Event {
+    fn finish(&mut self, index: usize, result: Result<Outcome, TaskError>) -> Event {
+        self.keep_samples();
         if let Some(slot) = self.results.get_mut(index) {
             *slot = result;
         }
@@ -482,7 +604,7 @@ mod tests {
         Task {
             valve,
             direction,
-            cfg: ValveIdConfig::around(400.0),
+            kind: TaskKind::Valve(ValveIdConfig::around(400.0)),
             new_posture,
         }
     }
@@ -493,6 +615,7 @@ mod tests {
             enable: Some(enable),
             fault: None,
             strokes: [s, s, s],
+            angles_rad: [Some(cyl.length_m - 2.0); 3],
             dt_s: 0.01,
         }
     }
@@ -534,8 +657,8 @@ mod tests {
             .results()
             .first()
             .copied()
-            .map(|r| r.map(|f| f.start_current_ma));
-        let Some(Ok(start)) = fit else {
+            .map(|r| r.map(|o| o.valve_fit().map(|f| f.start_current_ma)));
+        let Some(Ok(Some(start))) = fit else {
             panic!("no fit: {fit:?}");
         };
         assert!((start - 400.0).abs() < 4.0, "start current {start}");
@@ -725,5 +848,53 @@ mod tests {
             seq.results()
         );
         assert!(seq.is_over());
+    }
+
+    #[test]
+    fn a_sweep_records_both_directions_and_keeps_what_a_release_interrupted() {
+        let sweep = |direction| Task {
+            valve: 0,
+            direction,
+            kind: TaskKind::Sweep(SweepConfig::around(400.0, 0.1)),
+            new_posture: false,
+        };
+        let mut seq = Sequencer::new(
+            vec![sweep(Direction::Extend), sweep(Direction::Retract)],
+            guards(),
+        );
+        let mut cyl = Cylinder::new(2.3);
+        seq.step(&input(false, &cyl));
+        let mut released_at = None;
+        for k in 0..6000 {
+            // A release for 0.5 s, 3 s into the first direction.
+            let enable = !(300..350).contains(&k);
+            let out = seq.step(&input(enable, &cyl));
+            if !enable {
+                assert_eq!(out.current_ma, [0.0; 3], "released: zero at once");
+                released_at.get_or_insert(seq.sweep_samples(0).len());
+            }
+            cyl.advance(out.current_ma[0], 0.01);
+            if seq.is_over() {
+                break;
+            }
+        }
+        assert!(seq.is_over() && seq.aborted().is_none());
+        assert!(
+            seq.results()
+                .iter()
+                .all(|r| matches!(r, Ok(Outcome::Swept { samples }) if *samples > 100)),
+            "{:?}",
+            seq.results()
+        );
+        // What the interrupted press recorded stays, and the lengths span both directions.
+        assert!(released_at.is_some_and(|n| n > 100), "{released_at:?}");
+        let z: Vec<f64> = seq.sweep_samples(0).iter().map(|x| x.z_m).collect();
+        let hi = z.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+        assert!(
+            hi > 2.39 && (cyl.length_m - 2.3).abs() < 0.05,
+            "{hi} {}",
+            cyl.length_m
+        );
+        assert!(seq.sweep_samples(1).is_empty());
     }
 }

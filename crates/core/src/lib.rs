@@ -8,6 +8,9 @@
 //!   eq 13), the eq 7 follower and the inverse Jacobian.
 //! - [`joint`]: cylinder joints, angle ↔ length (eq 9 and the corrected eq 10), behind the
 //!   [`joint::JointTransform`] type.
+//! - [`linkage`]: commissioning's linkage fit (each joint's pin triangle from a sweep of
+//!   angle against cylinder length, by Levenberg–Marquardt, refused when the sweep does not
+//!   pin it down) and the slow sweep that records it.
 //! - [`hydraulics`]: cylinder end stops and areas; the valve flow law (eqs 3, 4) inverted at
 //!   a nominal pressure drop and the coil current map (dead band, saturation, polarity).
 //! - [`per_joint`]: [`per_joint::PerJoint`], the one per-joint container (measurements,
@@ -41,6 +44,7 @@ pub mod fault;
 pub mod geometry;
 pub mod hydraulics;
 pub mod joint;
+pub mod linkage;
 pub mod metrics;
 pub mod per_joint;
 pub mod pid;

@@ -60,6 +60,9 @@ pub const SOIL_SCALE: (f64, f64) = (0.5, 2.0);
 pub const LAYERED_PROBABILITY: f64 = 0.5;
 /// Probability of a boulder in the stroke.
 pub const BOULDER_PROBABILITY: f64 = 0.3;
+/// Largest pin displacement from the drawing in each coordinate, m
+/// ([`Variant::with_moved_pins`]).
+pub const PIN_MOVE_M: f64 = 0.015;
 /// Boulder stiffness/resistance multiplier range.
 pub const BOULDER_FACTOR: (f64, f64) = (5.0, 10.0);
 /// Boulder thickness, m.
@@ -242,6 +245,11 @@ pub struct MachineVariant {
     pub sensor_delay_s: [f64; 2],
     /// Initial pile tilt from θd, degrees.
     pub initial_tilt_deg: f64,
+    /// Per cylinder (boom, arm, tilt): how far its pins lie from the drawing's, m, as
+    /// `[A x, A y, B x, B y]` (commissioning's variants, [`Variant::with_moved_pins`]; zero
+    /// in the matrix).
+    #[serde(default)]
+    pub pins_moved_m: [[f64; 4]; 3],
 }
 
 impl Default for MachineVariant {
@@ -261,6 +269,7 @@ impl Default for MachineVariant {
             noise_scale: [1.0; 2],
             sensor_delay_s: [0.0; 2],
             initial_tilt_deg: 1.5,
+            pins_moved_m: [[0.0; 4]; 3],
         }
     }
 }
@@ -329,6 +338,23 @@ impl Variant {
         }
     }
 
+    /// The same variant with every cylinder's pins moved from the drawing by up to
+    /// ±[`PIN_MOVE_M`] in each coordinate (welded brackets as built, not as drawn), drawn from
+    /// a stream of its own so that the rest of the variant stays as [`Variant::generate`]
+    /// drew it.
+    #[must_use]
+    pub fn with_moved_pins(mut self) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x70_1e5_u64);
+        let mut machine = self.machine.take().unwrap_or_default();
+        for pins in &mut machine.pins_moved_m {
+            for d in pins.iter_mut() {
+                *d = rng.random_range(-PIN_MOVE_M..=PIN_MOVE_M);
+            }
+        }
+        self.machine = Some(machine);
+        self
+    }
+
     /// Draws a variant from `seed` (see the module docs for the ranges).
     #[must_use]
     pub fn generate(seed: u64) -> Self {
@@ -393,6 +419,7 @@ impl Variant {
             noise_scale: [(); 2].map(|()| uniform(&mut rng, NOISE_SCALE)),
             sensor_delay_s: [(); 2].map(|()| uniform(&mut rng, SENSOR_DELAY_S)),
             initial_tilt_deg: uniform(&mut rng, (-INITIAL_TILT_DEG, INITIAL_TILT_DEG)),
+            pins_moved_m: [[0.0; 4]; 3],
         };
         let scale = [(); 4].map(|()| log_uniform(&mut rng, SOIL_SCALE));
         let mut layers = Vec::new();
@@ -469,6 +496,17 @@ impl Variant {
             p.sensors.stroke.noise_m *= m.noise_scale[1];
             p.sensors.inclinometer.delay_s = m.sensor_delay_s[0];
             p.sensors.stroke.delay_s = m.sensor_delay_s[1];
+            for (c, d) in [
+                &mut p.cylinders.boom,
+                &mut p.cylinders.arm,
+                &mut p.cylinders.tilt,
+            ]
+            .into_iter()
+            .zip(m.pins_moved_m)
+            {
+                c.pin_a_m = [c.pin_a_m[0] + d[0], c.pin_a_m[1] + d[1]];
+                c.pin_b_m = [c.pin_b_m[0] + d[2], c.pin_b_m[1] + d[3]];
+            }
         }
         let s = &mut p.soil;
         let (scale, mut layers) = match self.soil {
