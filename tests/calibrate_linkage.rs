@@ -128,7 +128,14 @@ fn the_fitted_overlay_is_taken_by_the_daemon_and_moves_its_pins() {
     let node = sweep_on_plant(config(), &[0], params).unwrap();
     let dir = std::env::temp_dir().join(format!("sheetpiler-linkage-{}", std::process::id()));
     let path = dir.join("calibration.toml");
-    let written = calibrate::finish_linkage(&node, "test".into(), Some(path.clone())).unwrap();
+    let report = dir.join("report");
+    let written =
+        calibrate::finish_linkage(&node, "test".into(), Some(path.clone()), Some(&report)).unwrap();
+    // The report: every sample with its residual, and the plot.
+    let csv = std::fs::read_to_string(report.join("linkage-samples.csv")).unwrap();
+    assert!(csv.lines().count() > 1000 && csv.lines().skip(1).all(|l| l.starts_with("boom,")));
+    let svg = std::fs::read_to_string(report.join("linkage.svg")).unwrap();
+    assert!(svg.contains("length residual (mm)") && svg.contains("boom: pins A"));
     let text = std::fs::read_to_string(&written).unwrap();
     assert!(text.contains("[linkage.boom]"), "{text}");
     assert!(

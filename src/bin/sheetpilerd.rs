@@ -269,6 +269,10 @@ enum CalibrateStep {
         /// overlay`, else calibration.toml in $STATE_DIRECTORY, else in the current directory.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write the fits' report into this directory: linkage-samples.csv (every
+        /// sample, its residual) and linkage.svg (residuals against the joint angle).
+        #[arg(long)]
+        report: Option<PathBuf>,
     },
 }
 
@@ -462,6 +466,7 @@ fn main() -> ExitCode {
                     variant_seed,
                     seed,
                     out,
+                    report,
                     ..
                 },
         } => daemon::commission::linkage_on_plant(&daemon::commission::LinkagePlantOptions {
@@ -470,6 +475,7 @@ fn main() -> ExitCode {
             variant_seed,
             noise_seed: seed,
             out,
+            report,
         })
         .map(|_| ()),
         Command::Calibrate {
@@ -479,6 +485,7 @@ fn main() -> ExitCode {
                     interface,
                     joints,
                     out,
+                    report,
                     ..
                 },
         } => daemon::calibrate::calibrate_linkage_live(&daemon::calibrate::LinkageOptions {
@@ -486,6 +493,7 @@ fn main() -> ExitCode {
             interface,
             joints: joints.into_iter().map(ValveName::channel).collect(),
             out,
+            report,
         })
         .map(|_| ()),
         Command::Calibrate {

@@ -566,12 +566,17 @@ pub fn finish_linkage(
     node: &DaemonNode,
     source: String,
     out: Option<PathBuf>,
+    report: Option<&std::path::Path>,
 ) -> Result<PathBuf, DaemonError> {
     let Some(seq) = node.commissioning() else {
         return Err(DaemonError::Check("the node was not sweeping".into()));
     };
     sequence_over(seq)?;
-    let fits = linkage_fits(node, &FitLimits::default());
+    let limits = FitLimits::default();
+    let fits = linkage_fits(node, &limits);
+    if let Some(dir) = report {
+        write_linkage_report(dir, seq, &fits, &limits)?;
+    }
     if print_linkage_fits(&fits) == 0 {
         return Err(DaemonError::Check(
             "no joint was fitted: no overlay written".into(),
@@ -579,6 +584,65 @@ pub fn finish_linkage(
     }
     let linkage = overlay::OverlayLinkage::from_fits(&fits);
     store(node.config(), source, out, |o| o.linkage = linkage)
+}
+
+/// Writes the linkage report into `dir`: `linkage-samples.csv` (every sample of every joint
+/// swept, with its residual when the joint was fitted) and, with feature `sim`,
+/// `linkage.svg` (each fitted joint's residuals against its angle). Written whether or not
+/// the fits were taken: a refused fit is when the technician needs it most.
+///
+/// # Errors
+/// A file that cannot be written (73).
+pub fn write_linkage_report(
+    dir: &std::path::Path,
+    seq: &Sequencer,
+    fits: &[Option<Result<LinkageFit, LinkageError>>; 3],
+    limits: &FitLimits,
+) -> Result<(), DaemonError> {
+    use std::fmt::Write as _;
+    let output_err = |path: &std::path::Path, e: &dyn Display| DaemonError::Output {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| output_err(dir, &e))?;
+    let mut csv = String::from("joint,phi_deg,z_m,residual_mm\n");
+    for (valve, (name, fit)) in VALVE_NAMES.iter().zip(fits).enumerate() {
+        let fit = fit.as_ref().and_then(|r| r.as_ref().ok());
+        for s in seq.sweep_samples(valve) {
+            let residual =
+                fit.map_or_else(String::new, |f| format!("{:.4}", f.residual_m(s) * 1e3));
+            let _ = writeln!(
+                csv,
+                "{name},{:.5},{:.6},{residual}",
+                s.phi_rad.to_degrees(),
+                s.z_m
+            );
+        }
+    }
+    let path = dir.join("linkage-samples.csv");
+    std::fs::write(&path, csv).map_err(|e| output_err(&path, &e))?;
+    println!("wrote {}", path.display());
+    #[cfg(feature = "sim")]
+    {
+        let panels: Vec<super::fit_report::JointPanel<'_>> = VALVE_NAMES
+            .iter()
+            .zip(fits)
+            .enumerate()
+            .filter_map(|(valve, (name, fit))| {
+                let fit = fit.as_ref()?.as_ref().ok()?;
+                Some((*name, fit, seq.sweep_samples(valve)))
+            })
+            .collect();
+        if !panels.is_empty() {
+            let path = dir.join("linkage.svg");
+            super::fit_report::linkage_svg(&path, &panels, limits)
+                .map_err(|e| output_err(&path, &e))?;
+            println!("wrote {}", path.display());
+        }
+    }
+    #[cfg(not(feature = "sim"))]
+    let _ = limits;
+    Ok(())
 }
 
 /// What `sheetpilerd calibrate linkage` (live) runs with.
@@ -592,6 +656,8 @@ pub struct LinkageOptions {
     pub joints: Vec<usize>,
     /// Where the overlay goes (as [`store`]).
     pub out: Option<PathBuf>,
+    /// Where the report goes ([`write_linkage_report`]), if anywhere.
+    pub report: Option<PathBuf>,
 }
 
 /// `sheetpilerd calibrate linkage` on the live bus: sweeps each joint slowly while enable is
@@ -621,7 +687,12 @@ pub fn calibrate_linkage_live(options: &LinkageOptions) -> Result<PathBuf, Daemo
         "sheetpilerd {} calibrate linkage on {interface}",
         env!("CARGO_PKG_VERSION")
     );
-    finish_linkage(&node, source, options.out.clone())
+    finish_linkage(
+        &node,
+        source,
+        options.out.clone(),
+        options.report.as_deref(),
+    )
 }
 
 /// `sheetpilerd calibrate valves` on the live bus: the hold-to-run sequence on SocketCAN,

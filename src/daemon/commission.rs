@@ -203,6 +203,8 @@ pub struct LinkagePlantOptions {
     pub noise_seed: u64,
     /// Where the overlay goes.
     pub out: Option<std::path::PathBuf>,
+    /// Where the report goes, if anywhere.
+    pub report: Option<std::path::PathBuf>,
 }
 
 /// The plant `calibrate linkage` sweeps on: `variant`, its pins moved, in the sweep's posture
@@ -284,5 +286,10 @@ pub fn linkage_on_plant(
         ),
         options.noise_seed
     );
-    super::calibrate::finish_linkage(&node, source, options.out.clone())
+    super::calibrate::finish_linkage(
+        &node,
+        source,
+        options.out.clone(),
+        options.report.as_deref(),
+    )
 }

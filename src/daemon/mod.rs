@@ -1,10 +1,12 @@
 //! sheetpilerd: configuration, the control cycle and its service integration.
 //!
-//! - [`calibrate`]: `calibrate valves` on the live bus (the node in commissioning, hold-to-run)
-//!   and what it shares with the plant's: settings, postures, guards, the overlay written.
+//! - [`calibrate`]: `calibrate valves`, `sensors` and `linkage` on the live bus (the node in
+//!   commissioning, hold-to-run) and what they share with the plant's: settings, postures,
+//!   guards, the overlay written.
 //! - [`candump`]: the `candump -L` log format (read and written).
-//! - [`commission`] (feature `sim`): commissioning's valve identification run on the plant
-//!   model's frames.
+//! - [`commission`] (feature `sim`): commissioning run on the plant model: the valve
+//!   identification on its frames, the linkage sweep through the live node.
+//! - [`fit_report`] (feature `sim`): the linkage fit's report, `linkage.svg`.
 //! - [`config`]: the TOML configuration and its validation (exit status 78 on a bad file).
 //! - [`dtc`]: the DTC book (J1939-73): active and previously active faults, occurrence
 //!   counts, DM1/DM2 payloads with any number of DTCs.
@@ -37,6 +39,8 @@ pub mod candump;
 pub mod commission;
 pub mod config;
 pub mod dtc;
+#[cfg(feature = "sim")]
+pub mod fit_report;
 pub mod linkwatch;
 #[cfg(feature = "sim")]
 pub mod matrix;

@@ -87,6 +87,20 @@ pub struct LinkageFit {
     pub moved_m: [f64; 2],
 }
 
+impl LinkageFit {
+    /// The fitted length law at `phi_rad` (eq 9 with the fitted triangle), m.
+    #[must_use]
+    pub fn length_m(&self, phi_rad: f64) -> f64 {
+        model(&Vector3::new(self.s1_m, self.r2_m, self.gamma_rad), phi_rad).0
+    }
+
+    /// A sample's residual: its length less the fitted law's, m.
+    #[must_use]
+    pub fn residual_m(&self, sample: &LinkageSample) -> f64 {
+        sample.z_m - self.length_m(sample.phi_rad)
+    }
+}
+
 /// Why a fit was refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum LinkageError {
@@ -643,6 +657,11 @@ mod tests {
         assert!(fit.rms_residual_m < 3.5e-4, "{fit:?}");
         assert!(fit.moved_m[0] > 0.005, "the fit saw the pins move: {fit:?}");
         assert!(fit.pin_a_std_error_m < 1e-3 && fit.condition.is_finite());
+        let worst = samples
+            .iter()
+            .map(|s| fit.residual_m(s).abs())
+            .fold(0.0, f64::max);
+        assert!((worst - fit.max_residual_m).abs() < 1e-12);
     }
 
     #[test]
