@@ -81,13 +81,19 @@ fn tilt_start_currents_within_10_ma_on_20_plant_variants_with_the_pile_hanging()
 /// which no plant parameter states directly; so the check is relative: on machines that
 /// differ from the twin only in their valves (per direction dead band ±15 %, flow ±20 %, spool
 /// lag: the trims of variants 1–10), each section's gain over the twin's is compared with
-/// that section's true flow scale.
+/// that section's true flow per mA: its flow scale over its spool's span from its own start
+/// current to full flow (a dead band 15 % higher shortens the span, and steepens the gain, by
+/// some 8 %).
 ///
-/// Measured (60 sections): the error is median 3.8 %, p90 15 %, worst 27 %, against issue
-/// 11's ±3 %: four steps just above the start current sit where the flow still bends
-/// (leakage, the spool's overlap), so the gain is reported for the technician and not used by
-/// the daemon. The bounds here (median 5 %, worst 30 %) only catch a gross error (a unit, a
-/// sign, a wrong section); they are not the issue's target, which this method misses.
+/// Measured (60 sections): the error is median 2.5 %, p90 10 %, worst 21 %, against issue
+/// 11's ±3 % (with the flow scale alone as the truth, as before: 3.8 / 15 / 27 %). The worst
+/// are the arm's, whose steps push the pile's toe through the soil: the load, and so the
+/// speed per mA, grows with the travel, and a faster valve travels further. Two more steps
+/// 24 and 48 mA above the start (away from the bend of the flow just above it) made it worse
+/// (3.2 / 14 / 29 %) for that reason, and were not kept. So the gain is reported for the
+/// technician and not used by the daemon. The bounds here (median 5 %, worst 30 %) only
+/// catch a gross error (a unit, a sign, a wrong section); they are not the issue's target,
+/// which this method misses.
 #[test]
 fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
     let directions = [Direction::Extend, Direction::Retract];
@@ -123,7 +129,12 @@ fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
                 let g = fit
                     .gain_m_per_s_per_ma
                     .unwrap_or_else(|| panic!("seed {seed} valve {k} {dir:?}: no gain"));
-                let truth = params.valve_trim[k].flow_scale[d];
+                // Flow per mA beyond the start current: the orifice's scale over the spool's
+                // span from this direction's start current to full flow (the twin's span is
+                // full − the data-sheet dead band).
+                let trim = &params.valve_trim[k];
+                let (db, full) = (params.valves.deadband_ma, params.valves.full_flow_ma);
+                let truth = trim.flow_scale[d] * (full - db) / (full - db * trim.deadband_scale[d]);
                 errors.push((g / twin[d] / truth - 1.0).abs());
             }
         }

@@ -1,5 +1,8 @@
-//! Shared by the commissioning tests (`calibrate_live`, `calibrate_sensors`): the daemon's
-//! configuration in lock-step and a technician's enable button as a script.
+//! Shared by the commissioning tests (`calibrate_live`, `calibrate_sensors`,
+//! `calibrate_linkage`, `commissioned_loop`): the daemon's configuration in lock-step and a
+//! technician's enable button as a script.
+// (each test binary uses its own part of it)
+#![allow(dead_code)]
 
 use sheetpiler::daemon::config::{CycleTrigger, DaemonConfig};
 use sheetpiler::plant::OperatorScript;
