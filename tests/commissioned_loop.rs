@@ -1,17 +1,20 @@
 //! The closed loop after commissioning (issue 11's last check): on machines that differ from
 //! the configuration (valves per direction, flow, spool lag, masses, friction, sensor noise
 //! and lag, initial tilt, and the pins), at the README's operating point (A, 3 m/min, θd = 0,
-//! a 2 m stroke in the variant's soil), the README's stroke three ways: with the data sheet
-//! and the drawing; with the start currents `calibrate valves` identifies on that machine;
-//! and with those and the pins `calibrate linkage` fits on it (both through the overlay, as
-//! the daemon loads it). Prints each run's figures and the pass counts.
+//! a 2 m stroke in the variant's soil), commissioned in the README's order through the
+//! daemon's node (`calibrate linkage`, then `calibrate valves` with the fitted pins), the
+//! README's stroke three ways: with the data sheet and the drawing; with the fitted pins; with
+//! the pins and the identified start currents (through the overlay, as the daemon loads it).
+//! Prints each run's figures and the pass counts.
 //!
-//! Measured when written (variants 1–8): data sheet and drawing 0 of 8 pass (4 never feed:
-//! the feed withheld on a wrong start current, or a plausibility fault through the drawing's
-//! pins); valves identified 2 of 8; valves and pins 3 of 8 (variants 1 and 5 feed only with
-//! the fitted pins). The rest miss on the orientation maximum or stall (boulders, soil):
-//! the control law's share, issue 10. Asserted: commissioning never makes a machine worse
-//! off (every variant that passes uncommissioned passes commissioned), and at least the 3
+//! Measured when written (variants 1–8): 0, 0 and 3 of 8 within the bounds. Uncommissioned
+//! 4 never feed (a start current the data sheet has wrong withholds the feed, or the
+//! drawing's pins trip the plausibility check) and 2 feed the whole stroke; with pins and
+//! valves, 5 feed it whole. The pins alone rescue none (each of those also has a wrong start
+//! current), but two (variants 1 and 5) need them: with the drawing's pins the valves cannot
+//! even be identified. The rest miss on the orientation maximum or stall in their soils: the
+//! control law's share, issue 10. Asserted: commissioning never makes a machine worse off
+//! (every variant that passes uncommissioned passes commissioned), and at least the 3
 //! measured pass commissioned (a regression guard; the issue's target, every variant within
 //! the bounds, is not met).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
@@ -19,7 +22,10 @@
 mod commissioning_common;
 
 use commissioning_common::config;
+use sheetpiler::core::commission::TaskError;
 use sheetpiler::core::linkage::FitLimits;
+use sheetpiler::core::per_joint::PerJoint;
+use sheetpiler::core::valve_id::ValveFit;
 use sheetpiler::daemon::calibrate;
 use sheetpiler::daemon::commission::{identify_machine, linkage_plant, sweep_on_plant};
 use sheetpiler::daemon::config::DaemonConfig;
@@ -30,6 +36,7 @@ use sheetpiler::daemon::simulate::{
 };
 use sheetpiler::plant::OperatorScript;
 use sheetpiler::plant::variants::{OperatingPoint, Variant};
+use std::path::Path;
 
 /// Variants 1..=N.
 const N: u64 = 8;
@@ -66,39 +73,31 @@ fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
     };
     let mut counts = [0_usize; 3];
     let mut worse = Vec::new();
+    let identity = || MachineIdentity::of(&config());
+    let none = PerJoint::splat([Err::<ValveFit, _>(TaskError::NotRun); 2]);
     for seed in 1..=N {
         let mut v = Variant::generate(seed).with_moved_pins();
         v.point = OperatingPoint::default();
-        let fits = identify_machine(&v, seed).unwrap();
-        let valves_only = {
-            let overlay = CalibrationOverlay::from_fits(
-                MachineIdentity::of(&config()),
-                String::new(),
-                String::new(),
-                &fits,
-            );
-            let mut cfg = config();
-            overlay
-                .apply(std::path::Path::new("(identified)"), &mut cfg)
-                .unwrap();
-            cfg
-        };
+        // In the order of the README: the pins first (the sweep needs no start current: it
+        // ramps), then the valves, measured with the fitted pins (with the drawing's, the
+        // supervisor's plausibility check stops a machine whose pins moved).
         let node = sweep_on_plant(config(), &[0, 1, 2], linkage_plant(&v, seed).unwrap()).unwrap();
-        let linkage =
+        let mut overlay =
+            CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &none);
+        overlay.linkage =
             OverlayLinkage::from_fits(&calibrate::linkage_fits(&node, &FitLimits::default()));
-        let mut full = CalibrationOverlay::from_fits(
-            MachineIdentity::of(&config()),
-            String::new(),
-            String::new(),
-            &fits,
-        );
-        full.linkage = linkage;
+        let mut pins = config();
+        overlay.apply(Path::new("(linkage)"), &mut pins).unwrap();
+        let fits = identify_machine(&pins, &v, seed).unwrap();
+        overlay.valves =
+            CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &fits).valves;
         let mut commissioned = config();
-        full.apply(std::path::Path::new("(commissioned)"), &mut commissioned)
+        overlay
+            .apply(Path::new("(commissioned)"), &mut commissioned)
             .unwrap();
         let runs = [
             stroke(config(), &v, seed),
-            stroke(valves_only, &v, seed),
+            stroke(pins, &v, seed),
             stroke(commissioned, &v, seed),
         ];
         for (count, s) in counts.iter_mut().zip(&runs) {
@@ -108,14 +107,14 @@ fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
             worse.push(seed);
         }
         println!(
-            "variant {seed}: data sheet: {}; valves identified: {}; valves and pins: {}",
+            "variant {seed}: data sheet and drawing: {}; pins fitted: {}; pins and valves: {}",
             line(&runs[0]),
             line(&runs[1]),
             line(&runs[2])
         );
     }
     println!(
-        "passes of {N}: data sheet {}, valves identified {}, valves and pins {}",
+        "passes of {N}: data sheet and drawing {}, pins fitted {}, pins and valves {}",
         counts[0], counts[1], counts[2]
     );
     assert!(

@@ -1,6 +1,8 @@
-//! Valve identification (`sheetpiler_core::valve_id`) against the plant model on its bus
-//! frames: the start current of every valve section in both directions, on plant variants
-//! whose true dead bands (per valve and direction, ±15 %) the procedure does not see.
+//! Valve identification (`sheetpiler_core::valve_id`) against the plant model, through the
+//! daemon's node in commissioning and its loop (`identify_valve_on_plant`: extend then
+//! retract, enable held): the start current of every valve section in both directions, on
+//! plant variants whose true dead bands (per valve and direction, ±15 %) the procedure does
+//! not see.
 //!
 //! Boom and arm are identified with the pile's toe in the ground and the vibrator running (a
 //! small load, no free swing). The tilt is identified with the pile hanging 0.3 m above the
@@ -14,9 +16,19 @@
     clippy::panic
 )]
 
-use sheetpiler::core::valve_id::{Direction, ValveIdConfig};
-use sheetpiler::daemon::commission::{identify_on_plant, settings, toe_embed_m};
+use sheetpiler::core::valve_id::{Direction, ValveFit};
+use sheetpiler::daemon::commission::{identify_valve_on_plant, valve_plant};
+use sheetpiler::daemon::config::DaemonConfig;
+use sheetpiler::plant::PlantParams;
 use sheetpiler::plant::variants::Variant;
+
+/// Valve `k` identified in both directions on `params`, from the embedded configuration's
+/// data-sheet start currents; panics with `what` on a direction without a fit.
+fn identify(params: PlantParams, k: usize, what: &str) -> [ValveFit; 2] {
+    let config = DaemonConfig::embedded_default().unwrap();
+    let fits = identify_valve_on_plant(&config, params, k).unwrap();
+    fits.map(|r| r.unwrap_or_else(|e| panic!("{what} valve {k}: {e}")))
+}
 
 /// |error| of every section, and how many gains were identified, for valves `ks`, each in its
 /// commissioning posture with its settings from the data sheet's dead band.
@@ -24,19 +36,17 @@ fn run(ks: &[usize]) -> (Vec<f64>, usize) {
     let (mut errors, mut gains) = (Vec::new(), 0);
     for seed in 1..=20 {
         for &k in ks {
-            let mut v = Variant::generate(seed);
-            v.point.toe_embed_m = toe_embed_m(k);
-            let params = v.plant_params(seed).unwrap();
+            let params = valve_plant(&Variant::generate(seed), k, seed).unwrap();
             // The procedure starts from the data sheet's figure, not from the truth.
-            let cfg: ValveIdConfig = settings(k, params.valves.deadband_ma);
             let scale = params.valve_trim[k].deadband_scale;
-            for (dir, scale) in [Direction::Extend, Direction::Retract]
+            let db = params.valves.deadband_ma;
+            let fits = identify(params, k, &format!("seed {seed}"));
+            for ((dir, scale), fit) in [Direction::Extend, Direction::Retract]
                 .into_iter()
                 .zip(scale)
+                .zip(fits)
             {
-                let truth = params.valves.deadband_ma * scale;
-                let fit = identify_on_plant(params.clone(), k, dir, cfg)
-                    .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+                let truth = db * scale;
                 let err = fit.start_current_ma - truth;
                 assert!(
                     err.abs() <= 10.0,
@@ -96,18 +106,12 @@ fn tilt_start_currents_within_10_ma_on_20_plant_variants_with_the_pile_hanging()
 /// which this method misses.
 #[test]
 fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
-    let directions = [Direction::Extend, Direction::Retract];
     let twin: Vec<[f64; 2]> = (0..3)
         .map(|k| {
-            let mut v = Variant::nominal();
-            v.point.toe_embed_m = toe_embed_m(k);
-            let params = v.plant_params(1).unwrap();
-            let cfg = settings(k, params.valves.deadband_ma);
-            directions.map(|dir| {
-                identify_on_plant(params.clone(), k, dir, cfg)
-                    .unwrap()
-                    .gain_m_per_s_per_ma
-                    .unwrap_or_else(|| panic!("twin valve {k} {dir:?}: no gain"))
+            let params = valve_plant(&Variant::nominal(), k, 1).unwrap();
+            identify(params, k, "twin").map(|f| {
+                f.gain_m_per_s_per_ma
+                    .unwrap_or_else(|| panic!("twin valve {k}: no gain"))
             })
         })
         .collect();
@@ -118,17 +122,13 @@ fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
             .unwrap()
             .valve_trim;
         for (k, twin) in twin.iter().enumerate() {
-            let mut v = Variant::nominal();
-            v.point.toe_embed_m = toe_embed_m(k);
-            let mut params = v.plant_params(1).unwrap();
+            let mut params = valve_plant(&Variant::nominal(), k, 1).unwrap();
             params.valve_trim = trims.clone();
-            let cfg = settings(k, params.valves.deadband_ma);
-            for (d, dir) in directions.into_iter().enumerate() {
-                let fit = identify_on_plant(params.clone(), k, dir, cfg)
-                    .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            let fits = identify(params.clone(), k, &format!("seed {seed}"));
+            for (d, fit) in fits.into_iter().enumerate() {
                 let g = fit
                     .gain_m_per_s_per_ma
-                    .unwrap_or_else(|| panic!("seed {seed} valve {k} {dir:?}: no gain"));
+                    .unwrap_or_else(|| panic!("seed {seed} valve {k} direction {d}: no gain"));
                 // Flow per mA beyond the start current: the orifice's scale over the spool's
                 // span from this direction's start current to full flow (the twin's span is
                 // full − the data-sheet dead band).

@@ -668,14 +668,11 @@ pub struct LinkageOptions {
 /// A bad configuration or overlay (78), the bus (69), an aborted or interrupted sweep or no
 /// fit (1), an overlay that cannot be written (73).
 pub fn calibrate_linkage_live(options: &LinkageOptions) -> Result<PathBuf, DaemonError> {
-    let mut config = commissioning_config(options.config.as_deref(), options.interface.as_deref())?;
-    if let Some(applied) = overlay::load_and_apply(&mut config)? {
-        println!(
-            "with the overlay {}: {}",
-            applied.path.display(),
-            applied.summary()
-        );
-    }
+    let config = commissioning_config(
+        options.config.as_deref(),
+        options.interface.as_deref(),
+        Measured::All,
+    )?;
     let interface = config.bus.interface.clone();
     let mut node = linkage_node(config, &options.joints)?;
     println!(
@@ -703,7 +700,11 @@ pub fn calibrate_linkage_live(options: &LinkageOptions) -> Result<PathBuf, Daemo
 /// A bad configuration (78), the bus (69), an aborted or interrupted sequence (1), an
 /// overlay that cannot be written (73).
 pub fn calibrate_live(options: &LiveOptions) -> Result<PathBuf, DaemonError> {
-    let config = commissioning_config(options.config.as_deref(), options.interface.as_deref())?;
+    let config = commissioning_config(
+        options.config.as_deref(),
+        options.interface.as_deref(),
+        Measured::AllButValves,
+    )?;
     let interface = config.bus.interface.clone();
     let mut node = commissioning_node(config, &options.valves)?;
     println!(
@@ -883,7 +884,11 @@ pub struct SensorOptions {
 /// A bad configuration (78), the bus (69), an aborted or interrupted zeroing (1), an overlay
 /// that cannot be written (73).
 pub fn calibrate_sensors_live(options: &SensorOptions) -> Result<PathBuf, DaemonError> {
-    let config = commissioning_config(options.config.as_deref(), options.interface.as_deref())?;
+    let config = commissioning_config(
+        options.config.as_deref(),
+        options.interface.as_deref(),
+        Measured::Nothing,
+    )?;
     let interface = config.bus.interface.clone();
     let mut node = zeroing_node(config, &options.reference)?;
     println!(
@@ -897,15 +902,46 @@ pub fn calibrate_sensors_live(options: &SensorOptions) -> Result<PathBuf, Daemon
     finish_zeroing(&node, source, options.out.clone())
 }
 
-/// The configuration commissioning measures against: the file (or the embedded default)
-/// without an overlay (the identification starts from the data sheet; offsets are measured
-/// from the raw readings), on `interface` when one is given.
+/// What a calibrate step takes from the machine's overlay before it measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Measured {
+    /// Nothing (`calibrate sensors`: the offsets are measured from the raw readings).
+    Nothing,
+    /// The sensors' offsets and the pins, not the start currents (`calibrate valves`: the
+    /// identification starts afresh from the data sheet, but the supervisor must see the
+    /// machine's own pins, or the drawing's make the inclinometers and strokes disagree).
+    AllButValves,
+    /// Everything (`calibrate linkage`: the zeroed sensors are what the fit relies on).
+    All,
+}
+
+/// Applies the overlay's sections that `measured` names to `config` and says so.
 ///
 /// # Errors
-/// A bad configuration (78).
+/// A missing configured overlay or a refused one (78).
+pub fn apply_measured(config: &mut DaemonConfig, measured: Measured) -> Result<(), DaemonError> {
+    if measured == Measured::Nothing {
+        return Ok(());
+    }
+    if let Some((path, mut found)) = overlay::load(config)? {
+        if measured == Measured::AllButValves {
+            found.valves = overlay::OverlayValves::default();
+        }
+        let applied = found.apply(&path, config)?;
+        println!("with the overlay {}: {}", path.display(), applied.summary());
+    }
+    Ok(())
+}
+
+/// The configuration commissioning measures against: the file (or the embedded default),
+/// with what `measured` names of the machine's overlay, on `interface` when one is given.
+///
+/// # Errors
+/// A bad configuration or overlay (78).
 fn commissioning_config(
     path: Option<&std::path::Path>,
     interface: Option<&str>,
+    measured: Measured,
 ) -> Result<DaemonConfig, DaemonError> {
     let mut config = match path {
         Some(path) => DaemonConfig::load(path),
@@ -914,6 +950,7 @@ fn commissioning_config(
     if let Some(interface) = interface {
         interface.clone_into(&mut config.bus.interface);
     }
+    apply_measured(&mut config, measured)?;
     Ok(config)
 }
 

@@ -1,51 +1,23 @@
-//! Commissioning against the plant model (feature `sim`): the core's valve identification
-//! ([`crate::core::valve_id`]) run on the plant's own bus frames, stroke frames in, ValveCmd
-//! out, one 10 ms cycle at a time, as it will run on the machine.
+//! Commissioning against the plant model (feature `sim`): the daemon's own node in
+//! commissioning ([`super::calibrate::commissioning_node`], [`super::calibrate::linkage_node`])
+//! and its loop against the plant over the in-memory bus, in lock-step, the technician's
+//! enable held: the procedure as it runs on the machine, one 10 ms cycle at a time, and the
+//! only one (nothing drives the core's procedures past the node).
 //!
-//! Used by the matrix's `ours-identified` law (the closed loop with identified dead bands) and
-//! by `tests/valve_identification.rs` (the identification against the truth).
+//! Used by `calibrate valves --plant`, `calibrate linkage --plant`, the matrix's
+//! `ours-identified` law (the closed loop with identified dead bands) and the commissioning
+//! tests (the procedures against the truth).
 
-use crate::can::{self, Addresses, Cylinder, Message, TxCounter, ValveCommand};
+use crate::core::commission::TaskError;
 use crate::core::per_joint::PerJoint;
-use crate::core::valve_id::{
-    Direction, ValveFit, ValveIdConfig, ValveIdError, ValveIdentification,
-};
+use crate::core::valve_id::ValveFit;
 use crate::plant::variants::Variant;
-use crate::plant::{OperatorScript, PlantNode, PlantParams};
-
-/// The cylinder of each valve channel (boom, arm, tilt).
-const CYLINDERS: [Cylinder; 3] = [Cylinder::Boom, Cylinder::Arm, Cylinder::Tilt];
-
-/// Longest identification, cycles (10 min of simulated time).
-const MAX_CYCLES: u32 = 60_000;
-
-/// Why an identification on the plant did not give a fit.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum CommissionError {
-    /// The procedure itself stopped without a result.
-    #[error("valve {valve} {direction:?}: {error}")]
-    Identification {
-        /// Valve channel (0 boom, 1 arm, 2 tilt).
-        valve: usize,
-        /// Direction.
-        direction: Direction,
-        /// Why.
-        error: ValveIdError,
-    },
-    /// The plant model could not be built or stepped, or a frame not encoded.
-    #[error("plant: {0}")]
-    Plant(String),
-    /// The procedure did not finish within its time.
-    #[error("valve {valve} {direction:?}: no result within {MAX_CYCLES} cycles")]
-    Unfinished {
-        /// Valve channel.
-        valve: usize,
-        /// Direction.
-        direction: Direction,
-    },
-}
+use crate::plant::{OperatorScript, PlantParams};
 
 pub use super::calibrate::settings;
+
+/// Longest valve identification of one valve (both directions) on the plant, simulated s.
+pub const VALVE_DURATION_S: f64 = 300.0;
 
 /// The pile's toe embedment for identifying `valve`: in the ground for boom and arm (a small
 /// load, no swing), 0.3 m above it for the tilt, m.
@@ -54,76 +26,72 @@ pub fn toe_embed_m(valve: usize) -> f64 {
     if valve == 2 { -0.3 } else { 0.3 }
 }
 
-/// Runs one identification of `valve` in `direction` with `cfg` on a plant built from
-/// `params`.
+/// The plant `valve` is identified on: `variant` in that valve's posture, as
+/// [`super::calibrate::posture`] asks: the boom end at stroke start A, the pile plumb, its
+/// toe [`toe_embed_m`] (every cylinder well away from its end stops; the variant's own start
+/// may leave one too near to step it, which the node refuses).
 ///
 /// # Errors
-/// The procedure's own failure, a plant error or no result in time.
-pub fn identify_on_plant(
+/// The variant's plant parameters are invalid.
+pub fn valve_plant(
+    variant: &Variant,
+    valve: usize,
+    noise_seed: u64,
+) -> Result<PlantParams, super::DaemonError> {
+    let mut v = variant.clone();
+    v.point.toe_embed_m = toe_embed_m(valve);
+    v.point.start = crate::plant::variants::StrokeStart::A;
+    v.point.theta_d_deg = 0.0;
+    if valve == 2
+        && let Some(m) = v.machine.as_mut()
+    {
+        m.initial_tilt_deg = 0.0;
+    }
+    v.plant_params(noise_seed)
+        .map_err(|e| super::DaemonError::Check(format!("variant {}: {e}", v.seed)))
+}
+
+/// Identifies `valve` in both directions (extend, retract) on a plant built from `params`
+/// through the daemon's node and loop ([`super::calibrate::commissioning_node`] on `config`),
+/// enable held from 1 s.
+///
+/// # Errors
+/// The node's configuration, or the plant run.
+pub fn identify_valve_on_plant(
+    config: &super::config::DaemonConfig,
     params: PlantParams,
     valve: usize,
-    direction: Direction,
-    cfg: ValveIdConfig,
-) -> Result<ValveFit, CommissionError> {
-    let plant_err = |e: &dyn std::fmt::Display| CommissionError::Plant(e.to_string());
-    let cylinder = *CYLINDERS
+) -> Result<[Result<ValveFit, TaskError>; 2], super::DaemonError> {
+    let mut config = config.clone();
+    config.cycle.trigger = super::config::CycleTrigger::SimSync;
+    let node = super::calibrate::commissioning_node(config, &[valve])?;
+    let (_, node) =
+        super::simulate::run_node_lockstep(node, params, held_enable(), &[], VALVE_DURATION_S)?;
+    let Some(seq) = node.commissioning() else {
+        return Err(super::DaemonError::Check(
+            "the node was not commissioning".into(),
+        ));
+    };
+    let fits = super::calibrate::fits_by_valve(seq);
+    Ok(fits
+        .into_array()
         .get(valve)
-        .ok_or_else(|| CommissionError::Plant(format!("no valve channel {valve}")))?;
-    let addrs = Addresses::default();
-    let mut node =
-        PlantNode::new(params, OperatorScript::default(), addrs).map_err(|e| plant_err(&e))?;
-    let mut id = ValveIdentification::new(cfg, direction);
-    let mut counter = TxCounter::default();
-    let mut current_ma = [0.0; 3];
-    for _ in 0..MAX_CYCLES {
-        for frame in node.emit() {
-            if let Ok(Message::Stroke(c, s)) = can::decode(&frame, &addrs)
-                && c == cylinder
-            {
-                current_ma = [0.0; 3];
-                let i = id.step(s.speed_mm_per_s * 1e-3, s.position_mm * 1e-3, 0.01);
-                if let Some(slot) = current_ma.get_mut(valve) {
-                    *slot = i;
-                }
-            }
-        }
-        if let Some(r) = id.result() {
-            return r.map_err(|error| CommissionError::Identification {
-                valve,
-                direction,
-                error,
-            });
-        }
-        let cmd = Message::ValveCommand(ValveCommand {
-            current_ma,
-            enabled: [true; 3],
-            counter: counter.next(),
-        });
-        let frame = can::encode(&cmd, &addrs).map_err(|e| plant_err(&e))?;
-        node.on_frame(&frame);
-        node.advance().map_err(|e| plant_err(&e))?;
-    }
-    Err(CommissionError::Unfinished { valve, direction })
+        .copied()
+        .unwrap_or([Err(TaskError::NotRun); 2]))
 }
 
 /// Identifies every valve of `variant`'s machine in both directions (each valve in its
-/// posture, see [`toe_embed_m`]), starting from the data sheet's dead band.
+/// posture, [`valve_plant`]), starting from `config`'s start currents.
 ///
 /// # Errors
-/// A variant whose plant cannot be built.
+/// A variant whose plant cannot be built, or a node or plant failure.
 pub fn identify_machine(
+    config: &super::config::DaemonConfig,
     variant: &Variant,
     noise_seed: u64,
-) -> Result<PerJoint<[Result<ValveFit, CommissionError>; 2]>, CommissionError> {
-    let one = |valve: usize| -> Result<[Result<ValveFit, CommissionError>; 2], CommissionError> {
-        let mut v = variant.clone();
-        v.point.toe_embed_m = toe_embed_m(valve);
-        let params = v
-            .plant_params(noise_seed)
-            .map_err(|e| CommissionError::Plant(e.to_string()))?;
-        let cfg = settings(valve, params.valves.deadband_ma);
-        Ok([Direction::Extend, Direction::Retract]
-            .map(|direction| identify_on_plant(params.clone(), valve, direction, cfg)))
+) -> Result<PerJoint<[Result<ValveFit, TaskError>; 2]>, super::DaemonError> {
+    let one = |valve: usize| {
+        identify_valve_on_plant(config, valve_plant(variant, valve, noise_seed)?, valve)
     };
     Ok(PerJoint {
         boom: one(0)?,
@@ -158,7 +126,6 @@ pub struct CalibrateOptions {
 pub fn calibrate_on_plant(
     options: &CalibrateOptions,
 ) -> Result<std::path::PathBuf, super::DaemonError> {
-    use super::DaemonError;
     // The data sheet's figures, not a previous overlay: the identification starts afresh.
     let config = match &options.config {
         Some(path) => super::config::DaemonConfig::load(path),
@@ -167,8 +134,7 @@ pub fn calibrate_on_plant(
     let variant = options
         .variant_seed
         .map_or_else(Variant::nominal, Variant::generate);
-    let fits = identify_machine(&variant, options.noise_seed)
-        .map_err(|e| DaemonError::Check(e.to_string()))?;
+    let fits = identify_machine(&config, &variant, options.noise_seed)?;
     let source = format!(
         "sheetpilerd {} calibrate valves --plant ({}, noise seed {})",
         env!("CARGO_PKG_VERSION"),

@@ -168,8 +168,7 @@ pub fn prepare(case: &Case, base: &DaemonConfig) -> Result<Prepared, DaemonError
         }
     }
     if case.law == Law::OursIdentified {
-        let fits = super::commission::identify_machine(v, case.noise_seed)
-            .map_err(|e| DaemonError::Check(format!("variant {}: {e}", v.seed)))?;
+        let fits = super::commission::identify_machine(base, v, case.noise_seed)?;
         for (name, pair) in [
             ("boom", &fits.boom),
             ("arm", &fits.arm),

@@ -654,6 +654,18 @@ pub fn location(config: &DaemonConfig) -> Option<(PathBuf, bool)> {
 /// [`ConfigError::Overlay`]: a configured overlay missing, an unreadable or malformed file,
 /// another machine's overlay, a value out of range.
 pub fn load_and_apply(config: &mut DaemonConfig) -> Result<Option<Applied>, ConfigError> {
+    match load(config)? {
+        Some((path, overlay)) => overlay.apply(&path, config).map(Some),
+        None => Ok(None),
+    }
+}
+
+/// Reads the overlay for `config` from [`location`] (not yet checked or applied): `None` when
+/// there is none to read (the log says so).
+///
+/// # Errors
+/// [`ConfigError::Overlay`]: a configured file that is missing, unreadable or not an overlay.
+pub fn load(config: &DaemonConfig) -> Result<Option<(PathBuf, CalibrationOverlay)>, ConfigError> {
     let Some((path, required)) = location(config) else {
         return Ok(None);
     };
@@ -670,7 +682,7 @@ pub fn load_and_apply(config: &mut DaemonConfig) -> Result<Option<Applied>, Conf
         Err(e) => return Err(overlay_error(e.to_string())),
     };
     let overlay = CalibrationOverlay::from_toml(&text).map_err(|e| overlay_error(e.to_string()))?;
-    overlay.apply(&path, config).map(Some)
+    Ok(Some((path, overlay)))
 }
 
 #[cfg(test)]
