@@ -95,7 +95,7 @@ fn tilt_start_currents_within_10_ma_on_20_plant_variants_with_the_pile_hanging()
 /// current to full flow (a dead band 15 % higher shortens the span, and steepens the gain, by
 /// some 8 %).
 ///
-/// Measured (60 sections): the error is median 2.5 %, p90 10 %, worst 21 %, against issue
+/// Measured (60 sections): the error is median 2.8 %, p90 10 %, worst 21 %, against issue
 /// 11's ±3 % (with the flow scale alone as the truth, as before: 3.8 / 15 / 27 %). The worst
 /// are the arm's, whose steps push the pile's toe through the soil: the load, and so the
 /// speed per mA, grows with the travel, and a faster valve travels further. Two more steps
