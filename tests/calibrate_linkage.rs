@@ -54,14 +54,31 @@ fn every_pin_within_5_mm_on_20_plant_variants_through_the_live_node() {
     let mut errors_mm = Vec::new();
     let mut refused = Vec::new();
     let mut moved_mm = Vec::new();
-    for seed in 1_u64..=20 {
-        let params = linkage_plant(&Variant::generate(seed), seed).unwrap();
-        let truth = [
-            (params.cylinders.boom.pin_a_m, params.cylinders.boom.pin_b_m),
-            (params.cylinders.arm.pin_a_m, params.cylinders.arm.pin_b_m),
-            (params.cylinders.tilt.pin_a_m, params.cylinders.tilt.pin_b_m),
-        ];
-        let node = sweep_on_plant(config(), &[0, 1, 2], params).unwrap();
+    // One thread per variant (each a long lock-step run), judged in seed order.
+    let runs = std::thread::scope(|scope| {
+        let handles: Vec<_> = (1_u64..=20)
+            .map(|seed| {
+                scope.spawn(move || {
+                    let params = linkage_plant(&Variant::generate(seed), seed).unwrap();
+                    let truth = [
+                        (params.cylinders.boom.pin_a_m, params.cylinders.boom.pin_b_m),
+                        (params.cylinders.arm.pin_a_m, params.cylinders.arm.pin_b_m),
+                        (params.cylinders.tilt.pin_a_m, params.cylinders.tilt.pin_b_m),
+                    ];
+                    (
+                        seed,
+                        truth,
+                        sweep_on_plant(config(), &[0, 1, 2], params).unwrap(),
+                    )
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap())
+            .collect::<Vec<_>>()
+    });
+    for (seed, truth, node) in runs {
         let seq = node.commissioning().unwrap();
         assert!(
             seq.is_over() && seq.aborted().is_none(),

@@ -61,46 +61,58 @@ fn line(s: &TrackingSummary) -> String {
     )
 }
 
-#[test]
-fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
+/// Variant `seed` commissioned in the README's order, and its three strokes: uncommissioned,
+/// pins fitted, pins and valves.
+fn commission_and_run(seed: u64) -> [TrackingSummary; 3] {
     let script = OperatorScript::default();
     let duration_s = script.end_s() + 2.0;
-    let stroke = |cfg: DaemonConfig, v: &Variant, seed: u64| {
+    let stroke = |cfg: DaemonConfig, v: &Variant| {
         let params = v.plant_params(seed).unwrap();
         run_lockstep(cfg, params, script.clone(), duration_s)
             .unwrap()
             .summary
     };
-    let mut counts = [0_usize; 3];
-    let mut worse = Vec::new();
     let identity = || MachineIdentity::of(&config());
     let none = PerJoint::splat([Err::<ValveFit, _>(TaskError::NotRun); 2]);
-    for seed in 1..=N {
-        let mut v = Variant::generate(seed).with_moved_pins();
-        v.point = OperatingPoint::default();
-        // In the order of the README: the pins first (the sweep needs no start current: it
-        // ramps), then the valves, measured with the fitted pins (with the drawing's, the
-        // supervisor's plausibility check stops a machine whose pins moved).
-        let node = sweep_on_plant(config(), &[0, 1, 2], linkage_plant(&v, seed).unwrap()).unwrap();
-        let mut overlay =
-            CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &none);
-        overlay.linkage =
-            OverlayLinkage::from_fits(&calibrate::linkage_fits(&node, &FitLimits::default()));
-        let mut pins = config();
-        overlay.apply(Path::new("(linkage)"), &mut pins).unwrap();
-        let fits = identify_machine(&pins, &v, seed).unwrap();
-        overlay.valves =
-            CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &fits).valves;
-        let mut commissioned = config();
-        overlay
-            .apply(Path::new("(commissioned)"), &mut commissioned)
-            .unwrap();
-        let runs = [
-            stroke(config(), &v, seed),
-            stroke(pins, &v, seed),
-            stroke(commissioned, &v, seed),
-        ];
-        for (count, s) in counts.iter_mut().zip(&runs) {
+    let mut v = Variant::generate(seed).with_moved_pins();
+    v.point = OperatingPoint::default();
+    // In the order of the README: the pins first (the sweep needs no start current: it
+    // ramps), then the valves, measured with the fitted pins (with the drawing's, the
+    // supervisor's plausibility check stops a machine whose pins moved).
+    let node = sweep_on_plant(config(), &[0, 1, 2], linkage_plant(&v, seed).unwrap()).unwrap();
+    let mut overlay =
+        CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &none);
+    overlay.linkage =
+        OverlayLinkage::from_fits(&calibrate::linkage_fits(&node, &FitLimits::default()));
+    let mut pins = config();
+    overlay.apply(Path::new("(linkage)"), &mut pins).unwrap();
+    let fits = identify_machine(&pins, &v, seed).unwrap();
+    overlay.valves =
+        CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &fits).valves;
+    let mut commissioned = config();
+    overlay
+        .apply(Path::new("(commissioned)"), &mut commissioned)
+        .unwrap();
+    [
+        stroke(config(), &v),
+        stroke(pins, &v),
+        stroke(commissioned, &v),
+    ]
+}
+
+#[test]
+fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
+    // One thread per variant: each is a long lock-step run of its own.
+    let all: Vec<[TrackingSummary; 3]> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (1..=N)
+            .map(|seed| scope.spawn(move || commission_and_run(seed)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let mut counts = [0_usize; 3];
+    let mut worse = Vec::new();
+    for (seed, runs) in (1..=N).zip(&all) {
+        for (count, s) in counts.iter_mut().zip(runs) {
             *count += usize::from(passes(s));
         }
         if passes(&runs[0]) && !passes(&runs[2]) {
