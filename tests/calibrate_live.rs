@@ -238,7 +238,7 @@ fn a_stroke_sensor_lost_mid_step_aborts_with_zero_current_and_nothing_is_written
     assert!(result.frames.last().unwrap().0 < 30_000_000);
     let dir = std::env::temp_dir().join(format!("sheetpiler-calibrate-{}", std::process::id()));
     let out = dir.join("calibration.toml");
-    let err = calibrate::finish(&node, "test".into(), Some(out.clone())).unwrap_err();
+    let err = calibrate::finish(&node, "test".into(), Some(out.clone()), None).unwrap_err();
     assert!(err.to_string().contains("aborted"), "{err}");
     assert!(!out.exists());
 }

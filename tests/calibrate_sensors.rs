@@ -187,9 +187,23 @@ fn the_overlay_keeps_the_valve_section_and_the_daemon_applies_the_offsets() {
             variant_seed: Some(3),
             noise_seed: 1,
             out: Some(out.clone()),
+            report: Some(dir.join("report")),
         },
     );
     assert!(valves.is_ok(), "{valves:?}");
+    // Its report: every identified direction's moving steps, and the plot.
+    let steps = std::fs::read_to_string(dir.join("report/valves-steps.csv")).unwrap();
+    for valve in ["boom", "arm", "tilt"] {
+        for direction in ["extend", "retract"] {
+            let rows = steps
+                .lines()
+                .filter(|l| l.starts_with(&format!("{valve},{direction},")))
+                .count();
+            assert!(rows >= 2, "{valve} {direction}: {rows} steps in the report");
+        }
+    }
+    let svg = std::fs::read_to_string(dir.join("report/valves.svg")).unwrap();
+    assert!(svg.contains("speed beyond the drift (mm/s)") && svg.contains("tilt retract: start"));
     calibrate::finish_zeroing(&node, "test".into(), Some(out.clone())).unwrap();
     let text = std::fs::read_to_string(&out).unwrap();
     let overlay = sheetpiler::daemon::overlay::CalibrationOverlay::from_toml(&text).unwrap();

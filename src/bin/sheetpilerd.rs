@@ -196,6 +196,10 @@ enum CalibrateStep {
         /// $STATE_DIRECTORY, else in the current directory.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write the fits' report into this directory: valves-steps.csv (each moving
+        /// step, the start current, the line) and valves.svg (speed against current).
+        #[arg(long)]
+        report: Option<PathBuf>,
     },
     /// Each sensor's offset from one still reference posture whose true angles and lengths
     /// you have measured (total station, spirit level, tape). Nothing moves: hold enable
@@ -431,6 +435,7 @@ fn main() -> ExitCode {
                     variant_seed,
                     seed,
                     out,
+                    report,
                     ..
                 },
         } => daemon::commission::calibrate_on_plant(&daemon::commission::CalibrateOptions {
@@ -438,6 +443,7 @@ fn main() -> ExitCode {
             variant_seed,
             noise_seed: seed,
             out,
+            report,
         })
         .map(|_| ()),
         Command::Calibrate {
@@ -447,6 +453,7 @@ fn main() -> ExitCode {
                     interface,
                     valves,
                     out,
+                    report,
                     ..
                 },
         } => daemon::calibrate::calibrate_live(&daemon::calibrate::LiveOptions {
@@ -454,6 +461,7 @@ fn main() -> ExitCode {
             interface,
             valves: valves.into_iter().map(ValveName::channel).collect(),
             out,
+            report,
         })
         .map(|_| ()),
         #[cfg(feature = "sim")]

@@ -262,6 +262,56 @@ pub fn print_fits<E: Display>(fits: &PerJoint<[Result<ValveFit, E>; 2]>) -> usiz
     identified
 }
 
+/// Writes the valve fits' report into `dir`: `valves-steps.csv` (each identified
+/// direction's moving steps, the start current and the line through them) and, with feature
+/// `sim`, `valves.svg` (speed against current per direction).
+///
+/// # Errors
+/// A file that cannot be written (73).
+pub fn write_valve_report<E>(
+    dir: &std::path::Path,
+    fits: &PerJoint<[Result<ValveFit, E>; 2]>,
+) -> Result<(), DaemonError> {
+    use std::fmt::Write as _;
+    let output_err = |path: &std::path::Path, e: &dyn Display| DaemonError::Output {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| output_err(dir, &e))?;
+    let mut csv = String::from(
+        "valve,direction,current_ma,speed_mm_per_s,start_current_ma,slope_mm_per_s_per_ma,intercept_mm_per_s\n",
+    );
+    let mut panels = Vec::new();
+    for (name, pair) in VALVE_NAMES.iter().zip(fits.iter()) {
+        for (direction, fit) in ["extend", "retract"].into_iter().zip(pair) {
+            let Ok(f) = fit else { continue };
+            for &(i, v) in f.steps.iter().take(f.points) {
+                let _ = writeln!(
+                    csv,
+                    "{name},{direction},{i:.1},{:.4},{:.1},{:.6},{:.4}",
+                    v * 1e3,
+                    f.start_current_ma,
+                    f.line.0 * 1e3,
+                    f.line.1 * 1e3
+                );
+            }
+            panels.push((format!("{name} {direction}"), f));
+        }
+    }
+    let path = dir.join("valves-steps.csv");
+    std::fs::write(&path, csv).map_err(|e| output_err(&path, &e))?;
+    println!("wrote {}", path.display());
+    #[cfg(feature = "sim")]
+    if !panels.is_empty() {
+        let path = dir.join("valves.svg");
+        super::fit_report::valves_svg(&path, &panels).map_err(|e| output_err(&path, &e))?;
+        println!("wrote {}", path.display());
+    }
+    #[cfg(not(feature = "sim"))]
+    let _ = panels;
+    Ok(())
+}
+
 /// Prints the fits and writes them as the overlay's valve section ([`store`]).
 ///
 /// # Errors
@@ -374,6 +424,8 @@ pub struct LiveOptions {
     pub valves: Vec<usize>,
     /// Where the overlay goes (as [`write_overlay`]).
     pub out: Option<PathBuf>,
+    /// Where the report goes ([`write_valve_report`]), if anywhere.
+    pub report: Option<PathBuf>,
 }
 
 /// The node for a commissioning run of `valves` on `config`: the sequence of
@@ -404,11 +456,15 @@ pub fn finish(
     node: &DaemonNode,
     source: String,
     out: Option<PathBuf>,
+    report: Option<&std::path::Path>,
 ) -> Result<PathBuf, DaemonError> {
     let Some(seq) = node.commissioning() else {
         return Err(DaemonError::Check("the node was not commissioning".into()));
     };
     let fits = fits_by_valve(seq);
+    if let Some(dir) = report {
+        write_valve_report(dir, &fits)?;
+    }
     if let Err(e) = sequence_over(seq) {
         print_fits(&fits);
         return Err(e);
@@ -716,7 +772,12 @@ pub fn calibrate_live(options: &LiveOptions) -> Result<PathBuf, DaemonError> {
         "sheetpilerd {} calibrate valves on {interface}",
         env!("CARGO_PKG_VERSION")
     );
-    finish(&node, source, options.out.clone())
+    finish(
+        &node,
+        source,
+        options.out.clone(),
+        options.report.as_deref(),
+    )
 }
 
 /// Says what happened in a sensor zeroing (one line, to the log).

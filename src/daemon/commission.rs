@@ -114,6 +114,8 @@ pub struct CalibrateOptions {
     /// Where the overlay goes; else the overlay's location for the configuration, else
     /// `calibration.toml` in the current directory.
     pub out: Option<std::path::PathBuf>,
+    /// Where the report goes, if anywhere.
+    pub report: Option<std::path::PathBuf>,
 }
 
 /// Identifies every valve in both directions on the plant model, prints each fit and writes
@@ -144,6 +146,9 @@ pub fn calibrate_on_plant(
         ),
         options.noise_seed
     );
+    if let Some(dir) = &options.report {
+        super::calibrate::write_valve_report(dir, &fits)?;
+    }
     super::calibrate::write_overlay(&config, &fits, source, options.out.clone())
 }
 

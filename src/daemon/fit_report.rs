@@ -1,13 +1,17 @@
-//! The linkage fit's report (`calibrate linkage --report DIR`, feature `sim`: plotters): per
-//! joint, each sample's length residual against the joint angle, with the fit's limit, so a
-//! technician sees what the figures summarise (noise, a lag that differs between the sweep
-//! directions, pin play as a step, a stretch of the range left out).
+//! The commissioning fits' reports (feature `sim`: plotters), so a technician sees what the
+//! figures summarise:
+//! - [`linkage_svg`] (`calibrate linkage --report DIR`): per joint, each sample's length
+//!   residual against the joint angle, with the fit's limit (noise, a lag that differs
+//!   between the sweep directions, pin play as a step, a stretch of the range left out);
+//! - [`valves_svg`] (`calibrate valves --report DIR`): per valve direction, the moving steps'
+//!   speed against the current, the line through them and the start current.
 
 use std::path::Path;
 
 use plotters::prelude::*;
 
 use crate::core::linkage::{FitLimits, LinkageFit, LinkageSample};
+use crate::core::valve_id::ValveFit;
 
 /// One joint's panel: its name, its fit and the samples it was fitted to.
 pub type JointPanel<'a> = (&'a str, &'a LinkageFit, &'a [LinkageSample]);
@@ -93,6 +97,101 @@ pub fn linkage_svg(
             )?
             .label("sample (every fifth)")
             .legend(move |(x, y)| Circle::new((x + 7, y), 3, blue.filled()));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// One valve direction's panel: its name ("boom extend") and its fit.
+pub type ValvePanel<'a> = (String, &'a ValveFit);
+
+/// Draws `valves.svg` into `path`: per identified valve direction, the moving steps' speed
+/// against the current, the least-squares line through them and the start current.
+///
+/// # Errors
+/// The plotting backend's error (the file could not be written).
+pub fn valves_svg(
+    path: &Path,
+    panels: &[ValvePanel<'_>],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let rows = u32::try_from(panels.len().div_ceil(2).max(1)).unwrap_or(1);
+    let root = SVGBackend::new(path, (1100, 60 + 280 * rows)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (title, rest) = root.split_vertically(40);
+    title.titled(
+        "calibrate valves: cylinder speed of each moving step against the coil current",
+        ("sans-serif", 20),
+    )?;
+    let areas = rest.split_evenly((panels.len().div_ceil(2).max(1), 2));
+    for ((name, fit), area) in panels.iter().zip(areas) {
+        let n = fit.points.min(fit.steps.len());
+        let steps: Vec<(f64, f64)> = fit
+            .steps
+            .iter()
+            .take(n)
+            .map(|&(i, v)| (i, v * 1e3))
+            .collect();
+        let lo_ma = fit.bracket_ma.0.min(fit.start_current_ma) - 8.0;
+        let hi_ma = steps
+            .iter()
+            .map(|p| p.0)
+            .fold(fit.start_current_ma, f64::max)
+            + 8.0;
+        let top = steps.iter().map(|p| p.1).fold(0.5, f64::max) * 1.15;
+        let gain = fit.gain_m_per_s_per_ma.map_or_else(
+            || "gain not identified".to_owned(),
+            |g| format!("gain {:.4} mm/s per mA", g * 1e3),
+        );
+        let mut chart = ChartBuilder::on(&area)
+            .caption(
+                format!(
+                    "{name}: start {:.1} mA (between {:.0} and {:.0}), {gain}",
+                    fit.start_current_ma, fit.bracket_ma.0, fit.bracket_ma.1
+                ),
+                ("sans-serif", 14),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(lo_ma..hi_ma, -0.1 * top..top)?;
+        chart
+            .configure_mesh()
+            .x_desc("coil current (mA)")
+            .y_desc("speed beyond the drift (mm/s)")
+            .draw()?;
+        let red = RGBColor(229, 57, 53);
+        chart
+            .draw_series(LineSeries::new(
+                [
+                    (fit.start_current_ma, -0.1 * top),
+                    (fit.start_current_ma, top),
+                ],
+                red,
+            ))?
+            .label("start current")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], red));
+        let (slope, intercept) = fit.line;
+        let grey = RGBColor(97, 97, 97);
+        if let (Some(first), Some(last)) = (steps.first(), steps.last()) {
+            chart
+                .draw_series(LineSeries::new(
+                    [first.0, last.0].map(|i| (i, (slope * i + intercept) * 1e3)),
+                    grey,
+                ))?
+                .label("least-squares line")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], grey));
+        }
+        let blue = RGBColor(33, 150, 243);
+        chart
+            .draw_series(steps.iter().map(|&p| Circle::new(p, 4, blue.filled())))?
+            .label("moving step")
+            .legend(move |(x, y)| Circle::new((x + 7, y), 4, blue.filled()));
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))

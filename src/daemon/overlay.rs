@@ -697,6 +697,8 @@ mod tests {
             points: 4,
             drift_m_per_s: 0.0,
             bracket_ma: (start_current_ma - 2.0, start_current_ma + 2.0),
+            steps: [(0.0, 0.0); crate::core::valve_id::MAX_POINTS],
+            line: (1.5e-4, -0.06),
         }
     }
 

@@ -51,6 +51,8 @@ impl TaskKind {
 
 /// What a finished task gives.
 #[derive(Debug, Clone, Copy, PartialEq)]
+// A valve fit carries its steps for the report (a few hundred bytes, made once per task).
+#[allow(clippy::large_enum_variant)]
 pub enum Outcome {
     /// A valve direction's fit.
     Valve(ValveFit),
@@ -183,6 +185,8 @@ pub enum Abort {
 
 /// What happened in a cycle, for the terminal and the log (at most one per cycle).
 #[derive(Debug, Clone, Copy, PartialEq)]
+// The finished task's fit rides along (a few hundred bytes, at most one event per cycle).
+#[allow(clippy::large_enum_variant)]
 pub enum Event {
     /// Task `index` waits for enable (released first if `release_first`).
     Waiting {

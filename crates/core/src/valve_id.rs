@@ -114,6 +114,12 @@ pub struct ValveFit {
     /// The last step that did not move and the first that did, mA: the start current is
     /// their midpoint.
     pub bracket_ma: (f64, f64),
+    /// The moving steps fitted, (current mA, speed beyond the drift m/s); the first
+    /// [`ValveFit::points`] are set (the report plots them).
+    pub steps: [(f64, f64); MAX_POINTS],
+    /// The least-squares line through them: speed = slope·current + intercept, (m/s per mA,
+    /// m/s).
+    pub line: (f64, f64),
 }
 
 /// Why an identification failed. The caller commands zero current.
@@ -157,6 +163,8 @@ pub enum ValveIdError {
 
 /// Where the procedure is.
 #[derive(Debug, Clone, Copy, PartialEq)]
+// The result's fit carries its steps (the procedure is boxed where it is kept).
+#[allow(clippy::large_enum_variant)]
 enum Phase {
     /// Zero current, measuring the drift.
     Drift,
@@ -167,7 +175,7 @@ enum Phase {
 }
 
 /// Fitted steps kept (more than any configuration asks for).
-const MAX_POINTS: usize = 16;
+pub const MAX_POINTS: usize = 16;
 
 /// One identification of one valve section in one direction. Feed it every cycle with
 /// [`ValveIdentification::step`]; it returns the signed current to command.
@@ -412,6 +420,8 @@ impl ValveIdentification {
             residual_m_per_s: residual,
             points: self.n,
             drift_m_per_s: self.drift_m_per_s,
+            steps: self.fitted,
+            line: (a, b),
         })
     }
 }
