@@ -262,6 +262,21 @@ pub fn print_fits<E: Display>(fits: &PerJoint<[Result<ValveFit, E>; 2]>) -> usiz
     identified
 }
 
+/// A file that could not be written (73), named.
+fn output_error(path: &std::path::Path, e: &dyn Display) -> DaemonError {
+    DaemonError::Output {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes one report file and says so.
+fn write_report_file(path: &std::path::Path, text: &str) -> Result<(), DaemonError> {
+    std::fs::write(path, text).map_err(|e| output_error(path, &e))?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
 /// Writes the valve fits' report into `dir`: `valves-steps.csv` (each identified
 /// direction's moving steps, the start current and the line through them) and, with feature
 /// `sim`, `valves.svg` (speed against current per direction).
@@ -273,11 +288,7 @@ pub fn write_valve_report<E>(
     fits: &PerJoint<[Result<ValveFit, E>; 2]>,
 ) -> Result<(), DaemonError> {
     use std::fmt::Write as _;
-    let output_err = |path: &std::path::Path, e: &dyn Display| DaemonError::Output {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| output_err(dir, &e))?;
+    std::fs::create_dir_all(dir).map_err(|e| output_error(dir, &e))?;
     let mut csv = String::from(
         "valve,direction,current_ma,speed_mm_per_s,start_current_ma,slope_mm_per_s_per_ma,intercept_mm_per_s\n",
     );
@@ -298,13 +309,11 @@ pub fn write_valve_report<E>(
             panels.push((format!("{name} {direction}"), f));
         }
     }
-    let path = dir.join("valves-steps.csv");
-    std::fs::write(&path, csv).map_err(|e| output_err(&path, &e))?;
-    println!("wrote {}", path.display());
+    write_report_file(&dir.join("valves-steps.csv"), &csv)?;
     #[cfg(feature = "sim")]
     if !panels.is_empty() {
         let path = dir.join("valves.svg");
-        super::fit_report::valves_svg(&path, &panels).map_err(|e| output_err(&path, &e))?;
+        super::fit_report::valves_svg(&path, &panels).map_err(|e| output_error(&path, &e))?;
         println!("wrote {}", path.display());
     }
     #[cfg(not(feature = "sim"))]
@@ -392,17 +401,13 @@ pub fn store(
     overlay
         .check(config)
         .map_err(|e| DaemonError::Check(format!("the measured values are not usable: {e}")))?;
-    let output_err = |e: &dyn Display| DaemonError::Output {
-        path: out.display().to_string(),
-        message: e.to_string(),
-    };
-    let text = overlay.to_toml().map_err(|e| output_err(&e))?;
+    let text = overlay.to_toml().map_err(|e| output_error(&out, &e))?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| output_err(&e))?;
+        std::fs::create_dir_all(dir).map_err(|e| output_error(&out, &e))?;
     }
     let tmp = out.with_extension("toml.tmp");
-    std::fs::write(&tmp, text).map_err(|e| output_err(&e))?;
-    std::fs::rename(&tmp, &out).map_err(|e| output_err(&e))?;
+    std::fs::write(&tmp, text).map_err(|e| output_error(&out, &e))?;
+    std::fs::rename(&tmp, &out).map_err(|e| output_error(&out, &e))?;
     println!(
         "wrote {} for unit_number `{}`, serial_number `{}`",
         out.display(),
@@ -656,11 +661,7 @@ pub fn write_linkage_report(
     limits: &FitLimits,
 ) -> Result<(), DaemonError> {
     use std::fmt::Write as _;
-    let output_err = |path: &std::path::Path, e: &dyn Display| DaemonError::Output {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| output_err(dir, &e))?;
+    std::fs::create_dir_all(dir).map_err(|e| output_error(dir, &e))?;
     let mut csv = String::from("joint,phi_deg,z_m,residual_mm\n");
     for (valve, (name, fit)) in VALVE_NAMES.iter().zip(fits).enumerate() {
         let fit = fit.as_ref().and_then(|r| r.as_ref().ok());
@@ -675,9 +676,7 @@ pub fn write_linkage_report(
             );
         }
     }
-    let path = dir.join("linkage-samples.csv");
-    std::fs::write(&path, csv).map_err(|e| output_err(&path, &e))?;
-    println!("wrote {}", path.display());
+    write_report_file(&dir.join("linkage-samples.csv"), &csv)?;
     #[cfg(feature = "sim")]
     {
         let panels: Vec<super::fit_report::JointPanel<'_>> = VALVE_NAMES
@@ -692,7 +691,7 @@ pub fn write_linkage_report(
         if !panels.is_empty() {
             let path = dir.join("linkage.svg");
             super::fit_report::linkage_svg(&path, &panels, limits)
-                .map_err(|e| output_err(&path, &e))?;
+                .map_err(|e| output_error(&path, &e))?;
             println!("wrote {}", path.display());
         }
     }
@@ -724,22 +723,14 @@ pub struct LinkageOptions {
 /// A bad configuration or overlay (78), the bus (69), an aborted or interrupted sweep or no
 /// fit (1), an overlay that cannot be written (73).
 pub fn calibrate_linkage_live(options: &LinkageOptions) -> Result<PathBuf, DaemonError> {
-    let config = commissioning_config(
+    let (node, source) = run_live_sequence(
         options.config.as_deref(),
         options.interface.as_deref(),
         Measured::All,
+        "linkage",
+        "sweeps; hold enable to move",
+        |config| linkage_node(config, &options.joints),
     )?;
-    let interface = config.bus.interface.clone();
-    let mut node = linkage_node(config, &options.joints)?;
-    println!(
-        "sheetpiler calibrate linkage on {interface}: {} sweeps; hold enable to move, release it to stop at once",
-        node.commissioning().map_or(0, |s| s.tasks().len())
-    );
-    run_live(&mut node, &interface)?;
-    let source = format!(
-        "sheetpilerd {} calibrate linkage on {interface}",
-        env!("CARGO_PKG_VERSION")
-    );
     finish_linkage(
         &node,
         source,
@@ -756,22 +747,14 @@ pub fn calibrate_linkage_live(options: &LinkageOptions) -> Result<PathBuf, Daemo
 /// A bad configuration (78), the bus (69), an aborted or interrupted sequence (1), an
 /// overlay that cannot be written (73).
 pub fn calibrate_live(options: &LiveOptions) -> Result<PathBuf, DaemonError> {
-    let config = commissioning_config(
+    let (node, source) = run_live_sequence(
         options.config.as_deref(),
         options.interface.as_deref(),
         Measured::AllButValves,
+        "valves",
+        "directions; hold enable to run each step",
+        |config| commissioning_node(config, &options.valves),
     )?;
-    let interface = config.bus.interface.clone();
-    let mut node = commissioning_node(config, &options.valves)?;
-    println!(
-        "sheetpiler calibrate valves on {interface}: {} directions; hold enable to run each step, release it to stop at once",
-        node.commissioning().map_or(0, |s| s.tasks().len())
-    );
-    run_live(&mut node, &interface)?;
-    let source = format!(
-        "sheetpilerd {} calibrate valves on {interface}",
-        env!("CARGO_PKG_VERSION")
-    );
     finish(
         &node,
         source,
@@ -1013,6 +996,32 @@ fn commissioning_config(
     }
     apply_measured(&mut config, measured)?;
     Ok(config)
+}
+
+/// A `calibrate <step>` sequence on the live bus: the configuration with what `measured`
+/// names of the overlay, the node `make` builds from it, announced ("N <what>, release it
+/// to stop at once") and run until it is over; returns the node and the overlay's source.
+fn run_live_sequence(
+    path: Option<&std::path::Path>,
+    interface: Option<&str>,
+    measured: Measured,
+    step: &str,
+    what: &str,
+    make: impl FnOnce(DaemonConfig) -> Result<DaemonNode, DaemonError>,
+) -> Result<(DaemonNode, String), DaemonError> {
+    let config = commissioning_config(path, interface, measured)?;
+    let interface = config.bus.interface.clone();
+    let mut node = make(config)?;
+    println!(
+        "sheetpiler calibrate {step} on {interface}: {} {what}, release it to stop at once",
+        node.commissioning().map_or(0, |s| s.tasks().len())
+    );
+    run_live(&mut node, &interface)?;
+    let source = format!(
+        "sheetpilerd {} calibrate {step} on {interface}",
+        env!("CARGO_PKG_VERSION")
+    );
+    Ok((node, source))
 }
 
 /// Runs `node` (commissioning) on SocketCAN until it is over or SIGTERM/SIGINT.

@@ -97,12 +97,7 @@ pub fn linkage_svg(
             )?
             .label("sample (every fifth)")
             .legend(move |(x, y)| Circle::new((x + 7, y), 3, blue.filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()?;
+        super::plot::legend(&mut chart)?;
     }
     root.present()?;
     Ok(())
@@ -192,12 +187,7 @@ pub fn valves_svg(
             .draw_series(steps.iter().map(|&p| Circle::new(p, 4, blue.filled())))?
             .label("moving step")
             .legend(move |(x, y)| Circle::new((x + 7, y), 4, blue.filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()?;
+        super::plot::legend(&mut chart)?;
     }
     root.present()?;
     Ok(())

@@ -232,7 +232,8 @@ fn range_of(values: impl Iterator<Item = f64>, at_least: (f64, f64)) -> (f64, f6
     (lo - pad, hi + pad)
 }
 
-type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+pub(super) type Chart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
 
 /// One panel: its chart with caption, axes and units, shaded by phase (with their legend).
@@ -302,7 +303,7 @@ fn line(
 }
 
 /// The legend box of a panel.
-fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> PlotResult<()> {
+pub(super) fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> PlotResult<()> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
