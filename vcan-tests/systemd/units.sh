@@ -13,6 +13,8 @@ ETC_CONFIG=/etc/sheetpiler/sheetpilerd.toml
 ID_VALVE_CMD=0CFF20A0
 ID_VALVE_STATUS=0CFF2180
 ID_SIM_SYNC=08FF50FA
+# The daemon's J1939 address claim (AddressClaimed from its source address): its first frame.
+ID_DAEMON_CLAIM=18EEFFA0
 
 # prop UNIT PROPERTY: one property of a unit (systemctl show).
 prop() {

@@ -51,28 +51,32 @@ systemctl stop "$DAEMON_UNIT"
 sleep 1
 stop_candump sync
 stop_candump bus
-# From the log: the last ValveCmd before the stop drove; the first ValveStatus after it with
-# currents 0 and DriverState Timeout (low nibble of byte 6 = 2) came within 6 cycles; after
-# the restart no ValveCmd but the zero one until the end of the stroke.
-frames bus | awk -v cmd="$ID_VALVE_CMD" -v st="$ID_VALVE_STATUS" -v sync="$ID_SIM_SYNC" '
+# From the log: the last ValveCmd of the stopped process drove; the first ValveStatus after it
+# with currents 0 and DriverState Timeout (low nibble of byte 6 = 2) came within 6 cycles;
+# after the restart no ValveCmd but the zero one until the end of the stroke. The restarted
+# process is told apart by its address claim (its first frame), not by a gap in the
+# commands: in the loaded emulated VM the daemon can fall a few cycles behind before the
+# SIGSTOP takes it, and a late command after such a gap is still the old process's.
+frames bus | awk -v cmd="$ID_VALVE_CMD" -v st="$ID_VALVE_STATUS" -v sync="$ID_SIM_SYNC" -v claim="$ID_DAEMON_CLAIM" '
     function id(f) { return substr(f, 1, index(f, "#") - 1) }
     function data(f) { return substr(f, index(f, "#") + 1) }
     { f = $0 }
     id(f) == sync { cycle++ }
-    id(f) == cmd && !gap { last_cmd = cycle; last = data(f) }
-    id(f) == cmd && gap { after++; if (substr(data(f), 1, 12) != "000000000000") moved++ }
-    id(f) == st && last_cmd && !off && cycle > last_cmd + 1 && substr(data(f), 1, 12) == "000000000000" &&
-        substr(data(f), 14, 1) == "2" { off = cycle }
-    id(f) == sync && last_cmd && cycle > last_cmd + 2 && !gap { gap = 1 }
+    id(f) == claim { claims++ }
+    id(f) == cmd && claims < 2 { last_cmd = cycle; last = data(f); off = 0 }
+    id(f) == cmd && claims >= 2 { after++; if (substr(data(f), 1, 12) != "000000000000") moved++ }
+    id(f) == st && last_cmd && !off && claims < 2 && cycle > last_cmd + 1 &&
+        substr(data(f), 1, 12) == "000000000000" && substr(data(f), 14, 1) == "2" { off = cycle }
     END {
-        printf "last_valvecmd_cycle %d\nlast_valvecmd %s\ndriver_off_cycle %d\nvalvecmds_after_restart %d\nmoving_after_restart %d\n",
-            last_cmd, last, off, after, moved
+        printf "daemon_address_claims %d\nlast_valvecmd_cycle %d\nlast_valvecmd %s\ndriver_off_cycle %d\nvalvecmds_after_restart %d\nmoving_after_restart %d\n",
+            claims, last_cmd, last, off, after, moved
     }' >"$SCENARIO_DIR/watchdog.txt"
 cat "$SCENARIO_DIR/watchdog.txt"
 last="$(awk '$1 == "last_valvecmd" { print $2 }' "$SCENARIO_DIR/watchdog.txt")"
 [[ "${last:0:12}" != 000000000000 ]] || fail "the last ValveCmd before the stop was zero: nothing was moving"
 off="$(awk '$1 == "driver_off_cycle" { print $2 }' "$SCENARIO_DIR/watchdog.txt")"
 last_cycle="$(awk '$1 == "last_valvecmd_cycle" { print $2 }' "$SCENARIO_DIR/watchdog.txt")"
+assert_eq "address claims of the daemon (the first process and the restarted one)" 2 "$(awk '$1 == "daemon_address_claims" { print $2 }' "$SCENARIO_DIR/watchdog.txt")"
 ((off > 0)) || fail "the valve driver never reported zero currents with Timeout"
 assert_le "cycles from the last ValveCmd to the driver's timeout" $((off - last_cycle)) 6
 assert_ge "ValveCmd frames of the restarted daemon" "$(awk '$1 == "valvecmds_after_restart" { print $2 }' "$SCENARIO_DIR/watchdog.txt")" 100
