@@ -410,6 +410,41 @@ fn plausibility_needs_persistence_both_ways() {
 }
 
 #[test]
+fn masked_plausibility_raises_nothing_and_starts_its_debounce_again_but_nan_stays_invalid() {
+    let cfg = SupervisorConfig::default();
+    let n = cfg.plausibility_persistence_cycles;
+    let over = cfg.plausibility_tolerance_rad * 3.0;
+    let mut rig = Rig::new();
+    rig.enter_running();
+    // Masked (sensor zeroing, linkage sweep): a standing disagreement is no fault.
+    rig.base.plausibility_masked = true;
+    rig.base.plausibility_rad.boom = over;
+    for _ in 0..3 * n {
+        let out = rig.step();
+        assert_eq!(out.mode, Mode::Feed);
+        assert!(out.faults.is_empty(), "{:?}", out.faults);
+    }
+    // Unmasked again: the debounce counts from zero, as for a disagreement just begun.
+    rig.base.plausibility_masked = false;
+    for _ in 1..n {
+        assert!(rig.step().faults.is_empty());
+    }
+    assert_eq!(rig.step().faults, FaultSet::only(Fault::BoomPlausibility));
+    // A NaN is an invalid measurement whether masked or not.
+    let mut rig = Rig::new();
+    rig.enter_running();
+    rig.base.plausibility_masked = true;
+    rig.base.plausibility_rad.arm = f64::NAN;
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Fault);
+    assert!(
+        out.faults.contains(Fault::InvalidMeasurement),
+        "{:?}",
+        out.faults
+    );
+}
+
+#[test]
 fn one_inclinometers_error_names_that_inclinometer_not_the_joint_above_it() {
     // The arm's relative angle from the inclinometers is arm − boom, so a boom inclinometer
     // off by δ reads +δ on the boom and −δ on the arm (vcan 03: a frozen boom inclinometer

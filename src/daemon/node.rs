@@ -1200,29 +1200,13 @@ impl DaemonNode {
         self.dtc.update(sup.faults);
         self.last_mode_standby = sup.mode == supervisor::Mode::Standby;
         self.last_supervisor_enabled = false;
-        let mut faults = sup.faults;
-        let zeroing = matches!(
-            self.commission,
-            Some(Commission::Sensors(..) | Commission::Linkage(_))
-        );
-        if zeroing {
-            // What zeroing and the linkage fit correct: inclinometers that disagree with the
-            // strokes are why they run, not a reason to stop them (zeroing moves nothing; a
-            // sweep is slow, hold-to-run, and bounded by the stroke sensor's end margins and
-            // speed limit).
-            use supervisor_fault::Fault;
-            for f in [
-                Fault::BoomPlausibility,
-                Fault::ArmPlausibility,
-                Fault::PilerPlausibility,
-            ] {
-                faults.remove(f);
-            }
-        }
-        let fault = faults
+        // Sensor zeroing and the linkage sweep run with the plausibility check masked in the
+        // supervisor's input (`plausibility_masked`): any fault that stands aborts them.
+        let fault = sup
+            .faults
             .most_severe()
             .map(supervisor_fault::Fault::name)
-            .or((sup.mode == supervisor::Mode::Fault && !zeroing).then_some("fault"));
+            .or((sup.mode == supervisor::Mode::Fault).then_some("fault"));
         let readings = self.commission_readings(now_us, measurement);
         let (current_ma, over) = match self.commission.as_mut() {
             Some(Commission::Valves(seq) | Commission::Linkage(seq)) => {
@@ -1749,6 +1733,11 @@ impl DaemonNode {
                 m,
                 self.inputs.incl.iter().all(Option::is_some)
                     && self.inputs.stroke.iter().all(Option::is_some),
+            ),
+            // Sensor zeroing and the linkage sweep correct what the check compares.
+            plausibility_masked: matches!(
+                self.commission,
+                Some(Commission::Sensors(..) | Commission::Linkage(_))
             ),
             controller: report,
             bus: BusInput {

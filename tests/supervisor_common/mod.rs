@@ -48,6 +48,7 @@ pub fn healthy(now_us: u64) -> SupervisorInput {
             reason_code: 0,
         },
         plausibility_rad: PerJoint::splat(0.001),
+        plausibility_masked: false,
         controller: ControllerReport::default(),
         bus: BusInput {
             up: true,

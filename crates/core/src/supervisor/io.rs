@@ -248,6 +248,10 @@ pub struct SupervisorInput {
     /// Angle from the inclinometers − angle from the stroke per joint, rad, signed (computed
     /// by the daemon; the sign lets one inclinometer's error be told from two joints').
     pub plausibility_rad: PerJoint<f64>,
+    /// The inclinometer-against-stroke check is off this cycle: sensor zeroing and the
+    /// linkage sweep correct what it compares, so a disagreement is why they run. Its faults
+    /// are not raised and their debounce starts again; a NaN is still an invalid measurement.
+    pub plausibility_masked: bool,
     /// The controller's report of the previous cycle.
     pub controller: ControllerReport,
     /// Bus health.

@@ -148,7 +148,8 @@ impl Supervisor {
         let n = c.plausibility_persistence_cycles;
         let r = input.plausibility_rad.as_array();
         // A NaN counts as beyond tolerance so the debounce never reads it as good.
-        let mut bad = r.map(|d| d.is_nan() || d.abs() > tol);
+        let masked = input.plausibility_masked;
+        let mut bad = r.map(|d| !masked && (d.is_nan() || d.abs() > tol));
         // The arm's relative angle from the inclinometers is arm − boom, the tilt's piler −
         // arm: an error δ of the boom inclinometer reads +δ on the boom and −δ on the arm, one
         // of the arm inclinometer +δ on the arm and −δ on the tilt. Two neighbouring joints
