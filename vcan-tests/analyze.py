@@ -25,6 +25,9 @@ Commands (each prints its figures; exit status 1 = the check failed, with the re
   driver-timeout LOG --max-cycles K   the valve driver zeroes after the last ValveCmd
   link LOG                      link down/up: zero until enable is released and re-pressed
   last-from LOG --source SA     the last frame from SA is a zero ValveCmd, counter advanced
+  latency LOG --label NAME [--out F] [--min-answered X]
+                                SimSync -> ValveCmd by the log's receive stamps: p50, p90,
+                                p99, max; at least X (0.99) of the cycles answered in order
 """
 
 import argparse
@@ -45,8 +48,10 @@ ORIENTATION_RMS_DEG = 0.05
 
 
 def read_log(path):
-    """(can id, data bytes) of every frame of a candump -L log, in order."""
+    """(can id, data bytes) of every frame of a candump -L log, in order, and each frame's
+    receive stamp in s (candump's "(seconds.micros)"; None where a line has none)."""
     frames = []
+    times = []
     with open(path, encoding="ascii") as f:
         for line in f:
             parts = line.split()
@@ -54,7 +59,11 @@ def read_log(path):
                 continue
             ident, data = parts[2].split("#", 1)
             frames.append((int(ident, 16), bytes.fromhex(data)))
-    return frames
+            try:
+                times.append(float(parts[0].strip("()")))
+            except ValueError:
+                times.append(None)
+    return frames, times
 
 
 class Bus:
@@ -63,7 +72,7 @@ class Bus:
     def __init__(self, db, path):
         self.db = db
         self.ids = {m.name: m.frame_id for m in db.messages}
-        self.frames = read_log(path)
+        self.frames, self.times = read_log(path)
         sync_id = self.ids["SimSync"]
         cmd_id = self.ids["ValveCmd"]
         daemon_sa = cmd_id & 0xFF
@@ -530,6 +539,66 @@ def cmd_count(bus, args):
     return 0 if ok else 1
 
 
+def percentile(sorted_values, q):
+    """The nearest-rank q-quantile (0 < q <= 1) of an ascending list."""
+    k = max(0, math.ceil(q * len(sorted_values)) - 1)
+    return sorted_values[k]
+
+
+def cmd_latency(bus, args):
+    """SimSync k -> the first ValveCmd logged after it and before SimSync k+1 (the lock-step
+    answer), from the candump receive stamps, over the cycles from the first answered one on
+    (the daemon's address claim keeps it silent before; a command after the last SimSync,
+    the daemon's safe-state frame at its stop, is not an answer). Prints and writes (--out) count,
+    p50, p90, p99 and max in microseconds. The check is that at least --min-answered of the
+    cycles were answered in order: a figure of time is a measurement here, not a pass mark.
+    An answer logged before its SimSync (vcan delivers per CPU, see cycles) is counted as
+    out of order and left out of the figures."""
+    sync_id, cmd_id = bus.ids["SimSync"], bus.ids["ValveCmd"]
+    latencies = []
+    syncs = 0
+    out_of_order = 0
+    early = 0
+    pending = None
+    for (ident, data), t in zip(bus.frames, bus.times):
+        if t is None:
+            continue
+        if ident == sync_id and len(data) == 8:
+            if pending is not None and early:
+                # The previous SimSync's answer came before it.
+                early -= 1
+                out_of_order += 1
+            if latencies:
+                syncs += 1
+            pending = t
+        elif ident == cmd_id:
+            if pending is not None:
+                if not latencies:
+                    syncs = 1
+                latencies.append(t - pending)
+                pending = None
+            elif latencies:
+                early += 1
+    answered = len(latencies)
+    lines = [f"label {args.label}", f"cycles {syncs}", f"answered_in_order {answered}",
+             f"out_of_order {out_of_order}"]
+    if latencies:
+        us = sorted(x * 1e6 for x in latencies)
+        for name, q in (("p50", 0.5), ("p90", 0.9), ("p99", 0.99)):
+            lines.append(f"{name}_us {percentile(us, q):.0f}")
+        lines.append(f"max_us {us[-1]:.0f}")
+    text = "".join(line + "\n" for line in lines)
+    sys.stdout.write(text)
+    if args.out:
+        with open(args.out, "w", encoding="ascii") as f:
+            f.write(text)
+    share = (answered + out_of_order) / syncs if syncs else 0.0
+    ok = syncs > 0 and share >= args.min_answered
+    print(f"{'ok' if ok else 'FAIL'}: {args.label}: {answered + out_of_order} of {syncs} cycles answered "
+          f"({share:.4f}, at least {args.min_answered})")
+    return 0 if ok else 1
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dbc", required=True)
@@ -570,6 +639,11 @@ def main():
     p.add_argument("signal")
     p.add_argument("value", type=int)
     p.add_argument("--min", type=int, default=1)
+    p = sub.add_parser("latency")
+    p.add_argument("log")
+    p.add_argument("--label", required=True)
+    p.add_argument("--out")
+    p.add_argument("--min-answered", type=float, default=0.99)
     # Several commands in one run ("CMD ARGS + CMD ARGS ..."): in the emulated VM starting
     # Python and importing cantools costs seconds, and each log is read once.
     argv = sys.argv[1:]
@@ -611,6 +685,7 @@ def run(bus, args):
         "last-from": cmd_last_from,
         "link": cmd_link,
         "count": cmd_count,
+        "latency": cmd_latency,
     }[args.cmd]
     return handler(bus, args)
 

@@ -73,6 +73,9 @@ export VCAN_IFACE VCAN_READY_TIMEOUT_S VCAN_FRAME_TIMEOUT_S VCAN_EXIT_TIMEOUT_S 
 # How long the J1939 scenario watches the bus after the daemon's Cannot Claim, s (wall
 # clock; its judgement wants at least 1 s of log after it with no frame from the daemon).
 : "${VCAN_J1939_SILENCE_S:=1.5}"
+# Simulated time of each of the latency scenario's two runs (daemon, bare echo), s: 14 in
+# the suite, 20 for the benchmark (README, "Latency over vcan").
+: "${VCAN_LATENCY_DURATION_S:=14}"
 
 export VCAN_COMMAND_TIMEOUT_MS VCAN_DEAD_COMMAND_TIMEOUT_MS VCAN_CANDUMP_RCVBUF_BYTES VCAN_SEED VCAN_LINK_DOWN_S \
-    VCAN_J1939_SILENCE_S
+    VCAN_J1939_SILENCE_S VCAN_LATENCY_DURATION_S

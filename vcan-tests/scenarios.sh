@@ -42,7 +42,7 @@ export VCAN_LIVE_DIR
 # share, where every start of a 20 MB binary faulted its pages in over 9p (4-5 s a start).
 if [[ -n "$VCAN_LIVE_DIR" && -n "${VCAN_BIN_DIR:-}" && "${VCAN_COPY_BINARIES:-1}" == 1 ]]; then
     mkdir -p "$VCAN_LIVE_DIR/bin"
-    for bin in sheetpilerd sheetpiler-plant; do
+    for bin in sheetpilerd sheetpiler-plant examples/vcan_echo; do
         [[ ! -x "$VCAN_BIN_DIR/$bin" ]] || cp "$VCAN_BIN_DIR/$bin" "$VCAN_LIVE_DIR/bin/"
     done
     VCAN_BIN_DIR="$VCAN_LIVE_DIR/bin"
