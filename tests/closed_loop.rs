@@ -12,12 +12,20 @@
 
 use sheetpiler::can::{self, DaemonMode, Message};
 use sheetpiler::daemon::config::DaemonConfig;
+use sheetpiler::daemon::matrix::{self, Law};
 use sheetpiler::daemon::simulate::{self, SimulationResult};
 use sheetpiler::plant::{OperatorScript, PlantParams};
 
-fn nominal(seed: u64, feed_forward: bool) -> SimulationResult {
+/// The nominal stroke with ours (`ours`) or the paper's PID-only law.
+fn nominal(seed: u64, ours: bool) -> SimulationResult {
     let mut config = DaemonConfig::embedded_default().unwrap();
-    config.controller.feed_forward.enabled = feed_forward;
+    if !ours {
+        matrix::apply_law(&mut config, Law::Pid);
+    }
+    run(config, seed)
+}
+
+fn run(config: DaemonConfig, seed: u64) -> SimulationResult {
     let params = PlantParams {
         seed,
         ..PlantParams::default()
@@ -126,19 +134,30 @@ fn every_frame_of_the_run_is_in_the_contract_and_currents_are_zero_outside_the_d
 }
 
 #[test]
-fn velocity_feed_forward_improves_on_the_papers_pid_only_law_in_orientation() {
-    // With the boom integral the PID-only law tracks the line sideways as well as ours or
-    // better (docs/robustness.md: lateral RMS median 1.6 mm against 2.5 mm over seeds 1-40),
-    // so what the feed-forward still buys is the orientation: without it the tilt lags the
-    // boom and arm all stroke long.
-    let with = nominal(3, true).summary;
-    let without = nominal(3, false).summary;
-    println!("feed-forward: {with:?}\nPID only: {without:?}");
+fn ours_improves_on_the_papers_pid_only_law_in_orientation_and_the_feed_forward_shares_it() {
+    // With the boom integral the PID-only law tracks the line sideways as well as ours
+    // (docs/robustness.md), so what ours buys is the orientation: without the feed-forward
+    // the tilt lags the boom and arm all stroke long, and with one integral gain throughout
+    // it trails the ramp of the spool the tilt needs.
+    let ours = nominal(3, true).summary;
+    let pid = nominal(3, false).summary;
+    // Ours without the feed-forward: the tilt's feeding integral gain alone.
+    let mut config = DaemonConfig::embedded_default().unwrap();
+    config.controller.feed_forward.enabled = false;
+    let integral_only = run(config, 3).summary;
+    println!("ours: {ours:?}\nPID only: {pid:?}\nno feed-forward: {integral_only:?}");
     assert!(
-        with.orientation_rms_rad < 0.5 * without.orientation_rms_rad,
+        ours.orientation_rms_rad < 0.5 * pid.orientation_rms_rad,
         "orientation RMS {} vs {}",
-        with.orientation_rms_rad,
-        without.orientation_rms_rad
+        ours.orientation_rms_rad,
+        pid.orientation_rms_rad
+    );
+    // Measured at the change to the feeding gain: 0.36 against 0.68 mrad (0.53).
+    assert!(
+        ours.orientation_rms_rad < 0.7 * integral_only.orientation_rms_rad,
+        "orientation RMS {} vs {} without the feed-forward",
+        ours.orientation_rms_rad,
+        integral_only.orientation_rms_rad
     );
 }
 

@@ -24,16 +24,18 @@ use sheetpiler::plant::variants::{
 };
 
 /// Variants that meet every bound today (by name); measured with the controller of this
-/// commit (4 of 20). The boom and tilt integrals and the settled stroke start traded four
-/// of the previous five (bulk modulus 1.2 GPa, masses +10 %, stiff soil, A'' at −10°: they
-/// now miss the orientation RMS by 0.001–0.004° or the maximum by 0.002–0.032°) for three
-/// others and for the distributions of docs/robustness.md ("Integral action and the stroke
-/// start": nominal seeds 27 → 39 of 40, matrix 6 → 11 of 500).
+/// commit (8 of 20). The tilt integral at 3/s while a stroke runs (0.5/s before,
+/// `tilt_ki_feeding_per_s`) added four to the four of the boom and tilt integrals and the
+/// settled stroke start (docs/robustness.md, "The tilt integral while feeding").
 const KNOWN_PASS: &[&str] = &[
     "twin",
     "sensor noise x2, latency 20 ms",
     "soft soil x0.5",
     "A' at theta_d +6 deg",
+    "flow gain -20 %, spool 50 ms",
+    "bulk modulus 1.2 GPa, friction x0.5",
+    "layered soil",
+    "feed 1 m/min, 1 m stroke",
 ];
 
 /// Stalls with nothing on the bus, today (the dead band +15 %, the asymmetric valves and the

@@ -338,7 +338,7 @@ struct SimulateArgs {
     /// Test hook: stall the control cycle after this many seconds (watchdog tests).
     #[arg(long, hide = true)]
     stall_after_s: Option<f64>,
-    /// Use the paper's PID-only law (feed-forward off) as a baseline.
+    /// Use the paper's PID-only law as a baseline (feed-forward off, fixed PID gains).
     #[arg(long)]
     no_feed_forward: bool,
     /// Scenario: the law (ours, pid, semiauto, manual, ours-true-db, ours-identified); with any scenario flag the run uses

@@ -40,7 +40,9 @@ use crate::plant::{Operator, PlantParams, StrokeOperator, TraceRecord};
 pub enum Law {
     /// The daemon as configured (assisted mode, feed-forward on): ours.
     Ours,
-    /// The paper's PID-only angular-space law (assisted mode, feed-forward off).
+    /// The paper's PID-only angular-space law (assisted mode): fixed PID gains, none of
+    /// ours beyond them (feed-forward off, the tilt's integral gain while feeding as in
+    /// Align). It shares the loops' gains, the line capture and the settled start.
     Pid,
     /// The paper's actuator-space semi-automatic law with a scripted boom lever.
     SemiAuto,
@@ -225,7 +227,10 @@ fn time_limit_s(stroke_m: f64, rate_m_per_s: f64) -> f64 {
 pub fn apply_law(config: &mut DaemonConfig, law: Law) {
     match law {
         Law::Ours | Law::Manual | Law::OursTrueDeadband | Law::OursIdentified => {}
-        Law::Pid => config.controller.feed_forward.enabled = false,
+        Law::Pid => {
+            config.controller.feed_forward.enabled = false;
+            config.controller.pid.angular.tilt_ki_feeding_per_s = None;
+        }
         Law::SemiAuto => config.supervisor.default_mode = EngageMode::SemiAuto,
     }
 }

@@ -40,7 +40,8 @@ pub struct SimulateOptions {
     pub realtime: bool,
     /// Test hook: stall the daemon's cycle after this many seconds.
     pub stall_after_s: Option<f64>,
-    /// Velocity feed-forward on (off = the paper's PID-only law).
+    /// Ours (false: the paper's PID-only law, [`super::matrix::Law::Pid`]: no feed-forward
+    /// and fixed PID gains).
     pub feed_forward: bool,
     /// Print progress and the summary to stdout.
     pub progress: bool,
@@ -463,7 +464,11 @@ fn summarize(
 /// Configuration errors (exit 78), output errors (73), a failed tracking check (1).
 pub fn run(options: &SimulateOptions) -> Result<SimulationResult, DaemonError> {
     let mut config = super::load_config(options.config.as_deref())?;
-    config.controller.feed_forward.enabled = options.feed_forward;
+    if options.feed_forward {
+        config.controller.feed_forward.enabled = true;
+    } else {
+        super::matrix::apply_law(&mut config, super::matrix::Law::Pid);
+    }
     let mut params = match &options.plant_config {
         Some(path) => PlantParams::load(path).map_err(|e| {
             DaemonError::Config(

@@ -171,6 +171,12 @@ pub struct PidSetConfig {
 pub struct AngularLoopsConfig {
     /// When the tilt loop's integral accumulates (the boom and arm loops' always do).
     pub tilt_integrate: IntegrateWhen,
+    /// The tilt loop's integral gain while a stroke runs, 1/s; `None`: `tilt.ki_per_s`
+    /// throughout. Alignment keeps `tilt.ki_per_s` (a larger one makes it hunt through the
+    /// dead bands); during the stroke the valve's needed spool ramps with the load, and a PI
+    /// loop trails a ramp by rate / ki (docs/robustness.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_ki_feeding_per_s: Option<f64>,
     /// θ1 loop (boom valve).
     pub boom: PidConfig,
     /// θ2 loop (arm valve).
@@ -413,6 +419,7 @@ impl Default for ControllerConfig {
             pid: PidSetConfig {
                 angular: AngularLoopsConfig {
                     tilt_integrate: IntegrateWhen::Always,
+                    tilt_ki_feeding_per_s: None,
                     boom: pid(20.0, 4.0),
                     arm: pid(10.0, 2.0),
                     tilt: pid(5.0, 1.0),
@@ -691,6 +698,9 @@ impl ControllerConfig {
         self.pid.angular.boom.validate("pid.angular.boom")?;
         self.pid.angular.arm.validate("pid.angular.arm")?;
         self.pid.angular.tilt.validate("pid.angular.tilt")?;
+        if let Some(ki) = self.pid.angular.tilt_ki_feeding_per_s {
+            check("pid.angular.tilt_ki_feeding_per_s", ki, 0.0, 1e4, false)?;
+        }
         self.pid.actuator.arm.validate("pid.actuator.arm")?;
         self.pid.actuator.tilt.validate("pid.actuator.tilt")?;
         let mut prev_depth = f64::NEG_INFINITY;
@@ -854,6 +864,11 @@ mod tests {
         cfg.pid.angular.tilt.tf_s = f64::NAN;
         let e = cfg.validate().unwrap_err().to_string();
         assert!(e.contains("pid.angular.tilt.tf_s"), "{e}");
+
+        let mut cfg = ControllerConfig::default();
+        cfg.pid.angular.tilt_ki_feeding_per_s = Some(-1.0);
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("pid.angular.tilt_ki_feeding_per_s"), "{e}");
 
         // The boom range through the pins' dead centre (φ − γ = π at about 116°).
         let mut cfg = ControllerConfig::default();

@@ -71,6 +71,25 @@ impl Pid {
         self.integrating = on;
     }
 
+    /// Sets the integral gain, 1/s (finite, ≥ 0; anything else is ignored). Bumpless: the
+    /// integral is stored as its contribution to the output, so only its growth changes.
+    ///
+    /// ```
+    /// # use sheetpiler_core::{config::PidConfig, pid::Pid};
+    /// let mut pid = Pid::new(&PidConfig { kp: 0.0, ki_per_s: 1.0, kd_s: 0.0, tf_s: 0.05, u_max: 1.0 });
+    /// pid.update(0.1, 0.01, 1.0, 0.0);
+    /// pid.update(0.1, 0.01, 1.0, 0.0);
+    /// let before = pid.integral();
+    /// pid.set_ki_per_s(3.0);
+    /// pid.update(0.1, 0.01, 1.0, 0.0);
+    /// assert!((pid.integral() - before - 3.0 * 0.1 * 0.01).abs() < 1e-15);
+    /// ```
+    pub fn set_ki_per_s(&mut self, ki_per_s: f64) {
+        if ki_per_s.is_finite() && ki_per_s >= 0.0 {
+            self.ki_per_s = ki_per_s;
+        }
+    }
+
     /// Clears the integrator and derivative memory (Standby/Hold).
     ///
     /// ```

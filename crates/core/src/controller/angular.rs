@@ -225,9 +225,10 @@ impl Controller {
         let scale = depth_gain_scale(&self.schedule, input.pile_depth_m);
         let dt = input.dt_s;
         if let Some(tilt) = self.angular.get_mut(2) {
-            tilt.set_integrating(
-                !self.tilt_integrates_feeding_only || (line.started && input.mode == Mode::Feed),
-            );
+            let stroke_runs = line.started && input.mode == Mode::Feed;
+            tilt.set_integrating(!self.tilt_integrates_feeding_only || stroke_runs);
+            let [outside, feeding] = self.tilt_ki_per_s;
+            tilt.set_ki_per_s(if stroke_runs { feeding } else { outside });
         }
         let [pid1, pid2, pid3] = &mut self.angular;
         let [ff1, ff2, ff3] = ff;
@@ -388,6 +389,41 @@ mod tests {
             feeding_only.step(&input(Mode::Feed, 0.05, 0.0, off));
         }
         assert!(feeding_only.angular[2].integral().abs() > 1e-4);
+    }
+
+    #[test]
+    fn the_tilt_integral_builds_at_the_feeding_gain_only_while_the_stroke_runs() {
+        let mut cfg = ControllerConfig::default();
+        let ki = cfg.pid.angular.tilt.ki_per_s;
+        cfg.pid.angular.tilt_ki_feeding_per_s = Some(4.0 * ki);
+        let mut fast = Controller::new(cfg).unwrap();
+        let mut plain = Controller::new(ControllerConfig::default()).unwrap();
+        // In Align both integrate at tilt.ki_per_s: θ 0.1° off, within the tolerance.
+        let off = 0.1f64.to_radians();
+        for _ in 0..100 {
+            fast.step(&input(Mode::Align, 0.0, 0.0, off));
+            plain.step(&input(Mode::Align, 0.0, 0.0, off));
+        }
+        assert_eq!(fast.angular[2].integral(), plain.angular[2].integral());
+        // The stroke starts once θ has settled (0.5 s at θ = θd); then 1 s feeding 0.1° off.
+        for c in [&mut fast, &mut plain] {
+            for _ in 0..60 {
+                c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+            }
+        }
+        let (fast_start, plain_start) = (fast.angular[2].integral(), plain.angular[2].integral());
+        for _ in 0..100 {
+            let out = fast.step(&input(Mode::Feed, 0.05, 0.0, off));
+            assert!(out.d_dot_m_per_s > 0.0, "{:?}", out.feed_withheld);
+            plain.step(&input(Mode::Feed, 0.05, 0.0, off));
+        }
+        let grew_fast = fast.angular[2].integral() - fast_start;
+        let grew_plain = plain.angular[2].integral() - plain_start;
+        assert!(grew_plain.abs() > 1e-5, "{grew_plain}");
+        assert!(
+            (grew_fast / grew_plain - 4.0).abs() < 0.05,
+            "{grew_fast} vs {grew_plain}"
+        );
     }
 
     #[test]

@@ -357,6 +357,8 @@ pub struct Controller {
     ff_scale: [f64; 3],
     /// The tilt loop's integral accumulates only while a stroke runs.
     tilt_integrates_feeding_only: bool,
+    /// The tilt loop's integral gain outside a stroke and while one runs, 1/s.
+    tilt_ki_per_s: [f64; 2],
     d_dot_min_m_per_s: f64,
     d_dot_max_m_per_s: f64,
     max_stroke_m: f64,
@@ -432,6 +434,12 @@ impl Controller {
             ff_scale: cfg.feed_forward.scale,
             tilt_integrates_feeding_only: cfg.pid.angular.tilt_integrate
                 == crate::config::IntegrateWhen::Feeding,
+            tilt_ki_per_s: [
+                p.angular.tilt.ki_per_s,
+                p.angular
+                    .tilt_ki_feeding_per_s
+                    .unwrap_or(p.angular.tilt.ki_per_s),
+            ],
             d_dot_min_m_per_s: cfg.feed.d_dot_min_m_per_s,
             d_dot_max_m_per_s: cfg.feed.d_dot_max_m_per_s,
             max_stroke_m: cfg.feed.max_stroke_m,
