@@ -7,7 +7,7 @@ use crate::reach::{Command, Reachability, Sensor, UnreachableReason};
 
 use super::{
     AngularState, ControlInput, ControlOutput, Controller, FeedWithheld, Line, Mode,
-    SETTLE_WAIT_FACTOR, Setpoints, State,
+    SETTLE_WAIT_FACTOR, SETTLE_WAIT_TOL_FRACTION, Setpoints, State,
 };
 
 /// Time constant of the low-pass on the measured P through which a line is captured, s. At
@@ -114,10 +114,10 @@ impl Controller {
             // A tilt that hunts through the tolerance may never stay inside it for the
             // settling time (a slow limit cycle through the valves' dead bands); after
             // waiting [`SETTLE_WAIT_FACTOR`] × the settling time the stroke starts at the next
-            // cycle θ is within the tolerance, as it did before the settling was asked for.
+            // cycle θ is within [`SETTLE_WAIT_TOL_FRACTION`] of the tolerance.
             let settled = st.align_within_s >= self.align_settle_s
                 || (st.settle_wait_s >= SETTLE_WAIT_FACTOR * self.align_settle_s
-                    && e3.abs() <= self.align_tol_rad);
+                    && e3.abs() <= SETTLE_WAIT_TOL_FRACTION * self.align_tol_rad);
             let may_feed = st.aligned && (line.moving || settled);
             st.settle_wait_s = if cmd > 0.0 && st.aligned && !may_feed {
                 st.settle_wait_s + input.dt_s
@@ -448,6 +448,29 @@ mod tests {
         }
         let k = started_after.expect("the stroke never started");
         assert!((49..=51).contains(&k), "started after {k} cycles");
+    }
+
+    #[test]
+    fn after_the_wait_the_stroke_starts_near_the_middle_of_the_tolerance_not_at_its_edge() {
+        let mut c = aligned();
+        // θ hunts 1.5, 0.9, 1.5 and 0 × the alignment tolerance (0.2° here), 0.3 s each:
+        // never the 0.5 s within it that the settling asks, and within the hold band. At the
+        // end of the 1.5 s wait θ is at 0.9 × the tolerance: within it, but beyond 3/4 of it,
+        // so the stroke waits for the phase at 0.
+        let tol = c.align_tol_rad;
+        let phases = [1.5 * tol, 0.9 * tol, 1.5 * tol, 0.0];
+        let mut first_feed = None;
+        for k in 0..400_u32 {
+            let theta = phases[(k / 30) as usize % phases.len()];
+            let out = c.step(&input(Mode::Feed, 0.05, 0.0, theta));
+            if out.d_dot_m_per_s > 0.0 {
+                first_feed = Some((f64::from(k) * DT_S, theta));
+                break;
+            }
+        }
+        let (t, theta) = first_feed.expect("the stroke never started");
+        assert_eq!(theta, 0.0, "started at θ = {}°", theta.to_degrees());
+        assert!((2.1..=2.15).contains(&t), "started at {t} s");
     }
 
     #[test]

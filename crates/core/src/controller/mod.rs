@@ -259,8 +259,15 @@ impl FeedWithheld {
 const GOVERNOR_MIN: f64 = 0.4;
 
 /// How many settling times a held feed lever waits for θ to settle before the stroke starts
-/// at the next cycle θ is merely within the alignment tolerance.
+/// at the next cycle θ is merely within [`SETTLE_WAIT_TOL_FRACTION`] of the tolerance.
 const SETTLE_WAIT_FACTOR: f64 = 3.0;
+
+/// After that wait, the stroke starts at the next cycle |θd − θ| is within this fraction of
+/// the alignment tolerance: nearer the middle of a hunting swing, not at its edge, where the
+/// swing carries θ on past the bound in the first cycles of the stroke. Measured (nominal
+/// seeds 1–40 / 41–80): 1.0 (before) 39 / 38 pass, 0.75 40 / 39, 0.5 40 / 38 with the
+/// lateral RMS median 1.57 → 2.14 mm; the matrix unchanged (docs/robustness.md).
+const SETTLE_WAIT_TOL_FRACTION: f64 = 0.75;
 
 /// The line of a running stroke.
 #[derive(Debug, Clone, Copy, PartialEq)]
