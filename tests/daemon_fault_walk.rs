@@ -17,8 +17,8 @@ use sheetpiler::bus::BusError;
 use sheetpiler::bus::error_frame::*;
 use sheetpiler::can::{Button, DriverState, FigureOfMerit, Frame, StrokeStatus};
 use sheetpiler::core::fault::Fault;
-use sheetpiler::core::supervisor::Mode;
 use sheetpiler::core::supervisor::detect::measurement_in_range;
+use sheetpiler::core::supervisor::{EngageMode, Mode};
 use sheetpiler::core::{
     ControlInput, Controller, Joint, Measurement, Mode as ControlMode, Reachability,
 };
@@ -86,9 +86,14 @@ fn until(
     );
 }
 
-/// A posture (joint angles, degrees) whose hold point the controller reports as `want`
-/// in Align, found on a grid of boom and arm angles with the pile vertical.
-fn posture_with(config: &DaemonConfig, want: fn(&Reachability) -> bool) -> [f64; 3] {
+/// A posture (joint angles, degrees) whose engagement in `mode` (Align, or SemiAuto) the
+/// controller reports as `want`, found on a grid of boom and arm angles with the pile
+/// vertical.
+fn posture_with(
+    config: &DaemonConfig,
+    mode: ControlMode,
+    want: fn(&Reachability) -> bool,
+) -> [f64; 3] {
     let controller = Controller::new(config.controller.clone()).unwrap();
     for boom in (-20..=80).map(f64::from) {
         for arm2 in (-340..=-20).map(f64::from) {
@@ -117,7 +122,7 @@ fn posture_with(config: &DaemonConfig, want: fn(&Reachability) -> bool) -> [f64;
             }
             let mut c = Controller::new(config.controller.clone()).unwrap();
             let out = c.step(&ControlInput {
-                mode: ControlMode::Align,
+                mode,
                 theta_d_rad: 0.0,
                 d_dot_m_per_s: 0.0,
                 boom_lever: 0.0,
@@ -171,7 +176,7 @@ fn provoke(fault: Fault) -> Option<(CycleReport, usize, usize)> {
         (r, n, 5)
     };
     let reach = |c: DaemonConfig, want: fn(&Reachability) -> bool| {
-        let pose = posture_with(&c, want);
+        let pose = posture_with(&c, ControlMode::Align, want);
         // The machine stands in the found posture; the operator engages.
         let mut rig = Rig::with_config(c.clone());
         rig.machine.pose(&c, pose);
@@ -280,9 +285,29 @@ fn provoke(fault: Fault) -> Option<(CycleReport, usize, usize)> {
                 Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. }
             )
         }),
-        Fault::BranchPointAhead => reach(config(), |r| {
-            matches!(r, Reachability::BranchPointAhead { .. })
-        }),
+        // A fault of the actuator-space follower only: the angular law passes the branch
+        // point (eq 13 in atan2 form), reporting it as the reach status.
+        // SemiAuto engages through Align (the pile is plumb already): the bound counts from
+        // the first SemiAuto cycle.
+        Fault::BranchPointAhead => {
+            let mut c = config();
+            c.supervisor.default_mode = EngageMode::SemiAuto;
+            let pose = posture_with(&c, ControlMode::SemiAuto, |r| {
+                matches!(r, Reachability::BranchPointAhead { .. })
+            });
+            let mut rig = Rig::with_config(c.clone());
+            rig.machine.pose(&c, pose);
+            rig.steps(20);
+            rig.machine.joystick.enable = Button::Pressed;
+            let in_semi_auto = (0..200).any(|_| {
+                let r = rig.step();
+                assert!(!r.supervisor.faults.contains(fault), "raised in Align");
+                r.supervisor.mode == Mode::SemiAuto
+            });
+            assert!(in_semi_auto, "no SemiAuto");
+            let (r, n) = until(&mut rig, fault, 10, |_| {});
+            (r, n, 3)
+        }
         Fault::NearEndStop => {
             // The default working ranges keep 2 cm from the end stops; with the arm
             // cylinder's end margin at its largest (a quarter of the stroke) a posture inside

@@ -1033,6 +1033,15 @@ impl DaemonNode {
                 None => {}
             }
         }
+        let branch = |c: &ControlOutput| {
+            matches!(c.reach, Reachability::BranchPointAhead { .. })
+                && matches!(c.setpoints, Setpoints::Angular { .. })
+        };
+        if branch(&control) && !branch(&self.last_control) {
+            // Not a fault in the angular law (eq 13 is exact through it), but said once: the
+            // arm crosses the line normal, and the ReachStatus on the bus says so too.
+            tracing::info!("passing the branch point: the arm crosses the line normal");
+        }
         self.dtc.update(sup.faults);
         self.last_mode_standby = sup.mode == supervisor::Mode::Standby;
         self.last_control = control;
@@ -1703,7 +1712,11 @@ impl DaemonNode {
                 c.reach,
                 Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. }
             ),
-            branch_ahead: matches!(c.reach, Reachability::BranchPointAhead { .. }),
+            // Only the actuator-space follower (eq 7, one branch at a time) cannot pass the
+            // branch point; the angular law's eq 13 (atan2 form) is exact through it, so in
+            // Align/Feed it is the reach status on the bus, not a fault.
+            branch_ahead: matches!(c.reach, Reachability::BranchPointAhead { .. })
+                && matches!(c.setpoints, Setpoints::Actuator { .. }),
             near_end_stop: matches!(c.reach, Reachability::NearEndStop { .. }),
             loop_errors: match c.setpoints {
                 Setpoints::Actuator { .. } => LoopErrors::ActuatorM(c.errors.map(f64::abs)),

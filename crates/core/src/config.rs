@@ -265,6 +265,11 @@ pub struct FeedConfig {
     pub max_stroke_m: f64,
     /// Largest accepted |θd|, degrees.
     pub theta_d_max_deg: f64,
+    /// Largest change of the applied feed rate, m/s² (None: a step to the commanded rate).
+    /// A stroke starting at the full rate in one cycle kicks every valve out of its dead
+    /// band at once; the ramp lets the loops follow.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_m_per_s2: Option<f64>,
 }
 
 /// Boom lever mapping of the actuator-space (semi-automatic) mode.
@@ -438,6 +443,7 @@ impl Default for ControllerConfig {
                 d_dot_min_m_per_s: -0.1,
                 d_dot_max_m_per_s: 0.1,
                 max_stroke_m: 1.5,
+                accel_m_per_s2: None,
                 theta_d_max_deg: 20.0,
             },
             semi_auto: SemiAutoConfig::default(),
@@ -733,6 +739,9 @@ impl ControllerConfig {
         )?;
         check("feed.max_stroke_m", f.max_stroke_m, 0.0, 20.0, true)?;
         check("feed.theta_d_max_deg", f.theta_d_max_deg, 0.0, 45.0, false)?;
+        if let Some(a) = f.accel_m_per_s2 {
+            check("feed.accel_m_per_s2", a, 0.0, 100.0, true)?;
+        }
         for (name, &k) in ["boom", "arm", "tilt"].iter().zip(&self.feed_forward.scale) {
             check(&format!("feed_forward.scale.{name}"), k, 0.0, 2.0, false)?;
         }

@@ -113,7 +113,8 @@ pub enum Fault {
     OrientationError = 29,
     /// The commanded target is outside the reachable workspace.
     TargetUnreachable = 30,
-    /// The trajectory approaches a branch point of the inverse kinematics.
+    /// The semi-automatic (eq 7) follower approaches a branch point of the inverse kinematics;
+    /// the angular law passes it and reports it as the reach status only.
     BranchPointAhead = 31,
     /// A cylinder is near its end stop.
     NearEndStop = 32,
@@ -430,7 +431,7 @@ impl Fault {
                 6,
                 true,
                 "branch_point_ahead",
-                "trajectory approaches an inverse-kinematics branch point",
+                "semi-auto follower approaches an inverse-kinematics branch point",
             ),
             Self::TrackingError => (
                 Fmi::AboveNormalModerate,

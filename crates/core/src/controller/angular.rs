@@ -58,6 +58,7 @@ impl Controller {
                     aligned: false,
                     align_within_s: 0.0,
                     settle_wait_s: 0.0,
+                    d_dot_last_m_per_s: 0.0,
                     p_filtered_m: p_meas,
                 }
             }
@@ -139,7 +140,19 @@ impl Controller {
                 None
             };
             let cmd = if may_feed {
-                cmd * self.governor(e3)
+                // The ramp from the rate applied last cycle: a stroke (re)starts from rest.
+                // Only a rising |ḋ| is limited: the lever back towards neutral slows the
+                // feed at once. (An infinite limit with dt = 0 gives NaN: no limit.)
+                let dv = self.feed_accel_m_per_s2 * input.dt_s;
+                let last = st.d_dot_last_m_per_s;
+                let governed = cmd * self.governor(e3);
+                if !dv.is_finite() {
+                    governed
+                } else if governed >= 0.0 {
+                    governed.min(last.max(0.0) + dv)
+                } else {
+                    governed.max(last.min(0.0) - dv)
+                }
             } else {
                 0.0
             };
@@ -183,6 +196,7 @@ impl Controller {
             st.resume = None;
         }
         st.theta_d_rad = theta_d;
+        st.d_dot_last_m_per_s = d_dot_applied;
 
         let (sol, target_reach) = match self.target(&line.frame, line.s_i_m, line.d_m) {
             Ok(t) => t,
@@ -368,6 +382,47 @@ mod tests {
             (captured - mean).norm() * 1e3,
             (sample - mean).norm() * 1e3
         );
+    }
+
+    #[test]
+    fn the_feed_ramp_limits_the_rate_change_per_cycle_and_restarts_from_rest() {
+        // Without the key the first feeding cycle applies the whole command.
+        let mut step = aligned();
+        let out = step.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+        assert!(
+            (out.d_dot_m_per_s - 0.05).abs() < 1e-9,
+            "{}",
+            out.d_dot_m_per_s
+        );
+        // With 0.02 m/s² the rate rises by 0.2 mm/s per 10 ms cycle to the command.
+        let mut cfg = ControllerConfig::default();
+        cfg.feed.accel_m_per_s2 = Some(0.02);
+        let mut c = Controller::new(cfg).unwrap();
+        for _ in 0..60 {
+            c.step(&input(Mode::Align, 0.0, 0.0, 0.0));
+        }
+        let mut last = 0.0;
+        for k in 1..=300 {
+            let out = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+            assert!(out.d_dot_m_per_s - last <= 0.02 * DT_S + 1e-9, "cycle {k}");
+            if k == 1 {
+                assert!((out.d_dot_m_per_s - 0.02 * DT_S).abs() < 1e-9);
+            }
+            last = out.d_dot_m_per_s;
+        }
+        assert!((last - 0.05).abs() < 1e-9, "{last}");
+        // Half the lever: the rate falls at once, not along the ramp.
+        let half = c.step(&input(Mode::Feed, 0.025, 0.0, 0.0));
+        assert!(
+            (half.d_dot_m_per_s - 0.025).abs() < 1e-9,
+            "{}",
+            half.d_dot_m_per_s
+        );
+        // Lever back to neutral: the feed stops at once, and the next push starts from rest
+        // again.
+        assert_eq!(c.step(&input(Mode::Feed, 0.0, 0.0, 0.0)).d_dot_m_per_s, 0.0);
+        let again = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+        assert!(again.d_dot_m_per_s <= 0.02 * DT_S + 1e-9);
     }
 
     #[test]

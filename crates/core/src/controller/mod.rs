@@ -323,6 +323,8 @@ struct AngularState {
     align_within_s: f64,
     /// How long the operator's feed has waited for θ to settle (see `angular`), s.
     settle_wait_s: f64,
+    /// The feed rate applied in the previous cycle (the start of the acceleration ramp), m/s.
+    d_dot_last_m_per_s: f64,
     /// P measured, low-passed (`angular::CAPTURE_FILTER_S`): the line is captured through
     /// it, not through one noisy sample (the inclinometers' noise moves P by millimetres).
     p_filtered_m: Vector2<f64>,
@@ -369,6 +371,8 @@ pub struct Controller {
     d_dot_min_m_per_s: f64,
     d_dot_max_m_per_s: f64,
     max_stroke_m: f64,
+    /// Largest change of the applied feed rate per second, m/s² (infinite: none).
+    feed_accel_m_per_s2: f64,
     theta_d_max_rad: f64,
     boom_lever_gain: f64,
     stretch_margin: f64,
@@ -450,6 +454,7 @@ impl Controller {
             d_dot_min_m_per_s: cfg.feed.d_dot_min_m_per_s,
             d_dot_max_m_per_s: cfg.feed.d_dot_max_m_per_s,
             max_stroke_m: cfg.feed.max_stroke_m,
+            feed_accel_m_per_s2: cfg.feed.accel_m_per_s2.unwrap_or(f64::INFINITY),
             theta_d_max_rad: cfg.feed.theta_d_max_deg.to_radians(),
             boom_lever_gain: cfg.semi_auto.boom_lever_gain,
             stretch_margin: cfg.reach.stretch_margin,
