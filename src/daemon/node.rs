@@ -1128,16 +1128,15 @@ impl DaemonNode {
         self.report(frames, sup, control, measurement, commanded_ma)
     }
 
-    /// What commissioning reads this cycle from samples that are fresh (within their DBC
-    /// timeout) and finite: each cylinder's (speed m/s, length m), and each sensor's reading
-    /// with its configured sign and without its offset (inclinometers in degrees, strokes
-    /// in mm).
-    fn commission_readings(&self, now_us: u64, measurement: &Measurement) -> CommissionReadings {
-        let fresh = |at_us: u64, spec: &can::spec::MessageSpec| {
-            spec.timeout().is_none_or(|t| {
-                now_us.saturating_sub(at_us) <= u64::try_from(t.as_micros()).unwrap_or(u64::MAX)
-            })
-        };
+    /// What commissioning reads this cycle from the samples the supervisor holds usable
+    /// (no timeout, error or frozen fault of that sensor in `faults`: one judge of freshness)
+    /// and finite: each cylinder's (speed m/s, length m), and each sensor's reading with its
+    /// configured sign and without its offset (inclinometers in degrees, strokes in mm).
+    fn commission_readings(
+        &self,
+        faults: supervisor_fault::FaultSet,
+        measurement: &Measurement,
+    ) -> CommissionReadings {
         let cal = &self.config.calibration;
         let incl = [cal.boom_incl, cal.arm_incl, cal.piler_incl];
         let stroke = [cal.boom_stroke, cal.arm_stroke, cal.tilt_stroke];
@@ -1147,11 +1146,11 @@ impl DaemonNode {
             raw: [None; 6],
             angles_rad: [None; 3],
         };
-        for (i, (&link, c)) in Link::ALL.iter().zip(incl).enumerate() {
+        for (i, c) in incl.into_iter().enumerate() {
             let Some(s) = self.inputs.incl.get(i).copied().flatten() else {
                 continue;
             };
-            if fresh(s.at_us, can::codec::incl_spec(link))
+            if supervisor::detect::inclinometer_usable(faults, i)
                 && let Some(slot) = out.raw.get_mut(i)
             {
                 *slot = s
@@ -1161,11 +1160,11 @@ impl DaemonNode {
                     .filter(|v| v.is_finite());
             }
         }
-        for (i, (&cyl, c)) in Cylinder::ALL.iter().zip(stroke).enumerate() {
+        for (i, c) in stroke.into_iter().enumerate() {
             let Some(s) = self.inputs.stroke.get(i).copied().flatten() else {
                 continue;
             };
-            if !fresh(s.at_us, can::codec::stroke_spec(cyl)) {
+            if !supervisor::detect::stroke_usable(faults, i) {
                 continue;
             }
             let speed_m_per_s = c.sign * s.value.speed_mm_per_s / 1000.0;
@@ -1216,7 +1215,7 @@ impl DaemonNode {
             .most_severe()
             .map(supervisor_fault::Fault::name)
             .or((sup.mode == supervisor::Mode::Fault).then_some("fault"));
-        let readings = self.commission_readings(now_us, measurement);
+        let readings = self.commission_readings(sup.faults, measurement);
         let (current_ma, over) = match self.commission.as_mut() {
             Some(Commission::Valves(seq) | Commission::Linkage(seq)) => {
                 let input = crate::core::commission::Input {

@@ -1,7 +1,7 @@
 //! Per-cycle detectors the state machine composes: timeouts, debounce, leaky buckets,
 //! rolling-counter freeze tracking and the lever's dead zone.
 
-use crate::fault::Fault;
+use crate::fault::{Fault, FaultSet};
 
 use super::io::{BucketState, StrokeInput};
 
@@ -40,6 +40,27 @@ pub(super) const PLAUSIBILITY_FAULTS: [Fault; 3] = [
     Fault::ArmPlausibility,
     Fault::PilerPlausibility,
 ];
+
+/// The supervisor's verdict on inclinometer `joint` (0 boom, 1 arm, 2 piler) in `faults`:
+/// usable unless its timeout or error fault stands. Commissioning reads the sensors through
+/// this, so freshness has one judge (the supervisor's timeouts), not two.
+#[must_use]
+pub fn inclinometer_usable(faults: FaultSet, joint: usize) -> bool {
+    INCLINOMETER_FAULTS
+        .get(joint)
+        .is_some_and(|&(timeout, error)| !faults.contains(timeout) && !faults.contains(error))
+}
+
+/// The supervisor's verdict on stroke sensor `joint` (0 boom, 1 arm, 2 tilt) in `faults`:
+/// usable unless its timeout, error or frozen fault stands.
+#[must_use]
+pub fn stroke_usable(faults: FaultSet, joint: usize) -> bool {
+    STROKE_FAULTS
+        .get(joint)
+        .is_some_and(|&(timeout, error, frozen)| {
+            !faults.contains(timeout) && !faults.contains(error) && !faults.contains(frozen)
+        })
+}
 
 /// Timeout in µs: more than `periods` periods of `period_ms` without a frame.
 pub(super) fn timeout_us(period_ms: u32, periods: u32) -> u64 {
@@ -230,6 +251,17 @@ mod tests {
     use super::*;
     use crate::supervisor::SensorInput;
     use crate::{Controller, Joint};
+
+    #[test]
+    fn a_sensor_is_usable_until_one_of_its_faults_stands() {
+        let mut f = FaultSet::default();
+        assert!((0..3).all(|j| inclinometer_usable(f, j) && stroke_usable(f, j)));
+        f.insert(Fault::ArmInclinometerTimeout);
+        f.insert(Fault::TiltStrokeFrozen);
+        assert!(inclinometer_usable(f, 0) && !inclinometer_usable(f, 1));
+        assert!(stroke_usable(f, 1) && !stroke_usable(f, 2));
+        assert!(!inclinometer_usable(f, 3) && !stroke_usable(f, 3));
+    }
 
     #[test]
     fn debounce_needs_n_consecutive_cycles_each_way() {
