@@ -26,12 +26,10 @@ pub fn linkage_svg(
     limits: &FitLimits,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let rows = u32::try_from(joints.len().max(1)).unwrap_or(1);
-    let root = SVGBackend::new(path, (1000, 60 + 300 * rows)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (title, rest) = root.split_vertically(40);
-    title.titled(
+    let rest = super::plot::titled_page(
+        path,
+        (1000, 60 + 300 * rows),
         "calibrate linkage: length residual of each sample against the joint angle",
-        ("sans-serif", 20),
     )?;
     let limit_mm = limits.max_rms_residual_m * 1e3;
     for ((name, fit, samples), area) in joints
@@ -99,7 +97,7 @@ pub fn linkage_svg(
             .legend(move |(x, y)| Circle::new((x + 7, y), 3, blue.filled()));
         super::plot::legend(&mut chart)?;
     }
-    root.present()?;
+    rest.present()?;
     Ok(())
 }
 
@@ -116,12 +114,10 @@ pub fn valves_svg(
     panels: &[ValvePanel<'_>],
 ) -> Result<(), Box<dyn std::error::Error>> {
     let rows = u32::try_from(panels.len().div_ceil(2).max(1)).unwrap_or(1);
-    let root = SVGBackend::new(path, (1100, 60 + 280 * rows)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (title, rest) = root.split_vertically(40);
-    title.titled(
+    let rest = super::plot::titled_page(
+        path,
+        (1100, 60 + 280 * rows),
         "calibrate valves: cylinder speed of each moving step against the coil current",
-        ("sans-serif", 20),
     )?;
     let areas = rest.split_evenly((panels.len().div_ceil(2).max(1), 2));
     for ((name, fit), area) in panels.iter().zip(areas) {
@@ -189,6 +185,6 @@ pub fn valves_svg(
             .legend(move |(x, y)| Circle::new((x + 7, y), 4, blue.filled()));
         super::plot::legend(&mut chart)?;
     }
-    root.present()?;
+    rest.present()?;
     Ok(())
 }

@@ -236,6 +236,23 @@ pub(super) type Chart<'a, 'b> =
     ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
 
+/// A white SVG page of `size` pixels at `path` with `title` in a 40 px band along its top;
+/// returns the area below the band (every report page of the daemon starts so).
+///
+/// # Errors
+/// The plotting backend's error.
+pub(super) fn titled_page<'a>(
+    path: &'a Path,
+    size: (u32, u32),
+    title: &str,
+) -> PlotResult<DrawingArea<SVGBackend<'a>, Shift>> {
+    let root = SVGBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (band, rest) = root.split_vertically(40);
+    band.titled(title, ("sans-serif", 20))?;
+    Ok(rest)
+}
+
 /// One panel: its chart with caption, axes and units, shaded by phase (with their legend).
 fn panel<'a, 'b>(
     area: &'a DrawingArea<SVGBackend<'b>, Shift>,
@@ -326,14 +343,7 @@ pub fn tracking_svg(path: &Path, result: &SimulationResult) -> PlotResult<()> {
 /// # Errors
 /// The plotting backend's error (the file could not be written).
 pub fn draw(path: &Path, data: &PlotData) -> PlotResult<()> {
-    let root = SVGBackend::new(path, (1100, 1100)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (title, rest) = root.split_vertically(40);
-    title.draw(&Text::new(
-        data.title.as_str(),
-        (10, 10),
-        ("sans-serif", 20),
-    ))?;
+    let rest = titled_page(path, (1100, 1100), &data.title)?;
     let panels = rest.split_evenly((4, 1));
     let [p_lateral, p_orientation, p_valves, p_depth] = panels.as_slice() else {
         return Err("plot layout".into());
@@ -437,7 +447,7 @@ pub fn draw(path: &Path, data: &PlotData) -> PlotResult<()> {
         data.depth_label.1.into(),
     )?;
     legend(&mut chart)?;
-    root.present()?;
+    rest.present()?;
     Ok(())
 }
 
