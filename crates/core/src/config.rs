@@ -306,6 +306,11 @@ pub struct AlignmentConfig {
     /// tilt has not arrived yet), s. Optional, default 0.5.
     #[serde(default = "default_settle_s")]
     pub settle_s: f64,
+    /// The tilt valve's start current adapts online while aligning (the estimate is then
+    /// used, frozen, while feeding; the semi-automatic law adapts throughout). Optional,
+    /// default false: the configured start current throughout.
+    #[serde(default)]
+    pub adapt_tilt_start_current: bool,
 }
 
 /// The far-setpoint bound of an engagement: if the first setpoint after an engagement (Align,
@@ -487,6 +492,7 @@ impl Default for AlignmentConfig {
             tol_deg: 0.2,
             hold_tol_deg: 0.5,
             settle_s: default_settle_s(),
+            adapt_tilt_start_current: false,
         }
     }
 }

@@ -252,13 +252,14 @@ impl Controller {
             -pid2.update(e2, dt, scale, -ff2),
             pid3.update(e3, dt, scale, ff3),
         ];
-        let [v1, v2, v3] = &self.valves;
-        out.valve_ma = [
-            v1.current_ma(u[0]),
-            v2.current_ma(u[1]),
-            v3.current_ma(u[2]),
-        ]
-        .into();
+        let tilt_ma = if self.adapt_tilt_in_align {
+            let z_m = input.measurement.cylinder_length_m.piler;
+            self.tilt_current_ma(u[2], z_m, dt, input.mode == Mode::Align)
+        } else {
+            self.valves[2].current_ma(u[2])
+        };
+        let [v1, v2, _] = &self.valves;
+        out.valve_ma = [v1.current_ma(u[0]), v2.current_ma(u[1]), tilt_ma].into();
         out.d_m = line.d_m;
         out.d_i_m = line.d_i_m;
         out.s_i_m = line.s_i_m;
@@ -382,6 +383,37 @@ mod tests {
             (captured - mean).norm() * 1e3,
             (sample - mean).norm() * 1e3
         );
+    }
+
+    #[test]
+    fn the_tilt_start_current_adapts_in_align_only_when_configured() {
+        let standing = |mode: Mode| {
+            let mut i = input(mode, 0.0, 0.0, 1.0f64.to_radians());
+            // The tilt cylinder stands although the 1° error asks for flow.
+            i.measurement.cylinder_length_m = [2.0, 2.0, 2.0].into();
+            i
+        };
+        let mut cfg = ControllerConfig::default();
+        cfg.alignment.adapt_tilt_start_current = true;
+        let mut on = Controller::new(cfg).unwrap();
+        let mut off = Controller::new(ControllerConfig::default()).unwrap();
+        let configured = off.deadband_estimate_ma().piler;
+        for _ in 0..100 {
+            on.step(&standing(Mode::Align));
+            off.step(&standing(Mode::Align));
+        }
+        let learnt = on.deadband_estimate_ma().piler;
+        assert!(learnt > configured + 20.0, "{learnt} vs {configured}");
+        assert_eq!(off.deadband_estimate_ma().piler, configured);
+        // Feeding (lever neutral here), the estimate is used but frozen.
+        for _ in 0..100 {
+            on.step(&standing(Mode::Feed));
+        }
+        assert_eq!(on.deadband_estimate_ma().piler, learnt);
+        // And it drives the tilt: the same command asks for more current than the data sheet.
+        let a = on.step(&standing(Mode::Feed)).valve_ma.piler.abs();
+        let b = off.step(&standing(Mode::Feed)).valve_ma.piler.abs();
+        assert!(a > b + 20.0, "{a} vs {b}");
     }
 
     #[test]

@@ -381,6 +381,8 @@ pub struct Controller {
     align_tol_rad: f64,
     align_hold_tol_rad: f64,
     align_settle_s: f64,
+    /// The tilt start-current estimate adapts in Align and drives the tilt in Align/Feed.
+    adapt_tilt_in_align: bool,
     max_dt_s: f64,
     deadband: PerJoint<DeadbandEstimator>,
     deadband_tuning: DeadbandTuning,
@@ -463,6 +465,7 @@ impl Controller {
             align_tol_rad: cfg.alignment.tol_deg.to_radians(),
             align_hold_tol_rad: cfg.alignment.hold_tol_deg.to_radians(),
             align_settle_s: cfg.alignment.settle_s,
+            adapt_tilt_in_align: cfg.alignment.adapt_tilt_start_current,
             max_dt_s: cfg.max_dt_s,
             deadband: PerJoint {
                 boom: DeadbandEstimator::new(v.boom.mean_deadband_ma()),
@@ -802,6 +805,31 @@ impl Controller {
             *last = if i.is_finite() { i } else { 0.0 };
         }
         out
+    }
+
+    /// The tilt valve's current for joint-sense spool fraction `u` in the angular law, through
+    /// its start-current estimate; the estimator learns from the previous cycle's current
+    /// and the tilt cylinder's length `z_m` only when `adapt` (in Align: with the toe in the
+    /// soil the cylinder also stands under commanded flow while feeding, which would read as
+    /// a higher start current).
+    pub(super) fn tilt_current_ma(&mut self, u: f64, z_m: f64, dt_s: f64, adapt: bool) -> f64 {
+        let est = &mut self.deadband.piler;
+        let last = &mut self.last_ma[2];
+        if adapt {
+            est.update(
+                &self.deadband_tuning,
+                z_m,
+                last.abs(),
+                if *last == 0.0 { 0.0 } else { last.signum() },
+                dt_s,
+            );
+        }
+        let valve = &self.valves[2];
+        let i = valve
+            .current_for_deadband_ma(u, est.estimate_ma())
+            .clamp(-valve.limit_ma(), valve.limit_ma());
+        *last = if i.is_finite() { i } else { 0.0 };
+        *last
     }
 
     /// The feed-rate governor (the paper's suggestion): full rate while |e3| is within the
