@@ -776,35 +776,14 @@ impl Controller {
     /// compensation at its online estimate; the estimators first learn from the previous
     /// cycle's current and the measured cylinder lengths `z_m`.
     fn drive(&mut self, u: [f64; 3], z_m: [f64; 3], dt_s: f64) -> [f64; 3] {
-        let mut out = [0.0; 3];
-        for (k, (((slot, est), valve), ((&u_k, &z_k), last))) in out
-            .iter_mut()
-            .zip(self.deadband.each_mut())
-            .zip(self.valves.iter())
-            .zip(u.iter().zip(z_m.iter()).zip(self.last_ma.iter_mut()))
-            .enumerate()
-        {
-            // Measured (per-tolerance sweeps on plant variants): adapting the boom and arm start currents as well
-            // worsened the nominal lateral tracking; the tilt, whose dead zone is the
-            // orientation bias, adapts.
-            let adapt = k == 2;
-            // Positive coil current extends the cylinder (the bus contract).
-            if adapt {
-                est.update(
-                    &self.deadband_tuning,
-                    z_k,
-                    last.abs(),
-                    if *last == 0.0 { 0.0 } else { last.signum() },
-                    dt_s,
-                );
-            }
-            let i = valve
-                .current_for_deadband_ma(u_k, est.estimate_ma())
-                .clamp(-valve.limit_ma(), valve.limit_ma());
-            *slot = i;
-            *last = if i.is_finite() { i } else { 0.0 };
-        }
-        out
+        // Measured (per-tolerance sweeps on plant variants): adapting the boom and arm start
+        // currents as well worsened the nominal lateral tracking; the tilt, whose dead zone is
+        // the orientation bias, adapts.
+        std::array::from_fn(|k| {
+            let u_k = u.get(k).copied().unwrap_or(0.0);
+            let z_k = z_m.get(k).copied().unwrap_or(f64::NAN);
+            self.channel_current_ma(k, u_k, z_k, dt_s, k == 2)
+        })
     }
 
     /// The tilt valve's current for joint-sense spool fraction `u` in the angular law, through
@@ -813,8 +792,21 @@ impl Controller {
     /// soil the cylinder also stands under commanded flow while feeding, which would read as
     /// a higher start current).
     pub(super) fn tilt_current_ma(&mut self, u: f64, z_m: f64, dt_s: f64, adapt: bool) -> f64 {
-        let est = &mut self.deadband.piler;
-        let last = &mut self.last_ma[2];
+        self.channel_current_ma(2, u, z_m, dt_s, adapt)
+    }
+
+    /// Channel `k`'s coil current for spool fraction `u` at its start-current estimate (which
+    /// first learns, when `adapt`, from the previous cycle's current and the cylinder length
+    /// `z_m`); remembered as that channel's last current. 0.0 for a channel that is not there.
+    fn channel_current_ma(&mut self, k: usize, u: f64, z_m: f64, dt_s: f64, adapt: bool) -> f64 {
+        let (Some(est), Some(valve), Some(last)) = (
+            self.deadband.each_mut().into_iter().nth(k),
+            self.valves.get(k),
+            self.last_ma.get_mut(k),
+        ) else {
+            return 0.0;
+        };
+        // Positive coil current extends the cylinder (the bus contract).
         if adapt {
             est.update(
                 &self.deadband_tuning,
@@ -824,12 +816,11 @@ impl Controller {
                 dt_s,
             );
         }
-        let valve = &self.valves[2];
         let i = valve
             .current_for_deadband_ma(u, est.estimate_ma())
             .clamp(-valve.limit_ma(), valve.limit_ma());
         *last = if i.is_finite() { i } else { 0.0 };
-        *last
+        i
     }
 
     /// The feed-rate governor (the paper's suggestion): full rate while |e3| is within the
