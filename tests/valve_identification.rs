@@ -95,15 +95,17 @@ fn tilt_start_currents_within_10_ma_on_20_plant_variants_with_the_pile_hanging()
 /// current to full flow (a dead band 15 % higher shortens the span, and steepens the gain, by
 /// some 8 %).
 ///
-/// Measured (60 sections): the error is median 2.8 %, p90 10 %, worst 21 %, against issue
-/// 11's ±3 % (with the flow scale alone as the truth, as before: 3.8 / 15 / 27 %). The worst
-/// are the arm's, whose steps push the pile's toe through the soil: the load, and so the
-/// speed per mA, grows with the travel, and a faster valve travels further. Two more steps
-/// 24 and 48 mA above the start (away from the bend of the flow just above it) made it worse
-/// (3.2 / 14 / 29 %) for that reason, and were not kept. So the gain is reported for the
-/// technician and not used by the daemon. The bounds here (median 5 %, worst 30 %) only
-/// catch a gross error (a unit, a sign, a wrong section); they are not the issue's target,
-/// which this method misses.
+/// Measured (60 sections): the error is median 2.2 %, p90 6.3 %, worst 10.9 %, against issue
+/// 11's ±3 %. Per valve (median / worst): boom 2.2 / 6.3 %, arm 2.2 / 9.9 %, tilt 2.1 / 10.9 %.
+/// The boom's gain is the secant through two gain steps 40 and 80 mA above its start current
+/// (`calibrate::BOOM_GAIN_OFFSETS_MA`); with the slope over its start steps, which lie on the
+/// bend of the flow just above the start current, the boom read 8–21 % high on 5 of 10
+/// machines (all sections then: 2.8 / 10 / 21 %). The arm keeps the slope: its gain steps push
+/// the pile's toe through the soil, whose load grows with the travel (arm worst 23 %); the
+/// tilt too: gain steps swing the hanging pile. So the gain is reported for the technician
+/// and not used by the daemon. The bounds here (median 5 %, worst 30 %, the boom's worst
+/// 8 %) catch a gross error (a unit, a sign, a wrong section) and the boom's return to the
+/// bend; they are not the issue's target, which this method misses.
 #[test]
 fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
     let twin: Vec<[f64; 2]> = (0..3)
@@ -116,6 +118,7 @@ fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
         })
         .collect();
     let mut errors = Vec::new();
+    let mut boom_worst: f64 = 0.0;
     for seed in 1..=10 {
         let trims = Variant::generate(seed)
             .plant_params(seed)
@@ -135,7 +138,11 @@ fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
                 let trim = &params.valve_trim[k];
                 let (db, full) = (params.valves.deadband_ma, params.valves.full_flow_ma);
                 let truth = trim.flow_scale[d] * (full - db) / (full - db * trim.deadband_scale[d]);
-                errors.push((g / twin[d] / truth - 1.0).abs());
+                let error = (g / twin[d] / truth - 1.0).abs();
+                if k == 0 {
+                    boom_worst = boom_worst.max(error);
+                }
+                errors.push(error);
             }
         }
     }
@@ -146,14 +153,15 @@ fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
         errors[errors.len() - 1],
     );
     eprintln!(
-        "gain error over {} sections: median {:.2} %, p90 {:.2} %, worst {:.2} % (issue 11 asks 3 %)",
+        "gain error over {} sections: median {:.2} %, p90 {:.2} %, worst {:.2} % (boom worst {:.2} %; issue 11 asks 3 %)",
         errors.len(),
         100.0 * median,
         100.0 * p90,
-        100.0 * worst
+        100.0 * worst,
+        100.0 * boom_worst
     );
     assert!(
-        median <= 0.05 && worst <= 0.30,
-        "median {median:.3}, worst {worst:.3}"
+        median <= 0.05 && worst <= 0.30 && boom_worst <= 0.08,
+        "median {median:.3}, worst {worst:.3}, boom worst {boom_worst:.3}"
     );
 }

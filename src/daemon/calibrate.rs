@@ -29,14 +29,30 @@ pub const VALVE_NAMES: [&str; 3] = ["boom", "arm", "tilt"];
 /// the cylinders at a few mm/s, so 50 mm/s means a wrong valve, wire or configuration.
 pub const MAX_SPEED_M_PER_S: f64 = 0.05;
 
+/// The boom's gain steps above its start current, mA: its speed gain is the secant between
+/// them. The start steps lie on the bend of the flow just above the start current (the toe's
+/// soil first has to break free as the boom lifts), where their slope read the boom's gain
+/// 8–21 % high on 5 of 10 machines (`tests/valve_identification.rs`); +40 mA is 5 % of the
+/// spool's span above it, past the bend, and the two together add some 25 mm of travel. The
+/// arm and the tilt keep the slope over their start steps: steps this far above the start
+/// push the arm's toe through the soil, whose load grows with the travel (arm errors up to
+/// 23 %), and swing the hanging pile on the tilt.
+pub const BOOM_GAIN_OFFSETS_MA: (f64, f64) = (40.0, 80.0);
+
 /// The settings for valve channel `valve` around the data sheet's dead band: boom and arm as
-/// [`ValveIdConfig::around`]; the tilt, identified with the pile hanging (the soil holds it
-/// otherwise), slower against the swing (1 s settling, 2 s averaging, from 80 % of the data
-/// sheet, 80 mm of travel).
+/// [`ValveIdConfig::around`], the boom with two gain steps [`BOOM_GAIN_OFFSETS_MA`] above its
+/// start current; the tilt, identified with the pile hanging (the soil holds it otherwise),
+/// slower against the swing (1 s settling, 2 s averaging, from 80 % of the data sheet, 80 mm
+/// of travel).
 #[must_use]
 pub fn settings(valve: usize, deadband_ma: f64) -> ValveIdConfig {
     let base = ValveIdConfig::around(deadband_ma);
-    if valve == 2 {
+    if valve == 0 {
+        ValveIdConfig {
+            gain_offsets_ma: Some(BOOM_GAIN_OFFSETS_MA),
+            ..base
+        }
+    } else if valve == 2 {
         ValveIdConfig {
             start_ma: 0.8 * deadband_ma,
             settle_s: 1.0,
@@ -240,10 +256,18 @@ pub fn print_fits<E: Display>(fits: &PerJoint<[Result<ValveFit, E>; 2]>) -> usiz
             match fit {
                 Ok(f) => {
                     identified += 1;
-                    let gain = f.gain_m_per_s_per_ma.map_or_else(
-                        || "gain not identified (speeds not on a rising line)".to_owned(),
-                        |g| format!("gain {:.4} mm/s per mA", g * 1e3),
-                    );
+                    let gain = match (f.gain_m_per_s_per_ma, f.secant) {
+                        (Some(g), false) => format!("gain {:.4} mm/s per mA", g * 1e3),
+                        (Some(g), true) => {
+                            format!("gain {:.4} mm/s per mA (between the gain steps)", g * 1e3)
+                        }
+                        (None, false) => {
+                            "gain not identified (speeds not on a rising line)".to_owned()
+                        }
+                        (None, true) => {
+                            "gain not identified (the gain steps did not rise)".to_owned()
+                        }
+                    };
                     println!(
                         "{name:<4} {direction:<7} start current {:.1} mA (between {:.0} and {:.0} mA), {gain}, {} moving steps, residual {:.3} mm/s",
                         f.start_current_ma,

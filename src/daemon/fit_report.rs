@@ -175,7 +175,11 @@ pub fn valves_svg(
                     [first.0, last.0].map(|i| (i, (slope * i + intercept) * 1e3)),
                     grey,
                 ))?
-                .label("least-squares line")
+                .label(if fit.secant {
+                    "secant through the gain steps"
+                } else {
+                    "least-squares line"
+                })
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], grey));
         }
         let blue = RGBColor(33, 150, 243);

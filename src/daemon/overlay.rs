@@ -695,6 +695,7 @@ mod tests {
             gain_m_per_s_per_ma: Some(1.5e-4),
             residual_m_per_s: 2e-5,
             points: 4,
+            secant: false,
             drift_m_per_s: 0.0,
             bracket_ma: (start_current_ma - 2.0, start_current_ma + 2.0),
             steps: [(0.0, 0.0); crate::core::valve_id::MAX_POINTS],

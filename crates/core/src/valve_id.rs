@@ -20,7 +20,10 @@
 //! hides (near the start the flow through the opening spool first has to exceed the leakage,
 //! so the speed over current bends upwards: a line fitted there would cross zero too late).
 //! The speed gain is the least-squares slope over the moving steps (reported only when the
-//! speeds lie on a rising line). It stops as soon as
+//! speeds lie on a rising line), or, when the settings name two gain steps above the start
+//! current found, the secant between their speeds: the steps just above the start current lie
+//! on the bend of the flow there (the opening spool first has to exceed the leakage, and a
+//! load held in soil first has to break free), which the secant leaves out. It stops as soon as
 //! enough steps moved (so the travel stays short), on a motion against the commanded
 //! direction (an inverted polarity, found on the first step that moves), on too much travel
 //! or at the current limit. The caller supervises it (hold-to-run, faults, end stops) and
@@ -71,6 +74,10 @@ pub struct ValveIdConfig {
     /// Largest RMS residual of the gain's fit relative to the largest fitted speed (0..1):
     /// beyond it the gain is not identified.
     pub max_relative_residual: f64,
+    /// Two currents above the start current found, mA (`None`: no gain steps): held after
+    /// the start steps, each for the settling time and the dwell; the gain is then the
+    /// secant between their speeds, identified when both move and the higher moves faster.
+    pub gain_offsets_ma: Option<(f64, f64)>,
 }
 
 impl ValveIdConfig {
@@ -91,6 +98,7 @@ impl ValveIdConfig {
             points: 4,
             max_travel_m: 0.04,
             max_relative_residual: 0.25,
+            gain_offsets_ma: None,
         }
     }
 }
@@ -105,10 +113,13 @@ pub struct ValveFit {
     /// `max_relative_residual` of the top speed, e.g. a swinging load): the start current
     /// stands, the gain stays the data sheet's.
     pub gain_m_per_s_per_ma: Option<f64>,
-    /// RMS residual of the fit, m/s.
+    /// RMS residual of the least-squares line through the start steps, m/s.
     pub residual_m_per_s: f64,
-    /// Moving steps fitted.
+    /// Moving steps recorded: the start steps, then the two gain steps when `secant`.
     pub points: usize,
+    /// The gain is the secant through the last two steps (the gain steps), not the
+    /// least-squares slope.
+    pub secant: bool,
     /// The drift of the still steps (along the direction), m/s.
     pub drift_m_per_s: f64,
     /// The last step that did not move and the first that did, mA: the start current is
@@ -117,8 +128,8 @@ pub struct ValveFit {
     /// The moving steps fitted, (current mA, speed beyond the drift m/s); the first
     /// [`ValveFit::points`] are set (the report plots them).
     pub steps: [(f64, f64); MAX_POINTS],
-    /// The least-squares line through them: speed = slope·current + intercept, (m/s per mA,
-    /// m/s).
+    /// The line the gain is the slope of (least-squares through the start steps, or the
+    /// secant through the gain steps): speed = slope·current + intercept, (m/s per mA, m/s).
     pub line: (f64, f64),
 }
 
@@ -170,6 +181,8 @@ enum Phase {
     Drift,
     /// Holding step `k`.
     Step(u32),
+    /// Holding gain step `j` (0, 1): the start current found plus its offset.
+    Gain(u8),
     /// Finished.
     Done(Result<ValveFit, ValveIdError>),
 }
@@ -199,6 +212,8 @@ pub struct ValveIdentification {
     start_position_m: Option<f64>,
     fitted: [(f64, f64); MAX_POINTS],
     n: usize,
+    /// Both gain steps are recorded (the last two points).
+    gain_steps_held: bool,
 }
 
 impl ValveIdentification {
@@ -219,6 +234,7 @@ impl ValveIdentification {
             start_position_m: None,
             fitted: [(0.0, 0.0); MAX_POINTS],
             n: 0,
+            gain_steps_held: false,
         }
     }
 
@@ -236,6 +252,7 @@ impl ValveIdentification {
     pub fn step_ma(&self) -> Option<f64> {
         match self.phase {
             Phase::Step(k) => Some(self.cfg.start_ma + f64::from(k) * self.cfg.step_ma),
+            Phase::Gain(j) => self.gain_current_ma(j),
             _ => None,
         }
     }
@@ -280,7 +297,9 @@ impl ValveIdentification {
             self.next_phase(mean);
         }
         match self.phase {
-            Phase::Step(_) => self.step_ma().map_or(0.0, |i| i * self.direction.sign()),
+            Phase::Step(_) | Phase::Gain(_) => {
+                self.step_ma().map_or(0.0, |i| i * self.direction.sign())
+            }
             Phase::Drift | Phase::Done(_) => 0.0,
         }
     }
@@ -352,8 +371,31 @@ impl ValveIdentification {
                     self.after_step(k, current_ma)
                 }
             }
+            Phase::Gain(j) => {
+                self.record(
+                    self.gain_current_ma(j).unwrap_or(f64::NAN),
+                    mean - self.drift_m_per_s,
+                );
+                if j == 0 {
+                    Phase::Gain(1)
+                } else {
+                    self.gain_steps_held = true;
+                    Phase::Done(self.fit())
+                }
+            }
             Phase::Done(r) => Phase::Done(r),
         }
+    }
+
+    /// The start current from the bracket (its midpoint), mA, once the opening is found.
+    fn start_found_ma(&self) -> Option<f64> {
+        Some(0.5 * (self.last_still_ma? + self.fitted.first()?.0))
+    }
+
+    /// Gain step `j`'s current: the start current found plus its offset, mA.
+    fn gain_current_ma(&self, j: u8) -> Option<f64> {
+        let (a, b) = self.cfg.gain_offsets_ma?;
+        Some(self.start_found_ma()? + if j == 0 { a } else { b })
     }
 
     /// A moving step: a point of the fit.
@@ -377,7 +419,14 @@ impl ValveIdentification {
     fn after_step(&self, k: u32, current_ma: f64) -> Phase {
         let next = current_ma + self.cfg.step_ma;
         if self.n >= self.cfg.points.clamp(2, MAX_POINTS) {
-            Phase::Done(self.fit())
+            if self.cfg.gain_offsets_ma.is_some()
+                && self.start_found_ma().is_some()
+                && self.n + 2 <= MAX_POINTS
+            {
+                Phase::Gain(0)
+            } else {
+                Phase::Done(self.fit())
+            }
         } else if next > self.cfg.max_ma {
             Phase::Done(Err(ValveIdError::NoMotion {
                 points: self.n,
@@ -391,7 +440,15 @@ impl ValveIdentification {
     /// The start current from the bracket, the gain as the least-squares slope of speed over
     /// current across the moving steps.
     fn fit(&self) -> Result<ValveFit, ValveIdError> {
-        let pts = self.fitted.get(..self.n).unwrap_or(&[]);
+        // Both gain steps held: the secant through them (a travel limit reached during them
+        // leaves the least-squares line through what was recorded).
+        let secant = self.gain_steps_held;
+        let start_steps = if secant {
+            self.n.saturating_sub(2)
+        } else {
+            self.n
+        };
+        let pts = self.fitted.get(..start_steps).unwrap_or(&[]);
         let n = pts.len() as f64;
         let (sx, sy) = pts
             .iter()
@@ -409,8 +466,21 @@ impl ValveIdentification {
             / n)
             .sqrt();
         let top = pts.iter().map(|p| p.1).fold(0.0, f64::max);
-        let gain = (a > 0.0 && a.is_finite() && residual <= self.cfg.max_relative_residual * top)
-            .then_some(a);
+        let (gain, line) = match self.fitted.get(start_steps..self.n) {
+            Some(&[(x0, y0), (x1, y1)]) if secant => {
+                let slope = (y1 - y0) / (x1 - x0);
+                let rising = y0 > self.cfg.moving_m_per_s && y1 > y0;
+                (
+                    (rising && slope.is_finite()).then_some(slope),
+                    (slope, y0 - slope * x0),
+                )
+            }
+            _ => (
+                (a > 0.0 && a.is_finite() && residual <= self.cfg.max_relative_residual * top)
+                    .then_some(a),
+                (a, b),
+            ),
+        };
         let first_moving = pts.first().map_or(f64::NAN, |p| p.0);
         let last_still = self.last_still_ma.unwrap_or(f64::NAN);
         Ok(ValveFit {
@@ -419,9 +489,10 @@ impl ValveIdentification {
             gain_m_per_s_per_ma: gain,
             residual_m_per_s: residual,
             points: self.n,
+            secant,
             drift_m_per_s: self.drift_m_per_s,
             steps: self.fitted,
-            line: (a, b),
+            line,
         })
     }
 }
@@ -468,6 +539,54 @@ mod tests {
                 .expect("a linear valve's gain is identified");
             assert!((gain / 2.0e-4 - 1.0).abs() < 0.02, "{f:?}");
         }
+    }
+
+    /// A cylinder whose speed bends up over `bend_ma` above the start current `i0_ma` (the
+    /// quadratic onset of a load breaking free) and is linear with gain `g` beyond, lagging
+    /// 30 ms, sampled every 10 ms; identified with `cfg`.
+    fn run_bent(cfg: ValveIdConfig, i0_ma: f64, bend_ma: f64, g: f64) -> ValveFit {
+        let mut id = ValveIdentification::new(cfg, Direction::Extend);
+        let (mut v, mut z, mut current) = (0.0, 0.0, 0.0_f64);
+        for _ in 0..100_000 {
+            let x = (current - i0_ma).max(0.0);
+            let target = if x < bend_ma {
+                g * x * x / (2.0 * bend_ma)
+            } else {
+                g * (x - 0.5 * bend_ma)
+            };
+            v += (target - v) * 0.01 / 0.03;
+            z += v * 0.01;
+            current = id.step(v, z, 0.01);
+            if let Some(r) = id.result() {
+                return r.unwrap();
+            }
+        }
+        panic!("did not finish");
+    }
+
+    #[test]
+    fn gain_steps_above_the_bend_give_the_gain_the_start_steps_misread() {
+        let g = 2.0e-4;
+        let slope = run_bent(ValveIdConfig::around(400.0), 402.0, 12.0, g);
+        let gain = slope.gain_m_per_s_per_ma.unwrap();
+        assert!(!slope.secant && slope.points == 4);
+        assert!(
+            (gain / g - 1.0).abs() > 0.1,
+            "the bend misleads the slope: {gain}"
+        );
+
+        let cfg = ValveIdConfig {
+            gain_offsets_ma: Some((40.0, 80.0)),
+            ..ValveIdConfig::around(400.0)
+        };
+        let secant = run_bent(cfg, 402.0, 12.0, g);
+        assert!(secant.secant && secant.points == 6, "{secant:?}");
+        let gain = secant.gain_m_per_s_per_ma.unwrap();
+        assert!((gain / g - 1.0).abs() < 0.01, "{gain}");
+        // The start current is the start steps' bracket either way.
+        assert_eq!(secant.start_current_ma, slope.start_current_ma);
+        let (i1, _) = secant.steps[5];
+        assert!((i1 - secant.start_current_ma - 80.0).abs() < 1e-9, "{i1}");
     }
 
     #[test]
