@@ -323,6 +323,25 @@ fn provoke(fault: Fault) -> Option<(CycleReport, usize, usize)> {
             let (r, n) = until(&mut rig, fault, 1600, |_| {});
             (r, n, 1500 + 1)
         }
+        Fault::AlignSwing => {
+            // The pile swings ±1° about the line, reversing every 0.12 s while it aligns (a
+            // hanging pile the loop drives): the sixth reversal through ±0.29° raises it, long
+            // before the alignment timeout.
+            let c = config();
+            let mut rig = driving(c.clone(), POSE);
+            let mut k = 0_u32;
+            let (r, n) = until(&mut rig, fault, 400, |rig| {
+                k += 1;
+                let side = if (k / 12).is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                };
+                rig.machine
+                    .pose(&c, [VERTICAL[0], VERTICAL[1], VERTICAL[2] + side]);
+            });
+            (r, n, 7 * 12 + 3)
+        }
         Fault::NotNeutralAtEngagement => {
             let mut rig = Rig::new();
             rig.steps(20);

@@ -1721,7 +1721,7 @@ impl DaemonNode {
                 Setpoints::Actuator { .. } => LoopErrors::ActuatorM(c.errors.map(f64::abs)),
                 _ => LoopErrors::AngularRad(c.errors.map(f64::abs)),
             },
-            orientation_error_rad: c.errors.piler.abs(),
+            orientation_error_rad: c.errors.piler,
             non_finite: c.non_finite,
             engagement_refused: c.engagement_refused.is_some(),
         };

@@ -44,6 +44,14 @@ pub struct SupervisorConfig {
     pub orientation_error_max_rad: f64,
     /// Longest allowed alignment, s.
     pub align_timeout_s: f64,
+    /// Half-width of the band around zero orientation error through which a reversal of the
+    /// swing counts while aligning, rad.
+    pub align_swing_band_rad: f64,
+    /// Reversals through the band within `align_swing_window_s` that make `align_swing`
+    /// (2..=16).
+    pub align_swing_reversals: u32,
+    /// The time the reversals must fall within, s.
+    pub align_swing_window_s: f64,
     /// How long Hold keeps the pile line: an enable press within this time resumes the
     /// stroke on the kept line (after a re-alignment); after it Hold becomes Standby and the
     /// next engagement captures a new line, s.
@@ -96,6 +104,12 @@ impl Default for SupervisorConfig {
             // A little above the 1 % verticality tolerance of EN 12063 (0.01 rad).
             orientation_error_max_rad: 0.02,
             align_timeout_s: 15.0,
+            // ±0.29°, the controller's hold tolerance: a pile that settles crosses it once or
+            // twice (its overshoot); a hanging pile the loop drives swings through it 4 times
+            // a second (docs/robustness.md, "A swinging alignment stops").
+            align_swing_band_rad: 0.005,
+            align_swing_reversals: 6,
+            align_swing_window_s: 4.0,
             resume_window_s: 30.0,
             feed_withheld_timeout_s: 5.0,
             // Penetration is ≈ 3 m/min in sand: 0.1 m/s (6 m/min) bounds the operator.
@@ -183,6 +197,26 @@ impl SupervisorConfig {
             true,
         )?;
         check_f64("align_timeout_s", self.align_timeout_s, 0.0, 600.0, true)?;
+        check_f64(
+            "align_swing_band_rad",
+            self.align_swing_band_rad,
+            0.0,
+            0.1,
+            true,
+        )?;
+        check_u32(
+            "align_swing_reversals",
+            self.align_swing_reversals,
+            2,
+            super::machine::MAX_SWING_REVERSALS_U32,
+        )?;
+        check_f64(
+            "align_swing_window_s",
+            self.align_swing_window_s,
+            0.0,
+            60.0,
+            true,
+        )?;
         check_f64("resume_window_s", self.resume_window_s, 0.0, 3600.0, false)?;
         check_f64(
             "feed_withheld_timeout_s",
@@ -254,7 +288,12 @@ mod tests {
     fn default_config_is_valid_and_every_bound_is_checked() {
         SupervisorConfig::default().validate().unwrap();
         type Breaker = fn(&mut SupervisorConfig);
-        let bad: [(&str, Breaker); 11] = [
+        let bad: [(&str, Breaker); 14] = [
+            ("align_swing_band_rad", |c| c.align_swing_band_rad = 0.0),
+            ("align_swing_reversals", |c| c.align_swing_reversals = 17),
+            ("align_swing_window_s", |c| {
+                c.align_swing_window_s = f64::NAN
+            }),
             ("resume_window_s", |c| c.resume_window_s = -1.0),
             ("resume_window_s", |c| c.resume_window_s = f64::NAN),
             ("inclinometer_period_ms", |c| c.inclinometer_period_ms = 0),

@@ -26,12 +26,71 @@ pub struct Supervisor {
     align_start_us: u64,
     hold_start_us: u64,
     feed_withheld_since_us: Option<u64>,
+    swing: SwingDetector,
     freeze: PerJoint<FreezeTracker>,
     plausibility: PerJoint<Debounce>,
     bus_down_events: u64,
     bus_errors: LeakyBucket,
     decode_errors: LeakyBucket,
     overruns: LeakyBucket,
+}
+
+/// Most reversals [`SwingDetector`] keeps (the largest `align_swing_reversals`).
+pub const MAX_SWING_REVERSALS: usize = 16;
+/// [`MAX_SWING_REVERSALS`] for the configuration check.
+pub const MAX_SWING_REVERSALS_U32: u32 = 16;
+
+/// Reversals of the orientation error through a band around zero while aligning: a pile
+/// that swings through the alignment (hanging free, its swing driven by the loop) rather
+/// than settling onto it. Its error leaves the band on one side, then on the other, again
+/// and again; a settling pile crosses once or twice (its overshoot).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct SwingDetector {
+    /// The side the error was last beyond the band (+1, −1), 0 before it first left it.
+    side: i8,
+    /// Times of the latest reversals, µs, a ring of [`MAX_SWING_REVERSALS`].
+    at_us: [u64; MAX_SWING_REVERSALS],
+    /// Reversals seen.
+    count: usize,
+}
+
+impl SwingDetector {
+    /// Feeds one sample of the error; true when the last `reversals` reversals fell within
+    /// `window_s`. A NaN sample changes nothing (it is `invalid_measurement` elsewhere).
+    fn update(
+        &mut self,
+        error_rad: f64,
+        band_rad: f64,
+        now_us: u64,
+        reversals: usize,
+        window_s: f64,
+    ) -> bool {
+        let side = if error_rad > band_rad {
+            1
+        } else if error_rad < -band_rad {
+            -1
+        } else {
+            0
+        };
+        if side == 0 || side == self.side {
+            return false;
+        }
+        let reversed = self.side != 0;
+        self.side = side;
+        if !reversed {
+            return false;
+        }
+        if let Some(slot) = self.at_us.get_mut(self.count % MAX_SWING_REVERSALS) {
+            *slot = now_us;
+        }
+        self.count += 1;
+        let n = reversals.clamp(2, MAX_SWING_REVERSALS);
+        self.count >= n
+            && self
+                .at_us
+                .get((self.count - n) % MAX_SWING_REVERSALS)
+                .is_some_and(|&first| now_s_since(now_us, first) <= window_s)
+    }
 }
 
 /// Seconds from `since_us` to `now_us` (0 if the clock went backwards).
@@ -55,6 +114,7 @@ impl Supervisor {
             align_start_us: 0,
             hold_start_us: 0,
             feed_withheld_since_us: None,
+            swing: SwingDetector::default(),
             freeze: PerJoint::default(),
             plausibility: PerJoint::default(),
             bus_down_events: 0,
@@ -213,6 +273,16 @@ impl Supervisor {
         if self.mode == Mode::Align {
             let align_us = now.saturating_sub(self.align_start_us) as f64 * 1e-6;
             f.set_if(Fault::AlignTimeout, align_us > c.align_timeout_s);
+            // A pile swinging through the alignment: stop driving the swing now, not at the
+            // timeout (the operator lowers the toe onto the ground or steadies it).
+            let swinging = self.swing.update(
+                r.orientation_error_rad,
+                c.align_swing_band_rad,
+                now,
+                usize::try_from(c.align_swing_reversals).unwrap_or(MAX_SWING_REVERSALS),
+                c.align_swing_window_s,
+            );
+            f.set_if(Fault::AlignSwing, swinging);
         }
 
         // Bus and cycle health.
@@ -391,6 +461,7 @@ impl Supervisor {
             if to == Mode::Align {
                 self.armed = false;
                 self.align_start_us = input.now_us;
+                self.swing = SwingDetector::default();
                 self.target = request;
             }
             self.mode = to;
