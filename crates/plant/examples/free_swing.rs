@@ -26,34 +26,24 @@
     clippy::cast_precision_loss
 )]
 
-use sheetpiler_plant::driver::ValveCommand;
+use sheetpiler_plant::PlantParams;
+use sheetpiler_plant::swing::{DT_S, Pulse, theta_after_pulse_deg};
 use sheetpiler_plant::variants::Variant;
-use sheetpiler_plant::{Plant, PlantParams};
 
-/// Control period of the daemon, s.
-const DT_S: f64 = 0.01;
-/// The pulse: 600 mA for 0.15 s from 1 s.
-const PULSE: (f64, f64, f64) = (1.0, 1.15, 600.0);
 /// Observation after the pulse, s.
 const OBSERVE_S: f64 = 8.0;
 
 /// Period (s) and damping ratio of θ's swing after the pulse, and its amplitude at the end (°).
 fn swing(p: PlantParams, channel: usize) -> Result<(f64, f64, f64), String> {
-    let mut plant = Plant::new(p).map_err(|e| e.to_string())?;
-    let mut theta = Vec::new();
-    let steps = ((PULSE.1 + OBSERVE_S) / DT_S) as usize;
-    for k in 0..steps {
-        let t = k as f64 * DT_S;
-        let mut current_ma = [0.0; 3];
-        if (PULSE.0..PULSE.1).contains(&t) {
-            current_ma[channel] = PULSE.2;
-        }
-        plant.command_valves(&ValveCommand::valid(current_ma));
-        plant.step(DT_S).map_err(|e| e.to_string())?;
-        if t >= PULSE.1 + 0.3 {
-            theta.push((t, plant.truth().theta_rad.to_degrees()));
-        }
-    }
+    let pulse = Pulse {
+        channel,
+        ..Pulse::TILT
+    };
+    let theta: Vec<(f64, f64)> = theta_after_pulse_deg(p, pulse, pulse.until_s + OBSERVE_S)
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .filter(|(t, _)| *t >= pulse.until_s + 0.3)
+        .collect();
     // Remove the slow drift (leakage) with a moving mean over 1 s, then take the peaks.
     let w = (1.0 / DT_S) as usize;
     let detrended: Vec<(f64, f64)> = (w / 2..theta.len().saturating_sub(w / 2))

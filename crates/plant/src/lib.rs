@@ -14,6 +14,7 @@
 //! [`soil`] (ground reaction), [`sensors`], [`driver`] (valve driver), [`faults`] (fault
 //! injection and its text syntax), [`operator`] (scripted operator), [`trace`] (CSV truth),
 //! [`variants`] (seeded plant variants and operating points for the robustness matrix),
+//! [`swing`] (the hanging pile's open-loop response to a valve pulse),
 //! [`human`] (a manual operator driving the three levers by eye, the baseline).
 //!
 //! Integration: each period is split into sub-steps of at most `integration.substep_s`. In a
@@ -35,6 +36,7 @@ pub mod params;
 pub mod runtime;
 pub mod sensors;
 pub mod soil;
+pub mod swing;
 pub mod trace;
 pub mod valve;
 pub mod variants;

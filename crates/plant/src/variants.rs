@@ -741,6 +741,7 @@ pub fn stroke_reachable(p: &PlantParams, point: &OperatingPoint) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::swing::Pulse;
 
     /// Peak-to-peak of θ (°) over 6–8 s after a 0.15 s tilt pulse, pile hanging 0.5 m above
     /// the ground, with `coulomb_n` of dry seal friction on every cylinder.
@@ -748,20 +749,11 @@ mod tests {
         let mut v = Variant::nominal();
         v.point.toe_embed_m = -0.5;
         v.cylinder_coulomb_n = coulomb_n;
-        let mut plant = crate::Plant::new(v.plant_params(1).unwrap()).unwrap();
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for k in 0..800_u32 {
-            let t = f64::from(k) * 0.01;
-            let i = if (1.0..1.15).contains(&t) { 600.0 } else { 0.0 };
-            plant.command_valves(&crate::driver::ValveCommand::valid([0.0, 0.0, i]));
-            plant.step(0.01).unwrap();
-            if t >= 6.0 {
-                let th = plant.truth().theta_rad.to_degrees();
-                lo = lo.min(th);
-                hi = hi.max(th);
-            }
-        }
-        hi - lo
+        let theta =
+            crate::swing::theta_after_pulse_deg(v.plant_params(1).unwrap(), Pulse::TILT, 8.0)
+                .unwrap();
+        let late = theta.iter().filter(|(t, _)| *t >= 6.0).map(|(_, th)| *th);
+        late.clone().fold(f64::NEG_INFINITY, f64::max) - late.fold(f64::INFINITY, f64::min)
     }
 
     #[test]
