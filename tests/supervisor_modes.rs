@@ -327,58 +327,54 @@ fn align_timeout_faults() {
     assert_eq!(out.dm1, Some(Fault::AlignTimeout));
 }
 
-#[test]
-fn a_swinging_alignment_faults_and_a_settling_one_does_not() {
-    let cfg = SupervisorConfig::default();
-    // Settling: from 2° off, one overshoot to −0.5° and back inside the band, held there.
+/// Engages and feeds the orientation error `error(k)` in cycle k for up to `cycles` cycles;
+/// returns the cycle that raised `align_swing` (checking that it sent zero current), or
+/// `None` when every cycle stayed in Align.
+fn align_with_error(cycles: usize, error: impl Fn(usize) -> f64) -> Option<usize> {
     let mut rig = Rig::new();
     rig.engage();
-    for k in 0..1000 {
-        rig.base.controller.orientation_error_rad = match k {
-            0..50 => 0.035,
-            50..100 => -0.009,
-            _ => 0.001,
-        };
-        let out = rig.step();
-        assert_eq!(out.mode, Mode::Align, "cycle {k}: {:?}", out.dm1);
-    }
-    // Swinging ±1° with a period of 0.5 s: its sixth reversal (1.25 s after the first
-    // excursion) is the fault, with zero current in that cycle.
-    let mut rig = Rig::new();
-    rig.engage();
-    let half_period: usize = 25;
-    let mut raised = None;
-    for k in 0..1000 {
-        let side = if (k / half_period).is_multiple_of(2) {
-            1.0
-        } else {
-            -1.0
-        };
-        rig.base.controller.orientation_error_rad = side * 0.0175;
+    for k in 0..cycles {
+        rig.base.controller.orientation_error_rad = error(k);
         let out = rig.step();
         if out.dm1 == Some(Fault::AlignSwing) {
             assert_eq!(out.mode, Mode::Fault);
             assert!(!out.valves_enabled);
-            raised = Some(k);
-            break;
+            return Some(k);
         }
-        assert_eq!(out.mode, Mode::Align, "cycle {k}");
+        assert_eq!(out.mode, Mode::Align, "cycle {k}: {:?}", out.dm1);
     }
+    None
+}
+
+/// ±1° (0.0175 rad), reversing every `half_period` cycles.
+fn swinging(k: usize, half_period: usize) -> f64 {
+    if (k / half_period).is_multiple_of(2) {
+        0.0175
+    } else {
+        -0.0175
+    }
+}
+
+#[test]
+fn a_swinging_alignment_faults_and_a_settling_one_does_not() {
+    let cfg = SupervisorConfig::default();
+    // Settling: from 2° off, one overshoot to −0.5° and back inside the band, held there.
+    let settling = |k| match k {
+        0..50 => 0.035,
+        50..100 => -0.009,
+        _ => 0.001,
+    };
+    assert_eq!(align_with_error(1000, settling), None);
+    // Swinging with a period of 0.5 s: its sixth reversal (1.5 s after the first excursion)
+    // is the fault, with zero current in that cycle.
     let reversals = usize::try_from(cfg.align_swing_reversals).unwrap();
-    assert_eq!(raised, Some(reversals * half_period));
-    // The same reversals spread over more than the window: no fault.
-    let mut rig = Rig::new();
-    rig.engage();
-    let slow: usize = 100; // 1 s between reversals: 5 s for six, beyond the 4 s window
-    for k in 0..1400 {
-        let side = if (k / slow).is_multiple_of(2) {
-            1.0
-        } else {
-            -1.0
-        };
-        rig.base.controller.orientation_error_rad = side * 0.0175;
-        assert_eq!(rig.step().mode, Mode::Align, "cycle {k}");
-    }
+    assert_eq!(
+        align_with_error(1000, |k| swinging(k, 25)),
+        Some(reversals * 25)
+    );
+    // The same reversals 1 s apart: six take 5 s, beyond the 4 s window, so no fault (the
+    // alignment timeout is 15 s).
+    assert_eq!(align_with_error(1400, |k| swinging(k, 100)), None);
 }
 
 #[test]
