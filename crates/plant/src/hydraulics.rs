@@ -71,6 +71,8 @@ pub struct Cylinder {
     pub friction_n_s_per_m: f64,
     /// Coulomb seal friction (all cylinders of the function), N.
     pub coulomb_friction_n: f64,
+    /// Its smoothing velocity scale, m/s.
+    pub coulomb_velocity_m_per_s: f64,
     /// Cap side pressure.
     pub p_a_pa: f64,
     /// Rod side pressure.
@@ -92,6 +94,7 @@ impl Cylinder {
             leak_internal: n * c.internal_leakage_m3_per_s_pa,
             friction_n_s_per_m: n * c.friction_n_s_per_m,
             coulomb_friction_n: n * c.coulomb_friction_n,
+            coulomb_velocity_m_per_s: c.coulomb_velocity_m_per_s,
             p_a_pa: p0_pa,
             p_b_pa: p0_pa,
         }

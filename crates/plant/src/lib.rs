@@ -60,10 +60,6 @@ use sensors::{SensorBank, SensorSample, SensorTruth};
 use soil::Soil;
 use valve::Valve;
 
-/// Velocity scale of the cylinders' smoothed Coulomb seal friction F·tanh(v / v0), m/s (the
-/// soil's friction uses the same 2 mm/s).
-pub const COULOMB_VELOCITY_M_PER_S: f64 = 0.002;
-
 /// Errors of the plant.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum PlantError {
@@ -398,10 +394,12 @@ impl Plant {
         {
             let v = arm * w;
             let (stop_f, stop_c) = c.end_stop(&p.hydraulics, x, v);
-            // Coulomb seal friction, smoothed over COULOMB_VELOCITY_M_PER_S; its slope near
-            // rest is a large damping, which the semi-implicit step below takes implicitly.
-            let slide = (v / COULOMB_VELOCITY_M_PER_S).tanh();
-            let coulomb_c = c.coulomb_friction_n / COULOMB_VELOCITY_M_PER_S * (1.0 - slide * slide);
+            // Coulomb seal friction, smoothed over the cylinder's velocity scale; its slope
+            // near rest is a large damping, which the semi-implicit step below takes
+            // implicitly.
+            let v0 = c.coulomb_velocity_m_per_s;
+            let slide = (v / v0).tanh();
+            let coulomb_c = c.coulomb_friction_n / v0 * (1.0 - slide * slide);
             let f = c.pressure_force_n() - c.friction_n_s_per_m * v - c.coulomb_friction_n * slide
                 + stop_f;
             let (joint_t, joint_c) = joint_stop(

@@ -780,6 +780,10 @@ mod tests {
         v.cylinder_coulomb_n = -1.0;
         let e = v.plant_params(1).unwrap_err().to_string();
         assert!(e.contains("coulomb_friction_n"), "{e}");
+        let mut p = PlantParams::default();
+        p.cylinders.arm.coulomb_velocity_m_per_s = 0.0;
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("coulomb_velocity_m_per_s"), "{e}");
     }
 
     #[test]

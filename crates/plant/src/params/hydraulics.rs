@@ -3,6 +3,15 @@
 use serde::{Deserialize, Serialize};
 use sheetpiler_core::validate::{ConfigError, check_f64, check_finite, check_positive, check_u32};
 
+/// The default velocity scale of the cylinders' smoothed dry friction, m/s (the soil's
+/// friction uses the same 2 mm/s by default).
+pub const DEFAULT_COULOMB_VELOCITY_M_PER_S: f64 = 0.002;
+
+/// Serde default of [`CylinderParams::coulomb_velocity_m_per_s`].
+const fn default_coulomb_velocity() -> f64 {
+    DEFAULT_COULOMB_VELOCITY_M_PER_S
+}
+
 /// One hydraulic function's cylinder(s).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -28,6 +37,11 @@ pub struct CylinderParams {
     /// viscous friction alone a hanging pile's swing barely decays (docs/robustness.md).
     #[serde(default)]
     pub coulomb_friction_n: f64,
+    /// The velocity scale v0 of that smoothing, m/s (optional, default
+    /// [`DEFAULT_COULOMB_VELOCITY_M_PER_S`]): below it the dry friction acts as a steep
+    /// viscous one, which keeps the semi-implicit step smooth through rest.
+    #[serde(default = "default_coulomb_velocity")]
+    pub coulomb_velocity_m_per_s: f64,
     /// Pin A in the proximal frame, measured from the joint.
     pub pin_a_m: [f64; 2],
     /// Pin B in the distal frame, measured from the joint.
@@ -118,6 +132,13 @@ impl CylinderParams {
             1e6,
             false,
         )?;
+        check_f64(
+            "coulomb_velocity_m_per_s",
+            self.coulomb_velocity_m_per_s,
+            0.0,
+            0.1,
+            true,
+        )?;
         check_finite("pin_a_m", &self.pin_a_m)?;
         check_finite("pin_b_m", &self.pin_b_m)
     }
@@ -205,6 +226,7 @@ impl Default for CylinderSet {
                 internal_leakage_m3_per_s_pa: 1e-13,
                 friction_n_s_per_m: 1.0e4,
                 coulomb_friction_n: 0.0,
+                coulomb_velocity_m_per_s: DEFAULT_COULOMB_VELOCITY_M_PER_S,
                 pin_a_m: [0.40, -1.05],
                 pin_b_m: [2.70, -0.25],
             },
@@ -218,6 +240,7 @@ impl Default for CylinderSet {
                 internal_leakage_m3_per_s_pa: 1e-13,
                 friction_n_s_per_m: 1.0e4,
                 coulomb_friction_n: 0.0,
+                coulomb_velocity_m_per_s: DEFAULT_COULOMB_VELOCITY_M_PER_S,
                 pin_a_m: [-2.45, 0.80],
                 // 0.80 m at 166° in the arm frame (arm tail behind the pivot).
                 pin_b_m: [-0.776_237, 0.193_538],
@@ -232,6 +255,7 @@ impl Default for CylinderSet {
                 internal_leakage_m3_per_s_pa: 1e-13,
                 friction_n_s_per_m: 1.0e4,
                 coulomb_friction_n: 0.0,
+                coulomb_velocity_m_per_s: DEFAULT_COULOMB_VELOCITY_M_PER_S,
                 pin_a_m: [-2.00, 0.35],
                 // 0.50 m at 15° in the piler frame.
                 pin_b_m: [0.482_963, 0.129_410],
