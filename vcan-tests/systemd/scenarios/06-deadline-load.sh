@@ -26,7 +26,9 @@ measure() { # measure LABEL RT_PRIORITY
     start_candump_filtered "$label" "$ID_VALVE_CMD:1FFFFFFF" -r "$VCAN_CANDUMP_RCVBUF_BYTES"
     start_bg hog stress-ng --cpu "$(nproc)" --timeout $((RUN_S + 30))s
     pid="$(main_pid "$DAEMON_UNIT")"
-    cls="$(ps -L -o cls=,comm= -p "$pid" | awk '$2 ~ /^sheetpiler-cycl/ { print $1 }')"
+    # Under the hog the daemon may be between a watchdog kill and its restart: no process to
+    # ask is an empty class (not checked below), not the end of the scenario.
+    cls="$(ps -L -o cls=,comm= -p "$pid" 2>/dev/null | awk '$2 ~ /^sheetpiler-cycl/ { print $1 }' || true)"
     log "$label: control thread scheduling class $cls"
     sleep "$RUN_S"
     restarts="$(prop "$DAEMON_UNIT" NRestarts)"
