@@ -1,4 +1,4 @@
-//! The fast slice of the robustness matrix: 18 fixed plant variants and operating points that
+//! The fast slice of the robustness matrix: 20 fixed plant variants and operating points that
 //! span the generator's ranges (one or two things changed at a time, at the edge of their
 //! range), each run through the daemon's real loop and judged on the plant's true state
 //! against the README's bounds (20 mm / RMS 5 mm, 0.15° / RMS 0.05°, the whole stroke fed).
@@ -6,8 +6,8 @@
 //! Not every variant meets the bounds with today's controller (issue 10). The test says
 //! honestly which do: every variant in `KNOWN_PASS` must keep passing and the number of
 //! passing variants must not fall below it (a regression fails CI); a variant that starts
-//! passing is printed, so an improvement shows (then add it to `KNOWN_PASS`). Silent stalls
-//! (the feed stopped and nothing on the bus said why) may not grow beyond today's count.
+//! passing is printed, so an improvement shows (then add it to `KNOWN_PASS`). A silent stall
+//! (the feed stopped and nothing on the bus said why) fails it.
 //! The full matrix is `sheetpilerd matrix` (see docs/robustness.md).
 #![allow(
     clippy::unwrap_used,
@@ -24,11 +24,14 @@ use sheetpiler::plant::variants::{
 };
 
 /// Variants that meet every bound today (by name); measured with the controller of this
-/// commit (8 of 20). The tilt integral at 3/s while a stroke runs (0.5/s before,
+/// commit (9 of 20). The tilt integral at 3/s while a stroke runs (0.5/s before,
 /// `tilt_ki_feeding_per_s`) added four to the four of the boom and tilt integrals and the
-/// settled stroke start (docs/robustness.md, "The tilt integral while feeding").
+/// settled stroke start (docs/robustness.md, "The tilt integral while feeding"); the tilt
+/// start current learnt while the feed waits added the dead band +15 % (its tilt had stood
+/// 0.14° off in its dead band until the alignment timed out).
 const KNOWN_PASS: &[&str] = &[
     "twin",
+    "dead band +15 % all valves",
     "sensor noise x2, latency 20 ms",
     "soft soil x0.5",
     "A' at theta_d +6 deg",
@@ -37,10 +40,6 @@ const KNOWN_PASS: &[&str] = &[
     "layered soil",
     "feed 1 m/min, 1 m stroke",
 ];
-
-/// Stalls with nothing on the bus, today (the dead band +15 %, the asymmetric valves and the
-/// boulder: the feed sits at ḋ = 0 in Feed with no fault).
-const SILENT_STALLS_MAX: usize = 4;
 
 fn trim(db: [f64; 2], flow: [f64; 2], tau_s: f64) -> ValveTrim {
     ValveTrim {
@@ -349,13 +348,15 @@ fn the_robustness_slice_holds_what_it_held() {
         println!("improvement: now passing and not yet in KNOWN_PASS: {new:?}");
     }
     println!(
-        "{} of {} variants meet the bounds (floor {}); {silent} silent stalls (at most {SILENT_STALLS_MAX})",
+        "{} of {} variants meet the bounds (floor {}); {silent} silent stalls (none allowed)",
         passing.len(),
         slice.len(),
         KNOWN_PASS.len()
     );
     assert!(passing.len() >= KNOWN_PASS.len());
-    assert!(silent <= SILENT_STALLS_MAX, "{silent} silent stalls");
+    // Every withheld feed has its reason in DaemonDiag and ends in `feed_withheld` (there
+    // were 4 silent stalls here before that fault): none may come back.
+    assert_eq!(silent, 0, "{silent} silent stalls");
 }
 
 /// Valve `k`'s true start currents `[extend, retract]`, worked out here from the plant's trim

@@ -306,8 +306,9 @@ pub struct AlignmentConfig {
     /// tilt has not arrived yet), s. Optional, default 0.5.
     #[serde(default = "default_settle_s")]
     pub settle_s: f64,
-    /// The tilt valve's start current adapts online while aligning (the estimate is then
-    /// used, frozen, while feeding; the semi-automatic law adapts throughout). Optional,
+    /// The tilt valve's start current adapts online while the feed waits: in Align, and in
+    /// Feed while the feed does not advance (lever neutral or withheld); a feed that advances
+    /// uses the estimate, frozen (the semi-automatic law adapts throughout). Optional,
     /// default false: the configured start current throughout.
     #[serde(default)]
     pub adapt_tilt_start_current: bool,

@@ -254,7 +254,15 @@ impl Controller {
         ];
         let tilt_ma = if self.adapt_tilt_in_align {
             let z_m = input.measurement.cylinder_length_m.piler;
-            self.tilt_current_ma(u[2], z_m, dt, input.mode == Mode::Align)
+            // It learns while the pile is not being fed: in Align, and in Feed while the feed
+            // does not advance (the lever neutral, or the feed withheld: a tilt stuck in its
+            // dead band is what holds it back). A feed that advances drives the toe through
+            // the soil, which also holds the cylinder under commanded flow: adapting then
+            // would misread the soil (docs/robustness.md, "The tilt start current learnt
+            // while the feed waits").
+            let learn =
+                input.mode == Mode::Align || (input.mode == Mode::Feed && d_dot_applied == 0.0);
+            self.tilt_current_ma(u[2], z_m, dt, learn)
         } else {
             self.valves[2].current_ma(u[2])
         };
@@ -386,34 +394,66 @@ mod tests {
     }
 
     #[test]
-    fn the_tilt_start_current_adapts_in_align_only_when_configured() {
-        let standing = |mode: Mode| {
-            let mut i = input(mode, 0.0, 0.0, 1.0f64.to_radians());
-            // The tilt cylinder stands although the 1° error asks for flow.
+    fn the_tilt_start_current_adapts_while_the_feed_waits_only_when_configured() {
+        let standing = |mode: Mode, d_dot: f64, theta_deg: f64| {
+            let mut i = input(mode, d_dot, 0.0, theta_deg.to_radians());
+            // The tilt cylinder stands although the error asks for flow.
             i.measurement.cylinder_length_m = [2.0, 2.0, 2.0].into();
             i
         };
         let mut cfg = ControllerConfig::default();
         cfg.alignment.adapt_tilt_start_current = true;
-        let mut on = Controller::new(cfg).unwrap();
+        let mut on = Controller::new(cfg.clone()).unwrap();
         let mut off = Controller::new(ControllerConfig::default()).unwrap();
         let configured = off.deadband_estimate_ma().piler;
         for _ in 0..100 {
-            on.step(&standing(Mode::Align));
-            off.step(&standing(Mode::Align));
+            on.step(&standing(Mode::Align, 0.0, 1.0));
+            off.step(&standing(Mode::Align, 0.0, 1.0));
         }
         let learnt = on.deadband_estimate_ma().piler;
         assert!(learnt > configured + 20.0, "{learnt} vs {configured}");
         assert_eq!(off.deadband_estimate_ma().piler, configured);
-        // Feeding (lever neutral here), the estimate is used but frozen.
-        for _ in 0..100 {
-            on.step(&standing(Mode::Feed));
+        // In Feed with the lever pushed but the feed withheld (1° is beyond the hold
+        // tolerance), it goes on learning.
+        for _ in 0..50 {
+            let out = on.step(&standing(Mode::Feed, 0.05, 1.0));
+            assert_eq!(out.d_dot_m_per_s, 0.0);
+            assert_eq!(out.feed_withheld, Some(FeedWithheld::NotAligned));
         }
-        assert_eq!(on.deadband_estimate_ma().piler, learnt);
-        // And it drives the tilt: the same command asks for more current than the data sheet.
-        let a = on.step(&standing(Mode::Feed)).valve_ma.piler.abs();
-        let b = off.step(&standing(Mode::Feed)).valve_ma.piler.abs();
+        let waited = on.deadband_estimate_ma().piler;
+        assert!(waited > learnt + 10.0, "{waited} vs {learnt}");
+        // It drives the tilt: the same command asks for more current than the data sheet.
+        let a = on
+            .step(&standing(Mode::Feed, 0.0, 1.0))
+            .valve_ma
+            .piler
+            .abs();
+        let b = off
+            .step(&standing(Mode::Feed, 0.0, 1.0))
+            .valve_ma
+            .piler
+            .abs();
         assert!(a > b + 20.0, "{a} vs {b}");
+
+        // While the feed advances it is frozen, although the tilt still stands under
+        // commanded flow (the soil, not the valve, would be holding it).
+        let mut feeding = Controller::new(cfg).unwrap();
+        let theta_deg = -0.18; // within the alignment tolerance (0.2°): aligned, the feed advances
+        for _ in 0..60 {
+            feeding.step(&standing(Mode::Align, 0.0, theta_deg));
+        }
+        let before = feeding.deadband_estimate_ma().piler;
+        let mut asked_ma = 0.0_f64;
+        for _ in 0..100 {
+            let out = feeding.step(&standing(Mode::Feed, 0.05, theta_deg));
+            assert!(out.d_dot_m_per_s > 0.0, "{out:?}");
+            asked_ma = asked_ma.max(out.valve_ma.piler.abs());
+        }
+        assert!(
+            asked_ma > before + 10.0,
+            "{asked_ma} vs {before}: no flow asked, no check"
+        );
+        assert_eq!(feeding.deadband_estimate_ma().piler, before);
     }
 
     #[test]

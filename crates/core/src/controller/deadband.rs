@@ -36,7 +36,11 @@ impl Default for DeadbandTuning {
         Self {
             still_m_per_s: 1.0e-3,
             stuck_s: 0.15,
-            margin_ma: 40.0,
+            // The loop's ask near alignment is small: the tilt's kp over the 0.12–0.3°
+            // between the alignment and hold tolerances is 17–42 mA above the start
+            // current, so a 40 mA margin saw a stuck tilt only beyond the hold tolerance
+            // (in-ground alignment timeouts 14 → 6 of 112, docs/robustness.md).
+            margin_ma: 10.0,
             rate_ma_per_s: 80.0,
             band: 0.3,
             speed_tau_s: 0.04,
@@ -143,6 +147,18 @@ mod tests {
         }
         assert!(e.estimate_ma() > 420.0, "{}", e.estimate_ma());
         assert!(e.estimate_ma() <= 520.0 + 1e-9);
+    }
+
+    #[test]
+    fn a_small_ask_near_alignment_counts_as_flow_commanded() {
+        // 20 mA above the estimate: what the tilt loop asks with θ between the alignment and
+        // hold tolerances. A valve whose start current is higher stands, and that is seen.
+        let t = DeadbandTuning::default();
+        let mut e = DeadbandEstimator::new(400.0);
+        for _ in 0..100 {
+            e.update(&t, 2.0, 420.0, -1.0, 0.01);
+        }
+        assert!(e.estimate_ma() > 405.0, "{}", e.estimate_ma());
     }
 
     #[test]

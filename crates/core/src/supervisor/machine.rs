@@ -36,9 +36,9 @@ pub struct Supervisor {
 }
 
 /// Most reversals [`SwingDetector`] keeps (the largest `align_swing_reversals`).
-pub const MAX_SWING_REVERSALS: usize = 16;
-/// [`MAX_SWING_REVERSALS`] for the configuration check.
 pub const MAX_SWING_REVERSALS_U32: u32 = 16;
+/// [`MAX_SWING_REVERSALS_U32`] as the ring's length (u32 → usize is lossless here).
+pub const MAX_SWING_REVERSALS: usize = MAX_SWING_REVERSALS_U32 as usize;
 
 /// Reversals of the orientation error through a band around zero while aligning: a pile
 /// that swings through the alignment (hanging free, its swing driven by the loop) rather
