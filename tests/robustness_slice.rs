@@ -28,14 +28,17 @@ use sheetpiler::plant::variants::{
 /// `tilt_ki_feeding_per_s`) added four to the four of the boom and tilt integrals and the
 /// settled stroke start (docs/robustness.md, "The tilt integral while feeding"); the tilt
 /// start current learnt while the feed waits added the dead band +15 % (its tilt had stood
-/// 0.14° off in its dead band until the alignment timed out).
+/// 0.14° off in its dead band until the alignment timed out). The feed's soft start (0.02
+/// m/s² from 0.3 of the rate, shipped for its +10 of 500 on the matrix) traded "flow gain
+/// −20 %, spool 50 ms" (orientation maximum 0.148° → 0.167°) for "initial tilt -2 deg"
+/// (0.151° → within): docs/robustness.md, "The feed's soft start".
 const KNOWN_PASS: &[&str] = &[
     "twin",
     "dead band +15 % all valves",
     "sensor noise x2, latency 20 ms",
     "soft soil x0.5",
     "A' at theta_d +6 deg",
-    "flow gain -20 %, spool 50 ms",
+    "initial tilt -2 deg",
     "bulk modulus 1.2 GPa, friction x0.5",
     "layered soil",
     "feed 1 m/min, 1 m stroke",

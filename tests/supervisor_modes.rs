@@ -377,6 +377,79 @@ fn a_swinging_alignment_faults_and_a_settling_one_does_not() {
     assert_eq!(align_with_error(1400, |k| swinging(k, 100)), None);
 }
 
+/// In Feed with the lever pushed, the controller reporting the feed withheld in the cycles
+/// `withheld(k)` says; returns the cycle that raised `feed_withheld`, or `None`.
+fn feed_with_withheld(cycles: usize, withheld: impl Fn(usize) -> bool) -> Option<usize> {
+    let mut rig = Rig::new();
+    rig.enter_running();
+    rig.set_feed_lever(0.5);
+    for k in 0..cycles {
+        rig.base.controller.feed_withheld = withheld(k);
+        let out = rig.step();
+        if out.dm1 == Some(Fault::FeedWithheld) {
+            assert_eq!(out.mode, Mode::Fault);
+            assert!(!out.valves_enabled);
+            return Some(k);
+        }
+        assert_eq!(out.mode, Mode::Feed, "cycle {k}: {:?}", out.dm1);
+    }
+    None
+}
+
+#[test]
+fn a_feed_withheld_beyond_its_time_faults_net_of_the_time_it_fed() {
+    // 5 s withheld without a break: the fault once strictly more than 5 s have passed since
+    // the first withheld cycle (the supervisor judges the previous cycle's report).
+    assert_eq!(feed_with_withheld(1000, |_| true), Some(501));
+    // 4 s withheld, 2 s fed, withheld again. Each pause's first cycle counts nothing and
+    // a second fed takes half a second off: the first pause counts 3.99 s, 2.99 s are left
+    // after the feed, and the second pause faults once more than 2.01 s of it have counted
+    // (its 203rd cycle). Before the net count neither pause reached 5 s.
+    assert_eq!(
+        feed_with_withheld(2000, |k| !(400..600).contains(&k)),
+        Some(600 + 202)
+    );
+    // Paused a third of the time (1 s paused, 2 s fed): the net time never passes 1 s.
+    assert_eq!(feed_with_withheld(3000, |k| k % 300 < 100), None);
+    // Paused half the time (2 s each): each period leaves 0.99 s more, and the fifth pause
+    // faults, 1.04 s into it (3.96 s were left from the four before).
+    assert_eq!(
+        feed_with_withheld(3000, |k| (k / 200) % 2 == 0),
+        Some(4 * 400 + 105)
+    );
+}
+
+#[test]
+fn feed_time_taken_back_counts_as_withheld() {
+    // A stroke that runs 1 s ahead of a pile that does not follow, pauses 0.5 s and has its
+    // 1 s of feed taken back, again and again. By its time alone it pauses a third of the
+    // time and never faults; with the taken-back second counted each period leaves
+    // 1 + 0.49 − 0.5 = 0.99 s, 3.96 s after four, and the fifth pause faults in its sixth
+    // cycle (4.96 s with its taken-back second, then 10 ms a cycle past 5 s).
+    let run = |taken_back_s: f64| {
+        let mut rig = Rig::new();
+        rig.enter_running();
+        rig.set_feed_lever(0.5);
+        for k in 0..3000_usize {
+            rig.base.controller.feed_withheld = k % 150 >= 100;
+            rig.base.controller.feed_taken_back_s = if k % 150 == 100 { taken_back_s } else { 0.0 };
+            let out = rig.step();
+            if out.dm1 == Some(Fault::FeedWithheld) {
+                assert!(!out.valves_enabled);
+                return Some(k);
+            }
+            assert_eq!(out.mode, Mode::Feed, "cycle {k}");
+        }
+        None
+    };
+    assert_eq!(run(1.0), Some(4 * 150 + 100 + 5));
+    assert_eq!(run(0.0), None);
+    // A report that is not finite or not positive adds nothing.
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0] {
+        assert_eq!(run(bad), None, "{bad}");
+    }
+}
+
 #[test]
 fn transitions_are_emitted_once() {
     let mut rig = Rig::new();

@@ -1707,6 +1707,7 @@ impl DaemonNode {
             feed_withheld: c
                 .feed_withheld
                 .is_some_and(crate::core::FeedWithheld::is_stall),
+            feed_taken_back_s: c.feed_taken_back_s,
             unreachable: matches!(
                 c.reach,
                 Reachability::Unreachable { .. } | Reachability::OutsideWorkingRange { .. }

@@ -270,6 +270,12 @@ pub struct FeedConfig {
     /// band at once; the ramp lets the loops follow.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub accel_m_per_s2: Option<f64>,
+    /// Where a stroke's first start begins that ramp, as a fraction of the commanded rate,
+    /// 0..=1 (None: from rest; restarts within the stroke ramp from rest). From rest the
+    /// valves linger at their dead bands, where a plant whose valve starts below the data
+    /// sheet hunts and the feed stalls; a start at a fraction jumps past that.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ramp_start_fraction: Option<f64>,
 }
 
 /// Boom lever mapping of the actuator-space (semi-automatic) mode.
@@ -450,6 +456,7 @@ impl Default for ControllerConfig {
                 d_dot_max_m_per_s: 0.1,
                 max_stroke_m: 1.5,
                 accel_m_per_s2: None,
+                ramp_start_fraction: None,
                 theta_d_max_deg: 20.0,
             },
             semi_auto: SemiAutoConfig::default(),
@@ -749,6 +756,9 @@ impl ControllerConfig {
         if let Some(a) = f.accel_m_per_s2 {
             check("feed.accel_m_per_s2", a, 0.0, 100.0, true)?;
         }
+        if let Some(f0) = f.ramp_start_fraction {
+            check("feed.ramp_start_fraction", f0, 0.0, 1.0, false)?;
+        }
         for (name, &k) in ["boom", "arm", "tilt"].iter().zip(&self.feed_forward.scale) {
             check(&format!("feed_forward.scale.{name}"), k, 0.0, 2.0, false)?;
         }
@@ -885,6 +895,13 @@ mod tests {
         cfg.pid.angular.tilt_ki_feeding_per_s = Some(-1.0);
         let e = cfg.validate().unwrap_err().to_string();
         assert!(e.contains("pid.angular.tilt_ki_feeding_per_s"), "{e}");
+
+        for bad in [-0.1, 1.5, f64::NAN] {
+            let mut cfg = ControllerConfig::default();
+            cfg.feed.ramp_start_fraction = Some(bad);
+            let e = cfg.validate().unwrap_err().to_string();
+            assert!(e.contains("feed.ramp_start_fraction"), "{e}");
+        }
 
         // The boom range through the pins' dead centre (φ − γ = π at about 116°).
         let mut cfg = ControllerConfig::default();

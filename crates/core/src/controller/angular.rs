@@ -17,6 +17,13 @@ use super::{
 /// settling time (0.5 s) instead, P's slow drift made it worse (docs/robustness.md).
 pub(super) const CAPTURE_FILTER_S: f64 = 0.1;
 
+/// How far the feed setpoint may stay ahead of the measured P along the line while a stroke
+/// is paused for θ (NotAligned, Settling), m. Small, so the boom and arm stop pushing a pile
+/// that is off its angle; not zero, so P's filtered noise does not move the setpoint.
+/// Measured with 3 mm: matrix unchanged (36 of 500, the same variants), one more fed whole
+/// and the slowest rate 45 → 49 %; with 10 mm a boulder variant crept at 24 % of the rate.
+pub(super) const PAUSE_LEAD_M: f64 = 0.003;
+
 impl Controller {
     /// Runs the angular law; returns the step of this cycle's setpoint from the measured
     /// posture per joint (θ1, θ2, θ), rad, or `None` when there is no setpoint.
@@ -92,6 +99,7 @@ impl Controller {
         let mut reach = Reachability::Ok;
         let mut d_dot_applied = 0.0;
         let mut withheld = None;
+        let mut taken_back_s = 0.0;
         let mut reach_cmd_ok = true;
         if input.mode == Mode::Feed {
             let cmd = if input.d_dot_m_per_s.is_finite() {
@@ -105,6 +113,7 @@ impl Controller {
                 reach_cmd_ok = false;
                 0.0
             };
+            let cmd_asked = cmd;
             // A stroke starts only with θ settled within the alignment tolerance (for the
             // settling time, as alignment itself: a tilt swinging through the tolerance has
             // not arrived, and the correction after the start would move the grip sideways);
@@ -140,18 +149,27 @@ impl Controller {
                 None
             };
             let cmd = if may_feed {
-                // The ramp from the rate applied last cycle: a stroke (re)starts from rest.
-                // Only a rising |ḋ| is limited: the lever back towards neutral slows the
-                // feed at once. (An infinite limit with dt = 0 gives NaN: no limit.)
+                // The ramp from the rate applied last cycle: a stroke (re)starts from rest,
+                // or from the ramp's start fraction of the command. Only a rising |ḋ| is
+                // limited: the lever back towards neutral slows the feed at once. (An
+                // infinite limit with dt = 0 gives NaN: no limit.)
                 let dv = self.feed_accel_m_per_s2 * input.dt_s;
                 let last = st.d_dot_last_m_per_s;
                 let governed = cmd * self.governor(e3);
+                // The start fraction only at a stroke's first start: a restart (the lever
+                // released and pushed again, a resumed stroke, a feed withheld mid-way)
+                // ramps from rest, so the loops that already hold the pile are not kicked.
+                let floor = if line.started {
+                    0.0
+                } else {
+                    governed * self.feed_ramp_start_fraction
+                };
                 if !dv.is_finite() {
                     governed
                 } else if governed >= 0.0 {
-                    governed.min(last.max(0.0) + dv)
+                    governed.min((last.max(0.0) + dv).max(floor))
                 } else {
-                    governed.max(last.min(0.0) - dv)
+                    governed.max((last.min(0.0) - dv).min(floor))
                 }
             } else {
                 0.0
@@ -163,6 +181,27 @@ impl Controller {
                 // held for the whole stroke. Through P low-passed over
                 // [`CAPTURE_FILTER_S`]: one sample carries the inclinometers' noise.
                 line = Line::through(theta_d, st.p_filtered_m);
+            }
+            if line.started
+                && cmd == 0.0
+                && matches!(
+                    withheld,
+                    Some(FeedWithheld::NotAligned | FeedWithheld::Settling)
+                )
+            {
+                // A stroke paused for θ holds the pile where it is, not where the feed had
+                // got to: a setpoint ahead of P (the pile lagging in stiff ground) keeps the
+                // boom and arm pushing, and on a pile already off its angle that push bends it
+                // further, past what the tilt can take back. Pulled back to within
+                // [`PAUSE_LEAD_M`] of the filtered P (only ever back: P's noise must not walk
+                // it).
+                let lead_max = line.frame.d_m(st.p_filtered_m) + PAUSE_LEAD_M;
+                if line.d_m > lead_max {
+                    let back_m = line.d_m - lead_max.max(line.d_i_m);
+                    line.d_m = lead_max.max(line.d_i_m);
+                    // The command is finite (clamped) and non-zero (the feed is withheld).
+                    taken_back_s = back_m / cmd_asked.abs();
+                }
             }
             let d_new =
                 (line.d_m + cmd * input.dt_s).clamp(line.d_i_m, line.d_i_m + self.max_stroke_m);
@@ -252,7 +291,7 @@ impl Controller {
             -pid2.update(e2, dt, scale, -ff2),
             pid3.update(e3, dt, scale, ff3),
         ];
-        let tilt_ma = if self.adapt_tilt_in_align {
+        let tilt_ma = if self.adapt_tilt_start_current {
             let z_m = input.measurement.cylinder_length_m.piler;
             // It learns while the pile is not being fed: in Align, and in Feed while the feed
             // does not advance (the lever neutral, or the feed withheld: a tilt stuck in its
@@ -283,6 +322,7 @@ impl Controller {
         out.reach = reach;
         out.feed_forward = ff.into();
         out.feed_withheld = withheld;
+        out.feed_taken_back_s = taken_back_s;
         self.state = State::Angular(st);
         Some([e1, e2, e3])
     }
@@ -361,6 +401,46 @@ mod tests {
         // Once started, the line stays where it was captured.
         let later = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
         assert_eq!(later.s_i_m, out.s_i_m);
+    }
+
+    #[test]
+    fn a_stroke_paused_for_theta_pulls_the_setpoint_back_to_where_p_is() {
+        let mut c = aligned();
+        // The feed runs 1 s while P stands (the pile refuses): d gets about 50 mm ahead.
+        for _ in 0..100 {
+            c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+        }
+        let m = input(Mode::Feed, 0.05, 0.0, 0.0).measurement;
+        let d_p = LineFrame::new(0.0).d_m(p_of(&c, &m));
+        let ahead = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+        assert!(ahead.d_m - d_p > 0.04, "{} vs {d_p}", ahead.d_m);
+        // The lever released with θ off: the operator's stop holds the setpoint.
+        let off = 2.0_f64.to_radians();
+        let held = c.step(&input(Mode::Feed, 0.0, 0.0, off));
+        assert_eq!(held.feed_withheld, None);
+        assert_eq!(held.d_m, ahead.d_m);
+        // The lever pushed with θ off: the feed is withheld and the setpoint comes back to
+        // PAUSE_LEAD_M ahead of P, once; it stays there while the pause lasts.
+        let paused = c.step(&input(Mode::Feed, 0.05, 0.0, off));
+        assert_eq!(paused.feed_withheld, Some(FeedWithheld::NotAligned));
+        assert!(
+            (paused.d_m - (d_p + PAUSE_LEAD_M)).abs() < 1e-6,
+            "{} vs {d_p}",
+            paused.d_m
+        );
+        // The distance taken back, at the commanded 0.05 m/s, is reported as feed time lost.
+        let back_m = ahead.d_m - paused.d_m;
+        assert!(
+            (paused.feed_taken_back_s - back_m / 0.05).abs() < 1e-9,
+            "{} s for {back_m} m",
+            paused.feed_taken_back_s
+        );
+        let still = c.step(&input(Mode::Feed, 0.05, 0.0, off));
+        assert_eq!(still.d_m, paused.d_m);
+        assert_eq!(still.feed_taken_back_s, 0.0);
+        assert_eq!(held.feed_taken_back_s, 0.0);
+        // The line itself has not moved.
+        assert_eq!((still.s_i_m, still.d_i_m), (ahead.s_i_m, ahead.d_i_m));
     }
 
     #[test]
@@ -457,7 +537,7 @@ mod tests {
     }
 
     #[test]
-    fn the_feed_ramp_limits_the_rate_change_per_cycle_and_restarts_from_rest() {
+    fn the_feed_ramp_limits_the_rate_change_per_cycle_and_restarts_from_rest_or_its_start() {
         // Without the key the first feeding cycle applies the whole command.
         let mut step = aligned();
         let out = step.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
@@ -495,6 +575,23 @@ mod tests {
         assert_eq!(c.step(&input(Mode::Feed, 0.0, 0.0, 0.0)).d_dot_m_per_s, 0.0);
         let again = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
         assert!(again.d_dot_m_per_s <= 0.02 * DT_S + 1e-9);
+
+        // With a start fraction of 0.3 the stroke starts at 0.3 × the command and ramps on
+        // from there; a restart within the stroke ramps from rest.
+        let mut cfg = ControllerConfig::default();
+        cfg.feed.accel_m_per_s2 = Some(0.02);
+        cfg.feed.ramp_start_fraction = Some(0.3);
+        let mut c = Controller::new(cfg).unwrap();
+        for _ in 0..60 {
+            c.step(&input(Mode::Align, 0.0, 0.0, 0.0));
+        }
+        let first = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0)).d_dot_m_per_s;
+        assert!((first - 0.015).abs() < 1e-9, "{first}");
+        let second = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0)).d_dot_m_per_s;
+        assert!((second - (0.015 + 0.02 * DT_S)).abs() < 1e-9, "{second}");
+        assert_eq!(c.step(&input(Mode::Feed, 0.0, 0.0, 0.0)).d_dot_m_per_s, 0.0);
+        let restart = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0)).d_dot_m_per_s;
+        assert!((restart - 0.02 * DT_S).abs() < 1e-9, "{restart}");
     }
 
     #[test]

@@ -192,6 +192,10 @@ pub struct ControlOutput {
     /// Feed mode with a non-zero feed command that this cycle did not apply, and why
     /// (`None` while feeding, or with no feed asked).
     pub feed_withheld: Option<FeedWithheld>,
+    /// Feed time taken back this cycle, s: the distance a paused stroke's setpoint was
+    /// pulled back to the pile, at the commanded rate (the supervisor counts it as withheld
+    /// time: a stroke that runs ahead of a refusing pile and is taken back has not fed).
+    pub feed_taken_back_s: f64,
     /// The engagement was refused because its first setpoint lay too far from the measured
     /// posture: every current is zero until the next Standby/Hold.
     pub engagement_refused: Option<EngagementRefused>,
@@ -373,6 +377,8 @@ pub struct Controller {
     max_stroke_m: f64,
     /// Largest change of the applied feed rate per second, m/s² (infinite: none).
     feed_accel_m_per_s2: f64,
+    /// Fraction of the commanded rate a stroke's first start jumps to (0: from rest).
+    feed_ramp_start_fraction: f64,
     theta_d_max_rad: f64,
     boom_lever_gain: f64,
     stretch_margin: f64,
@@ -381,8 +387,9 @@ pub struct Controller {
     align_tol_rad: f64,
     align_hold_tol_rad: f64,
     align_settle_s: f64,
-    /// The tilt start-current estimate adapts in Align and drives the tilt in Align/Feed.
-    adapt_tilt_in_align: bool,
+    /// The tilt start-current estimate adapts in Align and while the feed waits, and drives
+    /// the tilt in Align/Feed.
+    adapt_tilt_start_current: bool,
     max_dt_s: f64,
     deadband: PerJoint<DeadbandEstimator>,
     deadband_tuning: DeadbandTuning,
@@ -457,6 +464,7 @@ impl Controller {
             d_dot_max_m_per_s: cfg.feed.d_dot_max_m_per_s,
             max_stroke_m: cfg.feed.max_stroke_m,
             feed_accel_m_per_s2: cfg.feed.accel_m_per_s2.unwrap_or(f64::INFINITY),
+            feed_ramp_start_fraction: cfg.feed.ramp_start_fraction.unwrap_or(0.0),
             theta_d_max_rad: cfg.feed.theta_d_max_deg.to_radians(),
             boom_lever_gain: cfg.semi_auto.boom_lever_gain,
             stretch_margin: cfg.reach.stretch_margin,
@@ -465,7 +473,7 @@ impl Controller {
             align_tol_rad: cfg.alignment.tol_deg.to_radians(),
             align_hold_tol_rad: cfg.alignment.hold_tol_deg.to_radians(),
             align_settle_s: cfg.alignment.settle_s,
-            adapt_tilt_in_align: cfg.alignment.adapt_tilt_start_current,
+            adapt_tilt_start_current: cfg.alignment.adapt_tilt_start_current,
             max_dt_s: cfg.max_dt_s,
             deadband: PerJoint {
                 boom: DeadbandEstimator::new(v.boom.mean_deadband_ma()),

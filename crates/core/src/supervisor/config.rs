@@ -56,7 +56,8 @@ pub struct SupervisorConfig {
     /// stroke on the kept line (after a re-alignment); after it Hold becomes Standby and the
     /// next engagement captures a new line, s.
     pub resume_window_s: f64,
-    /// Longest a feed the operator asks for may stay withheld in Feed, s.
+    /// Longest a feed the operator asks for may stay withheld in Feed, s, net of half the
+    /// time it fed since: a stroke paused more than a third of its time reaches it too.
     pub feed_withheld_timeout_s: f64,
     /// Feed rate at full forward lever, m/s (> 0). Linear in the travel beyond the dead zone:
     /// half the rate at `lever_dead_zone + (1 − lever_dead_zone) / 2` deflection.

@@ -206,6 +206,9 @@ pub struct ControllerReport {
     /// The controller withholds a feed the operator asks for (a stall, not a completed
     /// stroke); beyond `feed_withheld_timeout_s` in Feed it is the `feed_withheld` fault.
     pub feed_withheld: bool,
+    /// Feed time the controller took back this cycle, s (a paused stroke's setpoint pulled
+    /// back to the pile): added to the withheld time, since that feed did not happen.
+    pub feed_taken_back_s: f64,
     /// The controller refused the engagement (first setpoint too far from the posture):
     /// `engagement_setpoint_jump` when the previous cycle let the controller drive. The
     /// daemon raises it in the cycle itself with [`super::Supervisor::raise_now`].

@@ -25,7 +25,10 @@ pub struct Supervisor {
     latched: FaultSet,
     align_start_us: u64,
     hold_start_us: u64,
-    feed_withheld_since_us: Option<u64>,
+    /// Time the feed has been withheld in Feed, net of half the time it fed since, µs.
+    feed_withheld_us: u64,
+    /// The feed was withheld in the previous cycle.
+    feed_was_withheld: bool,
     swing: SwingDetector,
     freeze: PerJoint<FreezeTracker>,
     plausibility: PerJoint<Debounce>,
@@ -33,6 +36,27 @@ pub struct Supervisor {
     bus_errors: LeakyBucket,
     decode_errors: LeakyBucket,
     overruns: LeakyBucket,
+}
+
+/// Each µs fed takes 1/this µs off the withheld time (see `detect`): 2, so a stroke paused
+/// more than a third of its time reaches `feed_withheld_timeout_s`. Measured on the matrix
+/// (`sheetpilerd matrix --variants 500 --seed 1`): with 1 (pauses as long as the feed) the
+/// slice's boulder variant crept through at 17 % of the rate without a fault; with 2 and 4
+/// it faults; 2 costs 2 of 68 strokes fed whole (variants 12 and 461, both outside the
+/// bounds), 4 costs 3.
+const FED_TIME_CREDIT_DIVISOR: u64 = 2;
+
+/// Feed time taken back (s, from the controller's report) in µs: 0 unless finite and
+/// positive, at most 600 s (the longest `feed_withheld_timeout_s`).
+fn taken_back_us(s: f64) -> u64 {
+    if s.is_finite() && s > 0.0 {
+        // In 0..=6e8 after the clamp: the cast is exact to the µs.
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let us = (s.min(600.0) * 1e6).round() as u64;
+        us
+    } else {
+        0
+    }
 }
 
 /// Most reversals [`SwingDetector`] keeps (the largest `align_swing_reversals`).
@@ -113,7 +137,8 @@ impl Supervisor {
             latched: FaultSet::EMPTY,
             align_start_us: 0,
             hold_start_us: 0,
-            feed_withheld_since_us: None,
+            feed_withheld_us: 0,
+            feed_was_withheld: false,
             swing: SwingDetector::default(),
             freeze: PerJoint::default(),
             plausibility: PerJoint::default(),
@@ -262,13 +287,31 @@ impl Supervisor {
             );
         }
         // A feed asked for and withheld in Feed (not aligned, settling, blocked by reach):
-        // the controller's reason is in the log; beyond its time a fault.
-        if self.mode == Mode::Feed && r.feed_withheld {
-            let since = *self.feed_withheld_since_us.get_or_insert(now);
-            let withheld_s = now.saturating_sub(since) as f64 * 1e-6;
-            f.set_if(Fault::FeedWithheld, withheld_s > c.feed_withheld_timeout_s);
+        // the controller's reason is in the log; beyond its time a fault. The time counts
+        // net of half the time fed since: a stroke that pauses more than a third of its time
+        // (θ lost against a boulder, realigned, lost again) reaches it too instead of creeping
+        // on. (A withheld period's first cycle counts nothing, as when the time ran from it.)
+        // Feed the controller took back (a paused stroke's setpoint pulled back to a pile
+        // that did not follow) counts as withheld: a stroke that runs ahead of a refusing
+        // pile, pauses and is taken back again and again has not fed.
+        if self.mode == Mode::Feed {
+            let dt_us = self.last_now_us.map_or(0, |t| now.saturating_sub(t));
+            self.feed_withheld_us = match (r.feed_withheld, self.feed_was_withheld) {
+                (true, true) => self.feed_withheld_us.saturating_add(dt_us),
+                (true, false) => self.feed_withheld_us,
+                (false, _) => self
+                    .feed_withheld_us
+                    .saturating_sub(dt_us / FED_TIME_CREDIT_DIVISOR),
+            }
+            .saturating_add(taken_back_us(r.feed_taken_back_s));
+            self.feed_was_withheld = r.feed_withheld;
+            f.set_if(
+                Fault::FeedWithheld,
+                self.feed_withheld_us as f64 * 1e-6 > c.feed_withheld_timeout_s,
+            );
         } else {
-            self.feed_withheld_since_us = None;
+            self.feed_withheld_us = 0;
+            self.feed_was_withheld = false;
         }
         if self.mode == Mode::Align {
             let align_us = now.saturating_sub(self.align_start_us) as f64 * 1e-6;
