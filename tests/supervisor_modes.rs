@@ -11,7 +11,8 @@ mod supervisor_common;
 
 use sheetpiler::core::fault::Fault;
 use sheetpiler::core::supervisor::{
-    ButtonState, Cause, EngageMode, LeverInput, Mode, ModeChange, Supervisor, SupervisorConfig,
+    ButtonState, Cause, ControllerReport, EngageMode, LeverInput, Mode, ModeChange, Supervisor,
+    SupervisorConfig,
 };
 use supervisor_common::{PERIOD_US, Rig};
 
@@ -377,14 +378,17 @@ fn a_swinging_alignment_faults_and_a_settling_one_does_not() {
     assert_eq!(align_with_error(1400, |k| swinging(k, 100)), None);
 }
 
-/// In Feed with the lever pushed, the controller reporting the feed withheld in the cycles
-/// `withheld(k)` says; returns the cycle that raised `feed_withheld`, or `None`.
-fn feed_with_withheld(cycles: usize, withheld: impl Fn(usize) -> bool) -> Option<usize> {
+/// In Feed with the lever pushed, the controller's report set by `report(k, ..)` in cycle k
+/// (from a quiet report) for up to `cycles` cycles; returns the cycle that raised
+/// `feed_withheld` (checking that it sent zero current), or `None`.
+fn feed_with_report(cycles: usize, report: impl Fn(usize, &mut ControllerReport)) -> Option<usize> {
     let mut rig = Rig::new();
     rig.enter_running();
     rig.set_feed_lever(0.5);
+    let quiet = rig.base.controller;
     for k in 0..cycles {
-        rig.base.controller.feed_withheld = withheld(k);
+        rig.base.controller = quiet;
+        report(k, &mut rig.base.controller);
         let out = rig.step();
         if out.dm1 == Some(Fault::FeedWithheld) {
             assert_eq!(out.mode, Mode::Fault);
@@ -394,6 +398,11 @@ fn feed_with_withheld(cycles: usize, withheld: impl Fn(usize) -> bool) -> Option
         assert_eq!(out.mode, Mode::Feed, "cycle {k}: {:?}", out.dm1);
     }
     None
+}
+
+/// [`feed_with_report`] with the feed withheld in the cycles `withheld(k)` says.
+fn feed_with_withheld(cycles: usize, withheld: impl Fn(usize) -> bool) -> Option<usize> {
+    feed_with_report(cycles, |k, r| r.feed_withheld = withheld(k))
 }
 
 #[test]
@@ -427,20 +436,12 @@ fn feed_time_taken_back_counts_as_withheld() {
     // 1 + 0.49 − 0.5 = 0.99 s, 3.96 s after four, and the fifth pause faults in its sixth
     // cycle (4.96 s with its taken-back second, then 10 ms a cycle past 5 s).
     let run = |taken_back_s: f64| {
-        let mut rig = Rig::new();
-        rig.enter_running();
-        rig.set_feed_lever(0.5);
-        for k in 0..3000_usize {
-            rig.base.controller.feed_withheld = k % 150 >= 100;
-            rig.base.controller.feed_taken_back_s = if k % 150 == 100 { taken_back_s } else { 0.0 };
-            let out = rig.step();
-            if out.dm1 == Some(Fault::FeedWithheld) {
-                assert!(!out.valves_enabled);
-                return Some(k);
+        feed_with_report(3000, |k, r| {
+            r.feed_withheld = k % 150 >= 100;
+            if k % 150 == 100 {
+                r.feed_taken_back_s = taken_back_s;
             }
-            assert_eq!(out.mode, Mode::Feed, "cycle {k}");
-        }
-        None
+        })
     };
     assert_eq!(run(1.0), Some(4 * 150 + 100 + 5));
     assert_eq!(run(0.0), None);

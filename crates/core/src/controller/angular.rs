@@ -20,8 +20,9 @@ pub(super) const CAPTURE_FILTER_S: f64 = 0.1;
 /// How far the feed setpoint may stay ahead of the measured P along the line while a stroke
 /// is paused for θ (NotAligned, Settling), m. Small, so the boom and arm stop pushing a pile
 /// that is off its angle; not zero, so P's filtered noise does not move the setpoint.
-/// Measured with 3 mm: matrix unchanged (36 of 500, the same variants), one more fed whole
-/// and the slowest rate 45 → 49 %; with 10 mm a boulder variant crept at 24 % of the rate.
+/// Measured with 3 mm against the soft start alone (before the supervisor's net withheld
+/// time): matrix unchanged (36 of 500, the same variants), one more fed whole and the
+/// slowest rate 45 → 49 %; with 10 mm a boulder variant crept at 24 % of the rate.
 pub(super) const PAUSE_LEAD_M: f64 = 0.003;
 
 impl Controller {
@@ -149,16 +150,15 @@ impl Controller {
                 None
             };
             let cmd = if may_feed {
-                // The ramp from the rate applied last cycle: a stroke (re)starts from rest,
-                // or from the ramp's start fraction of the command. Only a rising |ḋ| is
-                // limited: the lever back towards neutral slows the feed at once. (An
+                // The ramp from the rate applied last cycle. A stroke's first start begins at
+                // the ramp's start fraction of the command; a restart (the lever released and
+                // pushed again, a resumed stroke, a feed withheld mid-way) ramps from rest,
+                // so the loops that already hold the pile are not kicked. Only a rising |ḋ|
+                // is limited: the lever back towards neutral slows the feed at once. (An
                 // infinite limit with dt = 0 gives NaN: no limit.)
                 let dv = self.feed_accel_m_per_s2 * input.dt_s;
                 let last = st.d_dot_last_m_per_s;
                 let governed = cmd * self.governor(e3);
-                // The start fraction only at a stroke's first start: a restart (the lever
-                // released and pushed again, a resumed stroke, a feed withheld mid-way)
-                // ramps from rest, so the loops that already hold the pile are not kicked.
                 let floor = if line.started {
                     0.0
                 } else {
