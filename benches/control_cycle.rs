@@ -27,6 +27,7 @@ fn measurement(c: &Controller) -> Option<Measurement> {
             c.joint(Joint::Tilt).length_m(p3).ok()?,
         ]
         .into(),
+        load_pressure_pa: [f64::NAN; 3].into(),
     })
 }
 

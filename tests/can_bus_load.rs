@@ -54,9 +54,9 @@ fn load(scope: Scope, profile: ValveDriverProfile) -> f64 {
 #[test]
 fn bus_load_matches_a_hand_count() {
     // Periodic on-machine frames per second, all 8 bytes (163 worst-case bits each):
-    // 10 messages at 10 ms, joystick and setpoints at 20 ms, DaemonDiag at 100 ms,
-    // DM1 and DaemonErrorCounts at 1 s.
-    let frames_per_s = 10.0 * 100.0 + 2.0 * 50.0 + 10.0 + 2.0;
+    // 10 messages at 10 ms, joystick and cylinder pressures at 20 ms, DaemonDiag at 100 ms,
+    // DaemonSetpoints at 200 ms, DM1 and DaemonErrorCounts at 1 s.
+    let frames_per_s = 10.0 * 100.0 + 2.0 * 50.0 + 10.0 + 5.0 + 2.0;
     let expected = frames_per_s * 163.0 / 500_000.0;
     let machine = load(Scope::OnMachine, ValveCmd);
     assert!(

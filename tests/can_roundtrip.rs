@@ -11,11 +11,11 @@ use proptest::prelude::*;
 use sheetpiler::can::scale::{to_physical, to_raw};
 use sheetpiler::can::spec::{self, SignalSpec};
 use sheetpiler::can::{
-    Addresses, Button, Cylinder, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1,
-    Dm1Lamps, DriverState, FaultKind, FaultTarget, FigureOfMerit, Inclination, IntegrityProfile,
-    JOYSTICK_NEUTRAL_TOLERANCE, JoystickState, LampStatus, Link, Message, ReachStatus, ReasonCode,
-    SimFaultCmd, SimSync, Stroke, StrokeStatus, ValveCommand, ValveStatus, decode, decode_with,
-    encode, encode_with,
+    Addresses, Button, Cylinder, CylinderPressures, DaemonMode, DaemonSetpoints, DaemonStatus,
+    DaemonTracking, Dm1, Dm1Lamps, DriverState, FaultKind, FaultTarget, FigureOfMerit, Inclination,
+    IntegrityProfile, JOYSTICK_NEUTRAL_TOLERANCE, JoystickState, LampStatus, Link, Message,
+    PressureStatus, ReachStatus, ReasonCode, SimFaultCmd, SimSync, Stroke, StrokeStatus,
+    ValveCommand, ValveStatus, decode, decode_with, encode, encode_with,
 };
 
 /// A physical value anywhere in the signal's DBC range, its ends included.
@@ -122,6 +122,27 @@ proptest! {
         assert_close(&spec::boom_stroke::POSITION, position, back.position_mm);
         assert_close(&spec::boom_stroke::SPEED, speed, back.speed_mm_per_s);
         prop_assert_eq!((back.status, back.error_code, back.counter), (status, error_code, counter));
+    }
+
+    #[test]
+    fn cylinder_pressures(
+        p in prop::array::uniform4(in_range(spec::cylinder_pressures::BOOM_CAP_PRESSURE)),
+        status in any_of(PressureStatus::ALL),
+        counter in 0u8..16,
+    ) {
+        let v = CylinderPressures {
+            boom_cap_bar: p[0], boom_rod_bar: p[1], arm_cap_bar: p[2], arm_rod_bar: p[3],
+            status, counter,
+        };
+        let Message::CylinderPressures(back) = round_trip(&Message::CylinderPressures(v)) else {
+            panic!("not a pressure frame");
+        };
+        let sig = &spec::cylinder_pressures::BOOM_CAP_PRESSURE;
+        assert_close(sig, p[0], back.boom_cap_bar);
+        assert_close(sig, p[1], back.boom_rod_bar);
+        assert_close(sig, p[2], back.arm_cap_bar);
+        assert_close(sig, p[3], back.arm_rod_bar);
+        prop_assert_eq!((back.status, back.counter), (status, counter));
     }
 
     #[test]
@@ -405,6 +426,16 @@ fn every_message_of_the_dbc_is_covered() {
                 .iter()
                 .map(|c| Message::Stroke(*c, zero_stroke)),
         )
+        .chain(std::iter::once(Message::CylinderPressures(
+            CylinderPressures {
+                boom_cap_bar: 0.0,
+                boom_rod_bar: 0.0,
+                arm_cap_bar: 0.0,
+                arm_rod_bar: 0.0,
+                status: PressureStatus::Ok,
+                counter: 0,
+            },
+        )))
         .collect();
     msgs.extend([
         Message::Joystick(JoystickState {

@@ -24,11 +24,12 @@ use sheetpiler::can::{
     Request, TpCmBam, TpDt,
 };
 use sheetpiler::can::{
-    Addresses, Button, CanControllerState, Cylinder, DaemonDiag, DaemonErrorCounts, DaemonMode,
-    DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps, DriverState, FaultKind,
-    FaultTarget, FeedWithheldReason, FigureOfMerit, Inclination, JOYSTICK_NEUTRAL_TOLERANCE,
-    JoystickState, LampStatus, Link, Message, ReachStatus, ReasonCode, SimFaultCmd, SimSync,
-    Stroke, StrokeStatus, ValveCommand, ValveStatus, encode_with, integrity::IntegrityProfile,
+    Addresses, Button, CanControllerState, Cylinder, CylinderPressures, DaemonDiag,
+    DaemonErrorCounts, DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps,
+    DriverState, FaultKind, FaultTarget, FeedWithheldReason, FigureOfMerit, Inclination,
+    JOYSTICK_NEUTRAL_TOLERANCE, JoystickState, LampStatus, Link, Message, PressureStatus,
+    ReachStatus, ReasonCode, SimFaultCmd, SimSync, Stroke, StrokeStatus, ValveCommand, ValveStatus,
+    encode_with, integrity::IntegrityProfile,
 };
 
 const INSTALL_HINT: &str = "pip install cantools==45.1.0";
@@ -505,6 +506,27 @@ fn sample(
                 ("OutputSetpoint", v.setpoint_ma),
             ]);
             Message::AxValveFeedback(section, side, v)
+        }
+        32 => {
+            let p =
+                |rng: &mut ChaCha8Rng| uniform(rng, &spec::cylinder_pressures::BOOM_CAP_PRESSURE);
+            let v = CylinderPressures {
+                boom_cap_bar: p(rng),
+                boom_rod_bar: p(rng),
+                arm_cap_bar: p(rng),
+                arm_rod_bar: p(rng),
+                status: pick(rng, PressureStatus::ALL),
+                counter: rng.random_range(0..16),
+            };
+            s.extend([
+                ("BoomCapPressure", v.boom_cap_bar),
+                ("BoomRodPressure", v.boom_rod_bar),
+                ("ArmCapPressure", v.arm_cap_bar),
+                ("ArmRodPressure", v.arm_rod_bar),
+                ("Status", f64::from(v.status.raw())),
+                ("MessageCounter", f64::from(v.counter)),
+            ]);
+            Message::CylinderPressures(v)
         }
         _ => {
             let v = SimFaultCmd {

@@ -93,6 +93,7 @@ impl Plant {
             cylinder_length_m: [0, 1, 2]
                 .map(|k| self.joints[k].length_m(self.phi[k]).unwrap())
                 .into(),
+            load_pressure_pa: PerJoint::splat(f64::NAN),
         }
     }
 
@@ -567,11 +568,12 @@ prop_compose! {
     fn any_input()(mode in any_mode(), theta_d in any_f64(), d_dot in any_f64(), lever in any_f64(),
         dt in prop_oneof![Just(0.01), any_f64()], a in any_f64(), b in any_f64(), t in any_f64(),
         z in prop::array::uniform3(prop_oneof![1.5f64..3.5, any_f64()]),
+        p in prop::array::uniform3(prop_oneof![0.0f64..4e7, any_f64()]),
         depth in prop::option::of(any_f64())) -> ControlInput {
         ControlInput {
             mode, theta_d_rad: theta_d, d_dot_m_per_s: d_dot, boom_lever: lever, dt_s: dt,
             measurement: Measurement { boom_angle_rad: a, arm_angle_rad: b, piler_angle_rad: t,
-                cylinder_length_m: z.into() },
+                cylinder_length_m: z.into(), load_pressure_pa: p.into() },
             pile_depth_m: depth,
         }
     }
@@ -606,7 +608,10 @@ proptest! {
 
     #[test]
     fn outputs_are_always_finite_and_limited(inputs in prop::collection::vec(any_input(), 1..40)) {
-        let cfg = ControllerConfig::default();
+        // With the pressure feedback on, so its arbitrary readings are in the test too.
+        let mut cfg = ControllerConfig::default();
+        cfg.pressure_feedback.boom_per_100bar = 0.5;
+        cfg.pressure_feedback.arm_per_100bar = 0.5;
         let mut c = Controller::new(cfg).unwrap();
         for inp in &inputs {
             let out = c.step(inp);
@@ -840,6 +845,7 @@ fn a_far_first_setpoint_refuses_the_engagement_in_every_mode() {
         arm_angle_rad: down[0] + down[1],
         piler_angle_rad: 0.0,
         cylinder_length_m: PerJoint::splat(f64::NAN),
+        load_pressure_pa: PerJoint::splat(f64::NAN),
     };
     let mut c = Controller::new(cfg).unwrap();
     let out = c.step(&input(Mode::Align, 0.0, 0.0, m));

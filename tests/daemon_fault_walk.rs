@@ -15,7 +15,7 @@ mod daemon_common;
 use daemon_common::{PERIOD_US, Rig, valve_command};
 use sheetpiler::bus::BusError;
 use sheetpiler::bus::error_frame::*;
-use sheetpiler::can::{Button, DriverState, FigureOfMerit, Frame, StrokeStatus};
+use sheetpiler::can::{Button, DriverState, FigureOfMerit, Frame, PressureStatus, StrokeStatus};
 use sheetpiler::core::fault::Fault;
 use sheetpiler::core::supervisor::detect::measurement_in_range;
 use sheetpiler::core::supervisor::{EngageMode, Mode};
@@ -115,6 +115,7 @@ fn posture_with(
                 arm_angle_rad: (phi[0] + phi[1]).to_radians(),
                 piler_angle_rad: 0.0,
                 cylinder_length_m: lengths.into(),
+                load_pressure_pa: [f64::NAN; 3].into(),
             };
             // Inside the working ranges: the supervisor's range check passes.
             if !measurement_in_range(&config.controller, &measurement, 0.0, 0.0) {
@@ -402,6 +403,17 @@ fn provoke(fault: Fault) -> Option<(CycleReport, usize, usize)> {
             rig.machine.joystick.enable = Button::Pressed;
             let (r, n) = until(&mut rig, fault, 5, |_| {});
             (r, n, 1)
+        }
+        // With the pressure feedback on (the embedded default has it off); the module's
+        // frame comes every 20 ms.
+        Fault::PressureInvalid => {
+            let mut c = config();
+            c.controller.pressure_feedback =
+                sheetpiler::core::config::PressureFeedbackConfig::measured();
+            let mut rig = driving(c, POSE);
+            rig.machine.pressure_status = PressureStatus::OpenCircuit;
+            let (r, n) = until(&mut rig, fault, 5, |_| {});
+            (r, n, 2)
         }
         Fault::AddressClaimLost => {
             // Driving, another node claims the daemon's address with a NAME of higher

@@ -59,20 +59,27 @@ async fn frames_read_late_count_from_when_they_were_received() {
 
     // The daemon is held up for 35 ms (a flood, a page fault ...) while the sensors go on
     // every 10 ms; the boom inclinometer (index 0) has stopped 25 ms before the read.
+    let mut pressure_frames = 0;
     for k in 0..3 {
         tokio::time::sleep(period).await;
         if k == 1 {
             rig.machine.silent = Some(0);
         }
         for f in rig.machine.frames() {
+            pressure_frames += usize::from(matches!(
+                sheetpiler::can::decode(&f, &rig.machine.addrs),
+                Ok(sheetpiler::can::Message::CylinderPressures(_))
+            ));
             sensors.send_now(&f);
         }
     }
+    // The pressure module sends every 20 ms: one or two of the three periods.
+    assert!((1..=2).contains(&pressure_frames), "{pressure_frames}");
     tokio::time::sleep(Duration::from_millis(5)).await;
     let read = drain(&mut daemon, &mut rig, start).await;
     assert_eq!(
         read,
-        3 * 8 - 2,
+        3 * 8 - 2 + pressure_frames,
         "all queued frames, but the two boom inclinometer frames"
     );
     // The last boom inclinometer frame was received 25 ms ago: within its 30 ms timeout, so

@@ -166,6 +166,57 @@ fn frames_come_in_the_documented_order_and_decode_to_the_measured_values() {
 }
 
 #[test]
+fn the_pressure_frame_carries_the_chamber_pressures_every_20_ms_with_an_advancing_counter() {
+    let mut n = node();
+    n.emit();
+    let mut last_counter: Option<u8> = None;
+    let mut errors_bar = Vec::new();
+    let mut frames_seen = 0;
+    for _ in 0..100 {
+        let frames = step(&mut n);
+        let truth = n.truth();
+        let pressures: Vec<can::CylinderPressures> = decode_all(&frames)
+            .into_iter()
+            .filter_map(|m| match m {
+                Message::CylinderPressures(p) => Some(p),
+                _ => None,
+            })
+            .collect();
+        // Every other 10 ms cycle: the DBC's 20 ms.
+        let due = n.cycle_index().is_multiple_of(2);
+        assert_eq!(
+            pressures.len(),
+            usize::from(due),
+            "cycle {}",
+            n.cycle_index()
+        );
+        let Some(p) = pressures.first() else { continue };
+        frames_seen += 1;
+        if let Some(prev) = last_counter {
+            assert_eq!(p.counter, (prev + 1) % 16);
+        }
+        last_counter = Some(p.counter);
+        assert_eq!(p.status, can::PressureStatus::Ok);
+        let (cap, rod) = (truth.p_cap_pa.into_array(), truth.p_rod_pa.into_array());
+        errors_bar.extend([
+            p.boom_cap_bar - cap[0] * 1e-5,
+            p.boom_rod_bar - rod[0] * 1e-5,
+            p.arm_cap_bar - cap[1] * 1e-5,
+            p.arm_rod_bar - rod[1] * 1e-5,
+        ]);
+    }
+    assert_eq!(frames_seen, 50);
+    // The truth with the transmitters' noise (σ 0.6 bar, quantised to 0.04 bar): no bias,
+    // no reading farther than 5 σ, and noise there is (a reading is not the truth itself).
+    let n_samples = errors_bar.len() as f64;
+    let mean = errors_bar.iter().sum::<f64>() / n_samples;
+    let sd = (errors_bar.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n_samples).sqrt();
+    assert!(mean.abs() < 0.15, "bias {mean} bar");
+    assert!((0.45..0.75).contains(&sd), "noise {sd} bar");
+    assert!(errors_bar.iter().all(|e| e.abs() < 3.0));
+}
+
+#[test]
 fn stroke_counters_advance_by_one_and_freeze_with_counter_stopped() {
     let mut n = node();
     let c0 = stroke_of(&step(&mut n), Cylinder::Boom).unwrap().counter;

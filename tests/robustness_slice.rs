@@ -18,6 +18,7 @@
 
 use sheetpiler::daemon::config::DaemonConfig;
 use sheetpiler::daemon::matrix::{self, Case, Law};
+use sheetpiler::daemon::simulate;
 use sheetpiler::plant::params::{SoilLayer, ValveTrim};
 use sheetpiler::plant::variants::{
     Boulder, MachineVariant, OperatingPoint, SoilPreset, StrokeStart, Variant,
@@ -444,6 +445,52 @@ fn the_identified_law_configures_start_currents_near_the_true_ones() {
                 (configured[d] - truth[d]).abs() <= 10.0,
                 "valve {k} direction {d}: configured {configured:?} mA, true {truth:?}"
             );
+        }
+    }
+}
+
+#[test]
+fn a_hanging_pile_aligns_and_is_fed_whole_with_the_pressure_feedback_and_swings_without() {
+    // The twin with the toe 0.5 and 1.0 m above the ground (its mode on the oil columns has
+    // a damping ratio near 0.01, docs/robustness.md): without the pressure feedback the
+    // alignment swings and is stopped before any feed; with it the pile aligns, descends
+    // through the air into the soil and the whole stroke is fed near the lever's rate.
+    let base = DaemonConfig::embedded_default().unwrap();
+    assert!(!base.controller.pressure_feedback.is_on());
+    let hanging = |toe_m: f64| Variant {
+        point: OperatingPoint {
+            toe_embed_m: -toe_m,
+            ..OperatingPoint::default()
+        },
+        ..Variant::nominal()
+    };
+    let cases: Vec<Case> = [0.5, 1.0]
+        .into_iter()
+        .flat_map(|toe| {
+            [Law::Ours, Law::OursPressure].map(|law| Case {
+                variant: hanging(toe),
+                law,
+                noise_seed: 1,
+            })
+        })
+        .collect();
+    let results = matrix::run_cases(&cases, &base, 1, false);
+    for r in &results {
+        let m = r.metrics.as_ref().unwrap();
+        println!("{:<14} {}", r.case.law.name(), m.line());
+        if r.case.law == Law::Ours {
+            assert!(m.fed_m < 0.01, "{}", m.line());
+            assert!(m.stall_reason.contains("align_swing"), "{}", m.line());
+        } else {
+            assert!(m.completed, "{}", m.line());
+            assert!(m.rate_ratio > 0.9, "{}", m.line());
+            assert!(
+                m.lateral_max_m <= simulate::LATERAL_MAX_M
+                    && m.lateral_rms_m <= simulate::LATERAL_RMS_M,
+                "{}",
+                m.line()
+            );
+            assert!(!m.silent);
         }
     }
 }

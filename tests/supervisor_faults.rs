@@ -51,6 +51,22 @@ fn injections() -> Vec<(Fault, Inject)> {
         (Fault::JoystickTimeout, |i| {
             i.joystick.last_rx_us = ago(i, JOYSTICK_TIMEOUT_US + 1);
         }),
+        (Fault::PressureInvalid, |i| {
+            let t = ago(i, SENSOR_TIMEOUT_US * 2 + 1);
+            if let Some(p) = i.pressures.as_mut() {
+                p.sensor.last_rx_us = t;
+            }
+        }),
+        (Fault::PressureInvalid, |i| {
+            if let Some(p) = i.pressures.as_mut() {
+                p.sensor.status_ok = false;
+            }
+        }),
+        (Fault::InvalidMeasurement, |i| {
+            if let Some(p) = i.pressures.as_mut() {
+                p.sensor.value = f64::NAN;
+            }
+        }),
         (Fault::ValveDriverTimeout, |i| {
             i.valve_driver.last_rx_us = ago(i, VALVE_TIMEOUT_US + 1);
         }),
@@ -356,6 +372,48 @@ fn frozen_stroke_counter_detected_after_configured_cycles() {
     let out = rig.step();
     assert_eq!(out.faults_cleared, FaultSet::only(Fault::ArmStrokeFrozen));
     assert_eq!(out.mode, Mode::Fault);
+}
+
+#[test]
+fn the_pressures_are_judged_only_where_the_pressure_feedback_uses_them() {
+    let freeze = SupervisorConfig::default().stroke_freeze_cycles;
+    // In use: a frozen counter is the pressure fault after the freeze cycles.
+    let mut rig = Rig::new();
+    rig.enter_running();
+    if let Some(p) = rig.base.pressures.as_mut() {
+        p.counter_advanced = false;
+    }
+    for n in 1..freeze {
+        assert_eq!(rig.step().mode, Mode::Feed, "stale frame {n} of {freeze}");
+    }
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Fault);
+    assert!(!out.valves_enabled);
+    assert_eq!(out.faults, FaultSet::only(Fault::PressureInvalid));
+    // Not in use (the feedback off: the node passes None): nothing is judged.
+    let mut rig = Rig::new();
+    rig.base.pressures = None;
+    rig.enter_running();
+    for _ in 0..50 {
+        let out = rig.step();
+        assert_eq!(out.mode, Mode::Feed);
+        assert!(out.faults.is_empty(), "{:?}", out.faults);
+    }
+    // Before the first frame the pressures have one timeout (3 × 20 ms) to appear.
+    let timeout_us = 3 * u64::from(SupervisorConfig::default().pressure_period_ms) * 1000;
+    assert_eq!(timeout_us, 60_000);
+    let mut sup = Supervisor::new(SupervisorConfig::default()).unwrap();
+    let silent = |i: &mut SupervisorInput| {
+        if let Some(p) = i.pressures.as_mut() {
+            p.sensor.last_rx_us = None;
+        }
+    };
+    assert!(run_at(&mut sup, T0_US, silent).is_empty());
+    assert!(run_at(&mut sup, T0_US + timeout_us, silent).is_empty());
+    assert_eq!(
+        run_at(&mut sup, T0_US + timeout_us + 1, silent),
+        FaultSet::only(Fault::PressureInvalid)
+    );
 }
 
 #[test]

@@ -558,6 +558,12 @@ impl DaemonConfig {
                 c::codec::stroke_spec(c::Cylinder::Boom),
             ),
             (
+                "pressure_period_ms",
+                s.pressure_period_ms,
+                s.sensor_timeout_periods,
+                &spec::cylinder_pressures::MESSAGE,
+            ),
+            (
                 "joystick_period_ms",
                 s.joystick_period_ms,
                 s.joystick_timeout_periods,

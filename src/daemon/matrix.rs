@@ -30,6 +30,7 @@ use super::simulate::{
     self, LATERAL_MAX_M, LATERAL_RMS_M, ORIENTATION_MAX_RAD, ORIENTATION_RMS_RAD,
 };
 use crate::can::{self, DaemonMode, Message, ReachStatus};
+use crate::core::config::PressureFeedbackConfig;
 use crate::core::supervisor::EngageMode;
 use crate::plant::human::{self, HumanParams, HumanTask};
 use crate::plant::variants::{Variant, boom_rates_per_feed};
@@ -55,17 +56,22 @@ pub enum Law {
     /// on the variant before the stroke ([`super::commission`]; the mean of both directions,
     /// the data sheet's where it fails, which the log says).
     OursIdentified,
+    /// Ours with the pressure feedback on at its measured gains
+    /// ([`PressureFeedbackConfig::measured`]; a configuration that has its own gains keeps
+    /// them): a machine with the boom's and arm's chamber pressure transmitters.
+    OursPressure,
 }
 
 impl Law {
     /// All laws, in report order.
-    pub const ALL: [Law; 6] = [
+    pub const ALL: [Law; 7] = [
         Law::Ours,
         Law::Pid,
         Law::SemiAuto,
         Law::Manual,
         Law::OursTrueDeadband,
         Law::OursIdentified,
+        Law::OursPressure,
     ];
 
     /// Name on the command line and in the CSV.
@@ -78,6 +84,7 @@ impl Law {
             Self::Manual => "manual",
             Self::OursTrueDeadband => "ours-true-db",
             Self::OursIdentified => "ours-identified",
+            Self::OursPressure => "ours-pressure",
         }
     }
 }
@@ -88,7 +95,11 @@ impl std::str::FromStr for Law {
         Self::ALL
             .into_iter()
             .find(|l| l.name().eq_ignore_ascii_case(s))
-            .ok_or_else(|| format!("unknown law `{s}` (ours, pid, semiauto, manual, ours-true-db)"))
+            .ok_or_else(|| {
+                format!(
+                    "unknown law `{s}` (ours, pid, semiauto, manual, ours-true-db, ours-identified, ours-pressure)"
+                )
+            })
     }
 }
 
@@ -224,12 +235,20 @@ fn time_limit_s(stroke_m: f64, rate_m_per_s: f64) -> f64 {
 }
 
 /// The law's switches on a configuration (one place, so the baselines stay what they are).
+/// The semi-automatic law has no pressure feedback either way (it acts in the angular law).
 pub fn apply_law(config: &mut DaemonConfig, law: Law) {
     match law {
         Law::Ours | Law::Manual | Law::OursTrueDeadband | Law::OursIdentified => {}
         Law::Pid => {
+            // The paper's PID-only law: no feed-forward, none of our additions.
             config.controller.feed_forward.enabled = false;
             config.controller.pid.angular.tilt_ki_feeding_per_s = None;
+            config.controller.pressure_feedback = PressureFeedbackConfig::default();
+        }
+        Law::OursPressure => {
+            if !config.controller.pressure_feedback.is_on() {
+                config.controller.pressure_feedback = PressureFeedbackConfig::measured();
+            }
         }
         Law::SemiAuto => config.supervisor.default_mode = EngageMode::SemiAuto,
     }

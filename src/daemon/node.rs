@@ -17,10 +17,10 @@
 //! while enable is held, and any fault while a valve is stepped aborts it with zero current.
 
 use crate::can::{
-    self, CanControllerState, Cylinder, DaemonDiag, DaemonErrorCounts, DaemonSetpoints,
-    DaemonStatus, DaemonTracking, DecodeError, Dm1, Frame, Inclination, JoystickState, Link,
-    Message, PropBFeedback, ReachStatus, RxCounter, Stroke, TxCounter, ValveCommand,
-    ValveDriverProfile, ValveStatus,
+    self, CanControllerState, Cylinder, CylinderPressures, DaemonDiag, DaemonErrorCounts,
+    DaemonSetpoints, DaemonStatus, DaemonTracking, DecodeError, Dm1, Frame, Inclination,
+    JoystickState, Link, Message, PropBFeedback, ReachStatus, RxCounter, Stroke, TxCounter,
+    ValveCommand, ValveDriverProfile, ValveStatus,
 };
 use crate::core::commission::Sequencer;
 use crate::core::sensor_zero::{ZeroInput, Zeroing};
@@ -111,6 +111,9 @@ struct Inputs {
     stroke: [Option<Sample<Stroke>>; 3],
     stroke_counter: [RxCounter; 3],
     stroke_counter_advanced: [bool; 3],
+    pressure: Option<Sample<CylinderPressures>>,
+    pressure_counter: RxCounter,
+    pressure_counter_advanced: bool,
     joystick: Option<Sample<JoystickState>>,
     valve_status: Option<Sample<ValveStatus>>,
     valve_status_counter: RxCounter,
@@ -424,6 +427,10 @@ impl DaemonNode {
             id(can::codec::stroke_spec(Cylinder::Tilt), a.tilt_stroke),
             id(&can::spec::joystick::MESSAGE, a.joystick),
         ];
+        // The chamber pressures only where the pressure feedback uses them.
+        if self.config.controller.pressure_feedback.is_on() {
+            ids.push(id(&can::spec::cylinder_pressures::MESSAGE, a.pressure_io));
+        }
         match self.config.bus.valve_driver_profile {
             ValveDriverProfile::ValveCmd => {
                 ids.push(id(&can::spec::valve_status::MESSAGE, a.valve_driver));
@@ -506,33 +513,28 @@ impl DaemonNode {
                 ) else {
                     return FrameEvent::Ignored;
                 };
-                match counter.accept(value.counter) {
-                    Ok(step) => {
-                        self.rx.counter_gaps += u64::from(step.lost_frames());
-                        *advanced = true;
-                        *slot = Some(Sample {
-                            value,
-                            at_us: now_us,
-                        });
-                        FrameEvent::Stored
-                    }
-                    Err(can::CounterError::Repeated { .. }) => {
-                        // A frozen sensor: the frame is fresh but says nothing new. Keep its
-                        // arrival (the sensor is alive) and let the supervisor judge the freeze;
-                        // it is the frozen fault, not a decoding error.
-                        self.rx.counter_repeats += 1;
-                        *advanced = false;
-                        *slot = Some(Sample {
-                            value,
-                            at_us: now_us,
-                        });
-                        FrameEvent::Rejected
-                    }
-                    Err(_) => {
-                        self.rx.counter_errors += 1;
-                        FrameEvent::Rejected
-                    }
-                }
+                let count = value.counter;
+                let sample = Sample {
+                    value,
+                    at_us: now_us,
+                };
+                accept_counted(&mut self.rx, counter, slot, advanced, sample, count)
+            }
+            Message::CylinderPressures(value) => {
+                let count = value.counter;
+                let sample = Sample {
+                    value,
+                    at_us: now_us,
+                };
+                let i = &mut self.inputs;
+                accept_counted(
+                    &mut self.rx,
+                    &mut i.pressure_counter,
+                    &mut i.pressure,
+                    &mut i.pressure_counter_advanced,
+                    sample,
+                    count,
+                )
             }
             Message::Joystick(value) => {
                 self.inputs.joystick = Some(Sample {
@@ -1588,6 +1590,19 @@ impl DaemonNode {
                     retracted_m + (c.sign * s.value.position_mm + c.offset) / 1000.0
                 })
         };
+        // The load pressure the cylinder's force gives over its cap area: cap − rod × the
+        // annulus' share of the cap area. The tilt has no transmitters.
+        let load = |c: &crate::core::config::CylinderConfig, cap_bar: f64, rod_bar: f64| {
+            let annulus_share = 1.0 - (c.rod_mm / c.bore_mm).powi(2);
+            (cap_bar - rod_bar * annulus_share) * 1e5
+        };
+        let (boom_pa, arm_pa) = self.inputs.pressure.map_or((f64::NAN, f64::NAN), |s| {
+            let v = s.value;
+            (
+                load(&joints.boom.cylinder, v.boom_cap_bar, v.boom_rod_bar),
+                load(&joints.arm.cylinder, v.arm_cap_bar, v.arm_rod_bar),
+            )
+        });
         Measurement {
             boom_angle_rad: incl(0, cal.boom_incl),
             arm_angle_rad: incl(1, cal.arm_incl),
@@ -1596,6 +1611,11 @@ impl DaemonNode {
                 boom: stroke(0, cal.boom_stroke, joints.boom.cylinder.retracted_m),
                 arm: stroke(1, cal.arm_stroke, joints.arm.cylinder.retracted_m),
                 piler: stroke(2, cal.tilt_stroke, joints.tilt.cylinder.retracted_m),
+            },
+            load_pressure_pa: PerJoint {
+                boom: boom_pa,
+                arm: arm_pa,
+                piler: f64::NAN,
             },
         }
     }
@@ -1653,6 +1673,23 @@ impl DaemonNode {
                 None => StrokeInput::default(),
             }
         };
+        // The pressures are judged only where the pressure feedback uses them.
+        let pressures =
+            self.config
+                .controller
+                .pressure_feedback
+                .is_on()
+                .then(|| match self.inputs.pressure {
+                    Some(s) => StrokeInput {
+                        sensor: SensorInput {
+                            last_rx_us: Some(s.at_us),
+                            status_ok: s.value.status == can::PressureStatus::Ok,
+                            value: m.load_pressure_pa.boom + m.load_pressure_pa.arm,
+                        },
+                        counter_advanced: self.inputs.pressure_counter_advanced,
+                    },
+                    None => StrokeInput::default(),
+                });
         let joystick = match self.inputs.joystick {
             Some(s) => JoystickInput {
                 last_rx_us: Some(s.at_us),
@@ -1740,6 +1777,7 @@ impl DaemonNode {
                 arm: stroke(1, m.cylinder_length_m.arm),
                 piler: stroke(2, m.cylinder_length_m.piler),
             },
+            pressures,
             valve_driver,
             plausibility_rad: supervisor::detect::plausibility_rad(
                 |j| self.controller.joint(j),
@@ -1820,6 +1858,39 @@ fn link_index(link: Link) -> usize {
         Link::Boom => 0,
         Link::Arm => 1,
         Link::Piler => 2,
+    }
+}
+
+/// Stores a sensor frame with a rolling counter (a stroke sensor, the pressure module): a
+/// counter that advanced stores it; a repeated one is a frozen sensor, whose frame is fresh
+/// but says nothing new, so its arrival is kept (the sensor is alive) and the supervisor
+/// judges the freeze (the frozen fault, not a decoding error); any other counter error
+/// rejects it.
+fn accept_counted<T>(
+    rx: &mut RxStats,
+    counter: &mut RxCounter,
+    slot: &mut Option<Sample<T>>,
+    advanced: &mut bool,
+    sample: Sample<T>,
+    count: u8,
+) -> FrameEvent {
+    match counter.accept(count) {
+        Ok(step) => {
+            rx.counter_gaps += u64::from(step.lost_frames());
+            *advanced = true;
+            *slot = Some(sample);
+            FrameEvent::Stored
+        }
+        Err(can::CounterError::Repeated { .. }) => {
+            rx.counter_repeats += 1;
+            *advanced = false;
+            *slot = Some(sample);
+            FrameEvent::Rejected
+        }
+        Err(_) => {
+            rx.counter_errors += 1;
+            FrameEvent::Rejected
+        }
     }
 }
 
@@ -2061,10 +2132,12 @@ mod tests {
     fn diagnostic_cadences_follow_the_cycle_period() {
         let setpoints = &can::spec::daemon_setpoints::MESSAGE;
         let dm1 = &can::spec::dm1::MESSAGE;
-        assert_eq!(cycles_per_message(setpoints, 10), 2);
+        // DaemonSetpoints every 200 ms (the DBC), DM1 every second.
+        assert_eq!(cycles_per_message(setpoints, 10), 20);
         assert_eq!(cycles_per_message(dm1, 10), 100);
-        assert_eq!(cycles_per_message(setpoints, 20), 1);
+        assert_eq!(cycles_per_message(setpoints, 20), 10);
         assert_eq!(cycles_per_message(dm1, 20), 50);
-        assert_eq!(cycles_per_message(setpoints, 100), 1);
+        assert_eq!(cycles_per_message(setpoints, 200), 1);
+        assert_eq!(cycles_per_message(setpoints, 500), 1);
     }
 }

@@ -12,9 +12,9 @@
 )]
 
 use sheetpiler::can::{
-    self, Addresses, Button, Cylinder, DriverState, FigureOfMerit, Frame, Inclination,
-    InclinationAxis, JoystickState, Link, Message, ReasonCode, Stroke, StrokeStatus, ValveCommand,
-    ValveStatus,
+    self, Addresses, Button, Cylinder, CylinderPressures, DriverState, FigureOfMerit, Frame,
+    Inclination, InclinationAxis, JoystickState, Link, Message, PressureStatus, ReasonCode, Stroke,
+    StrokeStatus, ValveCommand, ValveStatus,
 };
 use sheetpiler::core::{Controller, Joint};
 use sheetpiler::daemon::config::DaemonConfig;
@@ -52,6 +52,12 @@ pub struct Machine {
     pub incl_axis: [InclinationAxis; 3],
     /// Each inclinometer sends its angle as J1939 "not available".
     pub incl_not_available: [bool; 3],
+    /// Chamber pressures (cap, rod) of the boom and arm cylinders, bar: a steady load.
+    pub pressure_bar: [(f64, f64); 2],
+    /// Status the pressure module reports.
+    pub pressure_status: PressureStatus,
+    /// Rolling counter of the pressure frame.
+    pub pressure_counter: u8,
 }
 
 impl Machine {
@@ -96,6 +102,9 @@ impl Machine {
             stroke_bias_mm: [0.0; 3],
             incl_axis: [InclinationAxis::Pitch; 3],
             incl_not_available: [false; 3],
+            pressure_bar: [(120.0, 20.0), (90.0, 30.0)],
+            pressure_status: PressureStatus::Ok,
+            pressure_counter: 0,
         }
     }
 
@@ -112,7 +121,8 @@ impl Machine {
     }
 
     /// The frames of one 10 ms period; index 0..=7 = boom/arm/piler incl, boom/arm/tilt
-    /// stroke, joystick, valve status (`silent` suppresses one of them).
+    /// stroke, joystick, valve status, 8 cylinder pressures (every 20 ms, on odd steps;
+    /// `silent` suppresses one of them).
     pub fn frames(&mut self) -> Vec<Frame> {
         let abs = [
             self.phi_deg[0],
@@ -177,6 +187,19 @@ impl Machine {
             reason: ReasonCode::None,
             counter: self.counters[3],
         }));
+        // The pressure module's 20 ms.
+        if (self.steps - 1).is_multiple_of(2) {
+            self.pressure_counter = (self.pressure_counter + 1) % 16;
+            let [(boom_cap_bar, boom_rod_bar), (arm_cap_bar, arm_rod_bar)] = self.pressure_bar;
+            messages.push(Message::CylinderPressures(CylinderPressures {
+                boom_cap_bar,
+                boom_rod_bar,
+                arm_cap_bar,
+                arm_rod_bar,
+                status: self.pressure_status,
+                counter: self.pressure_counter,
+            }));
+        }
         messages
             .iter()
             .enumerate()

@@ -42,6 +42,11 @@ pub fn healthy(now_us: u64) -> SupervisorInput {
             sensor,
             counter_advanced: true,
         }),
+        // The pressure frame in use (the pressure feedback on).
+        pressures: Some(StrokeInput {
+            sensor,
+            counter_advanced: true,
+        }),
         valve_driver: ValveDriverInput {
             last_rx_us: Some(now_us),
             faulted: false,
@@ -99,6 +104,9 @@ impl Rig {
         input.strokes.boom.sensor.last_rx_us = Some(self.now_us);
         input.strokes.arm.sensor.last_rx_us = Some(self.now_us);
         input.strokes.piler.sensor.last_rx_us = Some(self.now_us);
+        if let Some(p) = input.pressures.as_mut() {
+            p.sensor.last_rx_us = Some(self.now_us);
+        }
         f(&mut input);
         let out = self.sup.step(&input);
         self.now_us += self.period_us;

@@ -28,6 +28,8 @@ pub struct Addresses {
     pub arm_stroke: u8,
     /// Piler tilt cylinder stroke sensor.
     pub tilt_stroke: u8,
+    /// Cylinder pressure input module (the boom's and arm's chamber pressures).
+    pub pressure_io: u8,
     /// Operator joystick (BJM1).
     pub joystick: u8,
     /// Proportional valve driver.
@@ -49,6 +51,7 @@ impl Default for Addresses {
             boom_stroke: nodes::BOOM_STROKE,
             arm_stroke: nodes::ARM_STROKE,
             tilt_stroke: nodes::TILT_STROKE,
+            pressure_io: nodes::PRESSURE_IO,
             joystick: nodes::JOYSTICK,
             valve_driver: nodes::VALVE_DRIVER,
             daemon: nodes::SHEETPILERD,
@@ -83,7 +86,7 @@ pub enum AddressError {
 
 impl Addresses {
     /// Every node with its field name, in declaration order.
-    pub fn named(&self) -> [(&'static str, u8); 11] {
+    pub fn named(&self) -> [(&'static str, u8); 12] {
         [
             ("boom_incl", self.boom_incl),
             ("arm_incl", self.arm_incl),
@@ -91,6 +94,7 @@ impl Addresses {
             ("boom_stroke", self.boom_stroke),
             ("arm_stroke", self.arm_stroke),
             ("tilt_stroke", self.tilt_stroke),
+            ("pressure_io", self.pressure_io),
             ("joystick", self.joystick),
             ("valve_driver", self.valve_driver),
             ("daemon", self.daemon),
@@ -131,6 +135,7 @@ mod tests {
             (a.boom_stroke, a.arm_stroke, a.tilt_stroke),
             (0x98, 0x99, 0x9A)
         );
+        assert_eq!(a.pressure_io, 0x9C);
         assert_eq!(
             (
                 a.joystick,

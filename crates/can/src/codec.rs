@@ -16,11 +16,11 @@ use super::scale::{check_raw, decode_physical, int_to_raw, to_raw};
 use super::spec::{self, MessageSpec, SignalSpec};
 use super::values::{AckControl, Acknowledgment, AddressClaim, J1939Name, Request, TpCmBam, TpDt};
 use super::values::{
-    Button, CanControllerState, Cylinder, DaemonDiag, DaemonErrorCounts, DaemonMode,
-    DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps, DriverState, FaultKind,
-    FaultTarget, FeedWithheldReason, FigureOfMerit, Inclination, JOYSTICK_NEUTRAL_TOLERANCE,
-    JoystickState, LampStatus, Link, ReachStatus, ReasonCode, SimFaultCmd, SimSync, Stroke,
-    StrokeStatus, ValveCommand, ValveStatus,
+    Button, CanControllerState, Cylinder, CylinderPressures, DaemonDiag, DaemonErrorCounts,
+    DaemonMode, DaemonSetpoints, DaemonStatus, DaemonTracking, Dm1, Dm1Lamps, DriverState,
+    FaultKind, FaultTarget, FeedWithheldReason, FigureOfMerit, Inclination,
+    JOYSTICK_NEUTRAL_TOLERANCE, JoystickState, LampStatus, Link, PressureStatus, ReachStatus,
+    ReasonCode, SimFaultCmd, SimSync, Stroke, StrokeStatus, ValveCommand, ValveStatus,
 };
 use super::values::{PropBCommand, PropBFeedback};
 use super::valve_profile::CoilSide;
@@ -32,6 +32,8 @@ pub enum Message {
     Inclination(Link, Inclination),
     /// Stroke sensor frame of a cylinder.
     Stroke(Cylinder, Stroke),
+    /// The boom and arm cylinders' chamber pressures from the pressure input module.
+    CylinderPressures(CylinderPressures),
     /// BJM1 from the operator joystick.
     Joystick(JoystickState),
     /// Valve current command from the daemon.
@@ -78,6 +80,7 @@ impl Message {
         match self {
             Message::Inclination(link, _) => incl_spec(*link),
             Message::Stroke(cyl, _) => stroke_spec(*cyl),
+            Message::CylinderPressures(_) => &spec::cylinder_pressures::MESSAGE,
             Message::Joystick(_) => &spec::joystick::MESSAGE,
             Message::ValveCommand(_) => &spec::valve_cmd::MESSAGE,
             Message::ValveStatus(_) => &spec::valve_status::MESSAGE,
@@ -112,6 +115,7 @@ impl Message {
             Message::Stroke(Cylinder::Boom, _) => addrs.boom_stroke,
             Message::Stroke(Cylinder::Arm, _) => addrs.arm_stroke,
             Message::Stroke(Cylinder::Tilt, _) => addrs.tilt_stroke,
+            Message::CylinderPressures(_) => addrs.pressure_io,
             Message::Joystick(_) => addrs.joystick,
             Message::ValveStatus(_) | Message::AxValveFeedback(..) => addrs.valve_driver,
             Message::ValveCommand(_)
@@ -384,6 +388,31 @@ stroke_codec!(
     dbc::TiltStroke,
     tilt_stroke
 );
+
+fn encode_cylinder_pressures(v: &CylinderPressures) -> Result<[u8; 8], EncodeError> {
+    use spec::cylinder_pressures as s;
+    let mut m: dbc::CylinderPressures = blank(&s::MESSAGE)?;
+    m.set_boom_cap_pressure_raw_val(phys(&s::BOOM_CAP_PRESSURE, v.boom_cap_bar)?);
+    m.set_boom_rod_pressure_raw_val(phys(&s::BOOM_ROD_PRESSURE, v.boom_rod_bar)?);
+    m.set_arm_cap_pressure_raw_val(phys(&s::ARM_CAP_PRESSURE, v.arm_cap_bar)?);
+    m.set_arm_rod_pressure_raw_val(phys(&s::ARM_ROD_PRESSURE, v.arm_rod_bar)?);
+    m.set_status_raw_val(int(&s::STATUS, v.status.raw())?);
+    m.set_message_counter_raw_val(int(&s::MESSAGE_COUNTER, v.counter)?);
+    Ok(*m.raw())
+}
+
+fn decode_cylinder_pressures(payload: &[u8]) -> Result<CylinderPressures, DecodeError> {
+    use spec::cylinder_pressures as s;
+    let m: dbc::CylinderPressures = generated(&s::MESSAGE, payload)?;
+    Ok(CylinderPressures {
+        boom_cap_bar: dphys(&s::BOOM_CAP_PRESSURE, m.boom_cap_pressure_raw_val())?,
+        boom_rod_bar: dphys(&s::BOOM_ROD_PRESSURE, m.boom_rod_pressure_raw_val())?,
+        arm_cap_bar: dphys(&s::ARM_CAP_PRESSURE, m.arm_cap_pressure_raw_val())?,
+        arm_rod_bar: dphys(&s::ARM_ROD_PRESSURE, m.arm_rod_pressure_raw_val())?,
+        status: denum(&s::STATUS, m.status_raw_val(), PressureStatus::from_raw)?,
+        counter: dint(&s::MESSAGE_COUNTER, m.message_counter_raw_val())?,
+    })
+}
 
 /// BJM1 raw value for "not available" of the two-bit fields the daemon does not use.
 const TWO_BIT_NOT_AVAILABLE: u8 = 3;
@@ -1395,6 +1424,7 @@ pub fn encode_with(
         Message::Stroke(Cylinder::Boom, v) => encode_boom_stroke(v)?,
         Message::Stroke(Cylinder::Arm, v) => encode_arm_stroke(v)?,
         Message::Stroke(Cylinder::Tilt, v) => encode_tilt_stroke(v)?,
+        Message::CylinderPressures(v) => encode_cylinder_pressures(v)?,
         Message::Joystick(v) => encode_joystick(v)?,
         Message::ValveCommand(v) => encode_valve_cmd(v, id, profile)?,
         Message::ValveStatus(v) => encode_valve_status(v)?,
@@ -1424,6 +1454,7 @@ pub fn encode_with(
 enum Kind {
     Incl(Link),
     Stroke(Cylinder),
+    CylinderPressures,
     Joystick,
     ValveCmd,
     ValveStatus,
@@ -1451,6 +1482,7 @@ impl Kind {
         match self {
             Kind::Incl(link) => incl_spec(link),
             Kind::Stroke(cyl) => stroke_spec(cyl),
+            Kind::CylinderPressures => &spec::cylinder_pressures::MESSAGE,
             Kind::Joystick => &spec::joystick::MESSAGE,
             Kind::ValveCmd => &spec::valve_cmd::MESSAGE,
             Kind::ValveStatus => &spec::valve_status::MESSAGE,
@@ -1498,13 +1530,14 @@ fn classify(id: u32, addrs: &Addresses) -> Result<Kind, DecodeError> {
         };
     }
     // Every (message, configured sender); the SSI2 and stroke PGNs appear three times.
-    let senders: [(Kind, u8); 30] = [
+    let senders: [(Kind, u8); 31] = [
         (Kind::Incl(Link::Boom), addrs.boom_incl),
         (Kind::Incl(Link::Arm), addrs.arm_incl),
         (Kind::Incl(Link::Piler), addrs.piler_incl),
         (Kind::Stroke(Cylinder::Boom), addrs.boom_stroke),
         (Kind::Stroke(Cylinder::Arm), addrs.arm_stroke),
         (Kind::Stroke(Cylinder::Tilt), addrs.tilt_stroke),
+        (Kind::CylinderPressures, addrs.pressure_io),
         (Kind::Joystick, addrs.joystick),
         (Kind::ValveCmd, addrs.daemon),
         (Kind::ValveStatus, addrs.valve_driver),
@@ -1621,6 +1654,7 @@ pub fn decode_with(
             };
             Message::Stroke(cyl, v)
         }
+        Kind::CylinderPressures => Message::CylinderPressures(decode_cylinder_pressures(payload)?),
         Kind::Joystick => Message::Joystick(decode_joystick(payload)?),
         Kind::ValveCmd => Message::ValveCommand(decode_valve_cmd(payload, frame.id, profile)?),
         Kind::ValveStatus => Message::ValveStatus(decode_valve_status(payload)?),

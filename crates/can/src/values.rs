@@ -106,6 +106,24 @@ raw_enum! {
 }
 
 raw_enum! {
+    /// Pressure input module status (the worst of its four transmitters).
+    PressureStatus {
+        /// Measuring.
+        Ok = 0,
+        /// A transmitter's loop is open (below 4 mA).
+        OpenCircuit = 1,
+        /// A transmitter reads beyond its range (above 20 mA).
+        OutOfRange = 2,
+        /// Transmitter supply fault.
+        SupplyFault = 3,
+        /// Internal error of the module.
+        InternalError = 4,
+        /// Status not available.
+        NotAvailable = 15,
+    }
+}
+
+raw_enum! {
     /// A BJM1 two-bit button state.
     Button {
         /// Not pressed.
@@ -319,6 +337,23 @@ pub struct Stroke {
     pub status: StrokeStatus,
     /// Vendor error code (0 = none).
     pub error_code: u8,
+    /// 4-bit rolling counter.
+    pub counter: u8,
+}
+
+/// The boom and arm cylinders' chamber pressures from the pressure input module.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CylinderPressures {
+    /// Boom cylinder cap (piston) side, bar (0 ..= 655.32, 0.04 bar steps).
+    pub boom_cap_bar: f64,
+    /// Boom cylinder rod side, bar.
+    pub boom_rod_bar: f64,
+    /// Arm cylinder cap side, bar.
+    pub arm_cap_bar: f64,
+    /// Arm cylinder rod side, bar.
+    pub arm_rod_bar: f64,
+    /// Module status (any of the four transmitters).
+    pub status: PressureStatus,
     /// 4-bit rolling counter.
     pub counter: u8,
 }
@@ -667,6 +702,7 @@ mod tests {
         ] {
             assert_matches_table(m.signal("Status").unwrap(), &pairs!(StrokeStatus));
         }
+        assert_matches_table(&spec::cylinder_pressures::STATUS, &pairs!(PressureStatus));
         assert_matches_table(&spec::joystick::BUTTON1, &pairs!(Button));
         assert_matches_table(&spec::valve_status::DRIVER_STATE, &pairs!(DriverState));
         assert_matches_table(&spec::valve_status::REASON_CODE, &pairs!(ReasonCode));

@@ -38,6 +38,10 @@ pub struct ControllerConfig {
     /// Alignment phase tolerances (optional section).
     #[serde(default)]
     pub alignment: AlignmentConfig,
+    /// Load-pressure feedback that damps the oil-column mode (optional section; off by
+    /// default: a machine without chamber pressure transmitters).
+    #[serde(default)]
+    pub pressure_feedback: PressureFeedbackConfig,
     /// How far the first setpoint after an engagement may lie from the measured posture
     /// (required: a safety bound).
     pub engagement: EngagementConfig,
@@ -320,6 +324,61 @@ pub struct AlignmentConfig {
     pub adapt_tilt_start_current: bool,
 }
 
+/// Dynamic pressure feedback in the angular-space law (Align and Feed): the boom's and arm's
+/// spool commands are reduced by `gain × HP(p_L) / 100 bar`, p_L the cylinder's load
+/// pressure (cap force − rod force over the cap area, + extends) high-passed with
+/// `highpass_s`. It acts like a valve's flow–pressure coefficient, which damps the mode of
+/// boom, arm and piler riding on their oil columns (a pile hanging free has almost no other
+/// damping, docs/robustness.md); the high-pass leaves the static load, and so the stiffness,
+/// alone. A non-zero gain needs the pressure module's frames: the supervisor faults them
+/// (`pressure_invalid`) when late, bad or frozen. The tilt has no transmitters (its feedback
+/// did not help on the matrix).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PressureFeedbackConfig {
+    /// Spool fraction per 100 bar of high-passed load pressure, boom (0 = off, 0..=5).
+    pub boom_per_100bar: f64,
+    /// Same, arm.
+    pub arm_per_100bar: f64,
+    /// Time constant of the high-pass, s (0.01..=10).
+    pub highpass_s: f64,
+}
+
+impl Default for PressureFeedbackConfig {
+    fn default() -> Self {
+        Self {
+            boom_per_100bar: 0.0,
+            arm_per_100bar: 0.0,
+            highpass_s: 0.3,
+        }
+    }
+}
+
+impl PressureFeedbackConfig {
+    /// The setting measured on the robustness matrix (docs/robustness.md, "Pressure
+    /// feedback"): boom 0.3 and arm 0.5 per 100 bar, high-pass 0.3 s.
+    #[must_use]
+    pub fn measured() -> Self {
+        Self {
+            boom_per_100bar: 0.3,
+            arm_per_100bar: 0.5,
+            highpass_s: 0.3,
+        }
+    }
+
+    /// The gains per joint (boom, arm, tilt: none), spool fraction per 100 bar.
+    #[must_use]
+    pub fn gains_per_100bar(&self) -> [f64; 3] {
+        [self.boom_per_100bar, self.arm_per_100bar, 0.0]
+    }
+
+    /// Whether any gain is on (the pressure frames are then needed).
+    #[must_use]
+    pub fn is_on(&self) -> bool {
+        self.boom_per_100bar != 0.0 || self.arm_per_100bar != 0.0
+    }
+}
+
 /// The far-setpoint bound of an engagement: if the first setpoint after an engagement (Align,
 /// Feed, SemiAuto; a resumed stroke's re-alignment too) lies farther than this from the
 /// measured posture on any joint, the engagement is refused (zero current, fault
@@ -462,6 +521,7 @@ impl Default for ControllerConfig {
             semi_auto: SemiAutoConfig::default(),
             reach: ReachConfig::default(),
             alignment: AlignmentConfig::default(),
+            pressure_feedback: PressureFeedbackConfig::default(),
             engagement: EngagementConfig::default(),
             max_dt_s: default_max_dt_s(),
         }
@@ -789,6 +849,20 @@ impl ControllerConfig {
             false,
         )?;
         check("alignment.settle_s", a.settle_s, 0.0, 30.0, false)?;
+        let pf = &self.pressure_feedback;
+        for (key, gain) in [
+            ("boom_per_100bar", pf.boom_per_100bar),
+            ("arm_per_100bar", pf.arm_per_100bar),
+        ] {
+            check(&format!("pressure_feedback.{key}"), gain, 0.0, 5.0, false)?;
+        }
+        check(
+            "pressure_feedback.highpass_s",
+            pf.highpass_s,
+            0.01,
+            10.0,
+            false,
+        )?;
         let e = &self.engagement;
         check(
             "engagement.boom_max_step_deg",

@@ -13,10 +13,14 @@
 //! therefore sends its frame one byte short (a wrong-length frame), which every receiver
 //! must reject just like a bad checksum.
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 use sheetpiler_can::{
-    self as can, Addresses, Button, DecodeError, FaultKind, FaultTarget, FigureOfMerit, Frame,
-    Inclination, IntegrityProfile, JoystickState, Message, PropBFeedback, RxCounter, SimFaultCmd,
-    SimSync, Stroke, StrokeStatus, TxCounter, ValveDriverProfile, ValveStatus, spec,
+    self as can, Addresses, Button, CylinderPressures, DecodeError, FaultKind, FaultTarget,
+    FigureOfMerit, Frame, Inclination, IntegrityProfile, JoystickState, Message, PressureStatus,
+    PropBFeedback, RxCounter, SimFaultCmd, SimSync, Stroke, StrokeStatus, TxCounter,
+    ValveDriverProfile, ValveStatus, spec,
 };
 
 use super::driver::{self, DriverStatus};
@@ -84,7 +88,15 @@ pub struct PlantNode {
     /// Run-time faults from the command line: (simulated time, command), sorted by time.
     scheduled: Vec<(f64, FaultCommand)>,
     encode_failures: u64,
+    /// The chamber pressure transmitters' noise stream (its own, so the other sensors'
+    /// draws do not depend on it).
+    pressure_rng: ChaCha8Rng,
+    /// Rolling counter of the pressure frame.
+    pressure_tx: TxCounter,
 }
+
+/// Offset of the pressure transmitters' noise seed from the plant's seed.
+const PRESSURE_SEED_OFFSET: u64 = 0x5052_4553; // "PRES"
 
 impl PlantNode {
     /// Builds the plant (see [`Plant::new`]) with its operator script and the bus
@@ -108,7 +120,10 @@ impl PlantNode {
         addrs.validate()?;
         let integrity = params.driver.integrity;
         let profile = params.driver.profile;
+        let pressure_rng = ChaCha8Rng::seed_from_u64(params.seed ^ PRESSURE_SEED_OFFSET);
         Ok(Self {
+            pressure_rng,
+            pressure_tx: TxCounter::new(),
             plant: Plant::new(params)?,
             integrity,
             profile,
@@ -234,7 +249,8 @@ impl PlantNode {
     }
 
     /// The frames due at the current simulated time, in a fixed order: the inclinometer
-    /// SSI2 frames (boom, arm, piler), the stroke frames (boom, arm, tilt), the joystick
+    /// SSI2 frames (boom, arm, piler), the stroke frames (boom, arm, tilt), the cylinder
+    /// pressures (every 20 ms, the DBC's cycle time, from the first step on), the joystick
     /// BJM1 (every 20 ms, the DBC's cycle time), the valve driver status (every
     /// `driver.status_period_s` of the parameters, silent while the driver is stopped) and
     /// last SimSync `{cycle_index, sim_time_ms}` of this cycle. Faults are
@@ -250,6 +266,14 @@ impl PlantNode {
         let mut frames = Vec::with_capacity(pending.samples.len() + 3);
         for sample in &pending.samples {
             if let Some(frame) = self.sensor_frame(sample) {
+                frames.push(frame);
+            }
+        }
+        let pressure_every = (spec::cylinder_pressures::MESSAGE.cycle_time_ms / period_ms()).max(1);
+        // Like the other sensors, nothing before the first step.
+        if self.cycle_index > 0 && self.cycle_index.is_multiple_of(pressure_every) {
+            let msg = Message::CylinderPressures(self.cylinder_pressures());
+            if let Some(frame) = self.encode(&msg) {
                 frames.push(frame);
             }
         }
@@ -491,6 +515,39 @@ impl PlantNode {
             .split_last()
             .map_or(&[][..], |(_, rest)| rest);
         Frame::new(frame.id, short).ok()
+    }
+
+    /// The boom's and arm's chamber pressures now: the true pressures with the transmitters'
+    /// noise, clamped to the DBC range and flagged "out of range" above it (below it a
+    /// transmitter reads its zero, 4 mA).
+    fn cylinder_pressures(&mut self) -> CylinderPressures {
+        let truth = self.plant.truth();
+        let noise_bar = self.plant.params().sensors.pressure.noise_bar;
+        let sig = &spec::cylinder_pressures::BOOM_CAP_PRESSURE;
+        let (lo, hi) = (sig.min, sig.max);
+        let mut over = false;
+        let mut read = |p_pa: f64| {
+            let n: f64 = StandardNormal.sample(&mut self.pressure_rng);
+            let bar = p_pa * 1e-5 + noise_bar * n;
+            over |= !(bar.is_finite() && bar <= hi);
+            clamp_finite(bar, lo, hi)
+        };
+        let v = CylinderPressures {
+            boom_cap_bar: read(truth.p_cap_pa.boom),
+            boom_rod_bar: read(truth.p_rod_pa.boom),
+            arm_cap_bar: read(truth.p_cap_pa.arm),
+            arm_rod_bar: read(truth.p_rod_pa.arm),
+            status: PressureStatus::Ok,
+            counter: self.pressure_tx.next(),
+        };
+        CylinderPressures {
+            status: if over {
+                PressureStatus::OutOfRange
+            } else {
+                PressureStatus::Ok
+            },
+            ..v
+        }
     }
 
     /// The scripted operator's joystick now. Inside the neutral band the axis reads 0 with

@@ -272,6 +272,7 @@ mod tests {
                 arm_angle_rad: phi[0] + phi[1],
                 piler_angle_rad: phi[0] + phi[1] + phi[2],
                 cylinder_length_m: z.into(),
+                load_pressure_pa: [f64::NAN; 3].into(),
             },
             ..ControlInput::default()
         }

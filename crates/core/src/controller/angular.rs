@@ -286,11 +286,16 @@ impl Controller {
         let [pid1, pid2, pid3] = &mut self.angular;
         let [ff1, ff2, ff3] = ff;
         // Joint-sense commands: θ1 = φ1; θ2 runs against φ2; θ follows φ3.
-        let u = [
+        let mut u = [
             pid1.update(e1, dt, scale, ff1),
             -pid2.update(e2, dt, scale, -ff2),
             pid3.update(e3, dt, scale, ff3),
         ];
+        let damping = self.pressure_feedback(&input.measurement.load_pressure_pa, dt);
+        for ((u, d), joint) in u.iter_mut().zip(damping).zip(&self.joints) {
+            // The feedback is in the cylinder's sense (+ extends); u in the joint's.
+            *u -= d * joint.extend_sign();
+        }
         let tilt_ma = if self.adapt_tilt_start_current {
             let z_m = input.measurement.cylinder_length_m.piler;
             // It learns while the pile is not being fed: in Align, and in Feed while the feed
@@ -351,6 +356,7 @@ mod tests {
                 arm_angle_rad: PHI1_RAD + d_phi1_rad + PHI2_RAD,
                 piler_angle_rad: theta_rad,
                 cylinder_length_m: [f64::NAN; 3].into(),
+                load_pressure_pa: [f64::NAN; 3].into(),
             },
             ..ControlInput::default()
         }
@@ -372,6 +378,53 @@ mod tests {
             theta1_rad: m.boom_angle_rad,
             theta2_rad: -m.arm_angle_rad,
         })
+    }
+
+    #[test]
+    fn the_pressure_feedback_opposes_a_changing_load_pressure_and_leaves_a_steady_one() {
+        let mut cfg = ControllerConfig::default();
+        cfg.pressure_feedback.boom_per_100bar = 0.5;
+        cfg.pressure_feedback.arm_per_100bar = 0.5;
+        cfg.pressure_feedback.highpass_s = 0.3;
+        let mut with = Controller::new(cfg).unwrap();
+        let mut without = Controller::new(ControllerConfig::default()).unwrap();
+        let at = |boom_pa: f64, arm_pa: f64, tilt_pa: f64| {
+            let mut i = input(Mode::Align, 0.0, 0.0, 0.0);
+            i.measurement.load_pressure_pa = [boom_pa, arm_pa, tilt_pa].into();
+            i
+        };
+        let both = |w: &mut Controller, wo: &mut Controller, i: &ControlInput| {
+            (w.step(i).valve_ma, wo.step(i).valve_ma)
+        };
+        // A steady load from the first reading on: no feedback at all (the filter starts
+        // there, so the static load is no step).
+        for _ in 0..60 {
+            let (a, b) = both(&mut with, &mut without, &at(100e5, 80e5, 50e5));
+            assert_eq!(a, b);
+        }
+        // The boom's extending force rises by 20 bar and the tilt's (gain 0) too: the boom
+        // meters less towards extension (the DBC: a positive current extends), by about
+        // 0.5 × 0.2 of the spool at first, the tilt is untouched.
+        let (a, b) = both(&mut with, &mut without, &at(120e5, 80e5, 70e5));
+        assert!(a.boom < b.boom - 50.0, "{} vs {}", a.boom, b.boom);
+        assert_eq!((a.arm, a.piler), (b.arm, b.piler));
+        // Held there, the high-pass forgets it (e^-10 of the step after 3 s).
+        let mut last = (a, b);
+        for _ in 0..300 {
+            last = both(&mut with, &mut without, &at(120e5, 80e5, 70e5));
+        }
+        assert!((last.0.boom - last.1.boom).abs() < 5.0, "{:?}", last);
+        // A falling arm pressure: the arm meters more towards extension.
+        let (a, b) = both(&mut with, &mut without, &at(120e5, 60e5, 70e5));
+        assert!(a.arm > b.arm + 50.0, "{} vs {}", a.arm, b.arm);
+        // A reading that is not finite gives no feedback (the supervisor faults it) and the
+        // currents stay finite.
+        for _ in 0..300 {
+            both(&mut with, &mut without, &at(120e5, 60e5, 70e5));
+        }
+        let (a, b) = both(&mut with, &mut without, &at(f64::NAN, f64::INFINITY, 70e5));
+        assert!(a.iter().all(|x| x.is_finite()));
+        assert!((a.boom - b.boom).abs() < 5.0 && (a.arm - b.arm).abs() < 5.0);
     }
 
     #[test]

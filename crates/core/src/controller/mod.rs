@@ -83,6 +83,9 @@ use crate::reach::{Command, Joint, Reachability, UnreachableReason};
 
 use deadband::{DeadbandEstimator, DeadbandTuning};
 
+/// Pascal in 100 bar: the pressure feedback's gains are per 100 bar.
+const PA_PER_100_BAR: f64 = 1e7;
+
 /// What the controller is asked to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Mode {
@@ -111,6 +114,10 @@ pub struct Measurement {
     pub piler_angle_rad: f64,
     /// Cylinder lengths pin to pin (boom, arm, tilt), m.
     pub cylinder_length_m: PerJoint<f64>,
+    /// Load pressure of each cylinder, Pa: cap force − rod force over the cap area (+
+    /// extends). Read only by the pressure feedback, where its gain is not zero; NaN (or
+    /// anything) elsewhere.
+    pub load_pressure_pa: PerJoint<f64>,
 }
 
 /// One cycle's input.
@@ -400,6 +407,13 @@ pub struct Controller {
     first_checked: bool,
     /// The running engagement was refused (until Standby/Hold).
     refused: Option<EngagementRefused>,
+    /// Pressure feedback gain per joint, spool fraction per Pa (0 = off).
+    pressure_gain_per_pa: [f64; 3],
+    /// Time constant of the pressure feedback's high-pass, s.
+    pressure_highpass_s: f64,
+    /// The high-pass's low-passed load pressure per joint, Pa (None: not started, or
+    /// restarted by a non-finite reading).
+    pressure_lp_pa: [Option<f64>; 3],
 }
 
 impl Controller {
@@ -490,6 +504,12 @@ impl Controller {
             ],
             first_checked: false,
             refused: None,
+            pressure_gain_per_pa: cfg
+                .pressure_feedback
+                .gains_per_100bar()
+                .map(|g| g / PA_PER_100_BAR),
+            pressure_highpass_s: cfg.pressure_feedback.highpass_s,
+            pressure_lp_pa: [None; 3],
         })
     }
 
@@ -570,6 +590,7 @@ impl Controller {
     ///         arm_angle_rad: phi1 + phi2,
     ///         piler_angle_rad: 0.0,
     ///         cylinder_length_m: [f64::NAN; 3].into(),
+    ///         load_pressure_pa: [f64::NAN; 3].into(),
     ///     },
     ///     ..ControlInput::default()
     /// };
@@ -698,6 +719,7 @@ impl Controller {
         self.state = State::Idle;
         self.refused = None;
         self.first_checked = false;
+        self.pressure_lp_pa = [None; 3];
         self.last_ma = [0.0; 3];
         self.deadband
             .each_mut()
@@ -772,6 +794,33 @@ impl Controller {
             });
         }
         Ok((sol, reach))
+    }
+
+    /// The pressure feedback's spool fraction per joint, in the cylinder's sense (+ extends):
+    /// gain × the load pressure high-passed over `highpass_s`. A joint with no gain, or whose
+    /// reading is not finite (the supervisor faults that), gives 0 and restarts its filter.
+    fn pressure_feedback(&mut self, load_pa: &PerJoint<f64>, dt_s: f64) -> [f64; 3] {
+        let a = (dt_s / self.pressure_highpass_s).clamp(0.0, 1.0);
+        let mut out = [0.0; 3];
+        for ((o, (lp, gain)), p) in out
+            .iter_mut()
+            .zip(
+                self.pressure_lp_pa
+                    .iter_mut()
+                    .zip(self.pressure_gain_per_pa),
+            )
+            .zip(load_pa.into_array())
+        {
+            if gain == 0.0 || !p.is_finite() {
+                *lp = None;
+                continue;
+            }
+            // The filter starts at the first reading, so the static load gives no step.
+            let low = lp.map_or(p, |l| l + a * (p - l));
+            *lp = Some(low);
+            *o = gain * (p - low);
+        }
+        out
     }
 
     /// The estimated start current of each valve (boom, arm, tilt), mA.

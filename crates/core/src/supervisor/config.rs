@@ -14,17 +14,20 @@ pub struct SupervisorConfig {
     pub inclinometer_period_ms: u32,
     /// Nominal transmit period of each stroke sensor, ms.
     pub stroke_period_ms: u32,
+    /// Nominal transmit period of the cylinder pressure frame, ms (judged only when the
+    /// pressure feedback is on).
+    pub pressure_period_ms: u32,
     /// Nominal transmit period of the joystick, ms.
     pub joystick_period_ms: u32,
     /// Nominal transmit period of the valve driver status, ms.
     pub valve_status_period_ms: u32,
-    /// A sensor (inclinometer, stroke, valve status) is timed out when silent for more than
+    /// A sensor (inclinometer, stroke, pressure, valve status) is timed out when silent for more than
     /// this many of its periods.
     pub sensor_timeout_periods: u32,
     /// The joystick is timed out when silent for more than this many of its periods.
     pub joystick_timeout_periods: u32,
-    /// A stroke sensor is frozen after this many consecutive cycles in which a new frame
-    /// arrived without its rolling counter advancing.
+    /// A stroke sensor (or the cylinder pressure frame) is frozen after this many
+    /// consecutive cycles in which a new frame arrived without its rolling counter advancing.
     pub stroke_freeze_cycles: u32,
     /// Largest allowed angle-against-stroke disagreement per joint, rad.
     pub plausibility_tolerance_rad: f64,
@@ -87,6 +90,7 @@ impl Default for SupervisorConfig {
         Self {
             inclinometer_period_ms: 10,
             stroke_period_ms: 10,
+            pressure_period_ms: 20,
             joystick_period_ms: 20,
             valve_status_period_ms: 10,
             sensor_timeout_periods: 3,
@@ -141,6 +145,7 @@ impl SupervisorConfig {
             10_000,
         )?;
         check_u32("stroke_period_ms", self.stroke_period_ms, 1, 10_000)?;
+        check_u32("pressure_period_ms", self.pressure_period_ms, 1, 10_000)?;
         check_u32("joystick_period_ms", self.joystick_period_ms, 1, 10_000)?;
         check_u32(
             "valve_status_period_ms",
@@ -289,7 +294,8 @@ mod tests {
     fn default_config_is_valid_and_every_bound_is_checked() {
         SupervisorConfig::default().validate().unwrap();
         type Breaker = fn(&mut SupervisorConfig);
-        let bad: [(&str, Breaker); 14] = [
+        let bad: [(&str, Breaker); 15] = [
+            ("pressure_period_ms", |c| c.pressure_period_ms = 0),
             ("align_swing_band_rad", |c| c.align_swing_band_rad = 0.0),
             ("align_swing_reversals", |c| c.align_swing_reversals = 17),
             ("align_swing_window_s", |c| {

@@ -146,7 +146,7 @@ pub fn cause_quiet_s(rate_per_s: f64) -> f64 {
     }
 }
 
-/// Rolling-counter freeze detection of one stroke sensor.
+/// Rolling-counter freeze detection of one stroke sensor (or pressure frame).
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct FreezeTracker {
     last_rx_us: Option<u64>,
@@ -381,6 +381,7 @@ mod tests {
             arm_angle_rad: phi[0] + phi[1],
             piler_angle_rad: phi[0] + phi[1] + phi[2],
             cylinder_length_m: z.into(),
+            load_pressure_pa: [f64::NAN; 3].into(),
         };
         assert!(measurement_in_range(&cfg, &good, 0.175, 0.05));
         let mut huge = good;

@@ -142,7 +142,8 @@ pub struct SensorInput {
     pub value: f64,
 }
 
-/// A cylinder stroke sensor: a [`SensorInput`] plus its rolling-counter check.
+/// A sensor frame with a rolling counter (a cylinder stroke sensor, a cylinder's chamber
+/// pressures): a [`SensorInput`] plus its rolling-counter check.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StrokeInput {
     /// Freshness, status and value.
@@ -246,6 +247,10 @@ pub struct SupervisorInput {
     pub inclinometers: PerJoint<SensorInput>,
     /// Cylinder stroke sensors (boom, arm, tilt).
     pub strokes: PerJoint<StrokeInput>,
+    /// The pressure input module's frame (the boom's and arm's chamber pressures; value:
+    /// the sum of their load pressures, Pa, NaN if either is) where the pressure feedback
+    /// uses it; `None` where it does not (nothing is judged then).
+    pub pressures: Option<StrokeInput>,
     /// Valve driver status.
     pub valve_driver: ValveDriverInput,
     /// Angle from the inclinometers − angle from the stroke per joint, rad, signed (computed

@@ -31,6 +31,7 @@ pub struct Supervisor {
     feed_was_withheld: bool,
     swing: SwingDetector,
     freeze: PerJoint<FreezeTracker>,
+    pressure_freeze: FreezeTracker,
     plausibility: PerJoint<Debounce>,
     bus_down_events: u64,
     bus_errors: LeakyBucket,
@@ -141,6 +142,7 @@ impl Supervisor {
             feed_was_withheld: false,
             swing: SwingDetector::default(),
             freeze: PerJoint::default(),
+            pressure_freeze: FreezeTracker::default(),
             plausibility: PerJoint::default(),
             bus_down_events: 0,
             bus_errors: LeakyBucket::default(),
@@ -202,6 +204,24 @@ impl Supervisor {
                 f.set_if(error, !s.sensor.status_ok);
                 invalid |= !s.sensor.value.is_finite();
             }
+        }
+        // The chamber pressures, only where the pressure feedback uses them: late, reported
+        // bad or frozen is one fault (the feedback must not act on a stale force).
+        if let Some(p) = input.pressures {
+            let pressure_to = timeout_us(c.pressure_period_ms, c.sensor_timeout_periods);
+            let frozen = self.pressure_freeze.update(&p, c.stroke_freeze_cycles);
+            let heard = p.sensor.last_rx_us.is_some();
+            f.set_if(
+                Fault::PressureInvalid,
+                age_us(p.sensor.last_rx_us) > pressure_to
+                    || frozen
+                    || (heard && !p.sensor.status_ok),
+            );
+            if heard {
+                invalid |= !p.sensor.value.is_finite();
+            }
+        } else {
+            self.pressure_freeze = FreezeTracker::default();
         }
 
         // Joystick.

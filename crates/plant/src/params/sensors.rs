@@ -39,6 +39,30 @@ pub struct StrokeSensorParams {
     pub delay_s: f64,
 }
 
+/// Chamber pressure transmitter values (a 0–600 bar, 4–20 mA transmitter read by a CAN
+/// input module).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PressureSensorParams {
+    /// Standard deviation of white output noise (electrical noise and the pump's ripple).
+    pub noise_bar: f64,
+}
+
+impl PressureSensorParams {
+    /// Checks the table; keys relative to it.
+    fn validate(&self) -> Result<(), ConfigError> {
+        check_f64("noise_bar", self.noise_bar, 0.0, 50.0, false)
+    }
+}
+
+impl Default for PressureSensorParams {
+    fn default() -> Self {
+        // 0.1 % of the 600 bar span, typical of a transmitter's noise well inside its
+        // 0.5 % accuracy class.
+        Self { noise_bar: 0.6 }
+    }
+}
+
 /// Sensors of the machine.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -47,6 +71,9 @@ pub struct SensorParams {
     pub inclinometer: InclinometerParams,
     /// Boom, arm and tilt stroke sensors.
     pub stroke: StrokeSensorParams,
+    /// Cap and rod chamber pressure transmitters of the three cylinders.
+    #[serde(default)]
+    pub pressure: PressureSensorParams,
 }
 
 impl InclinometerParams {
@@ -81,7 +108,8 @@ impl SensorParams {
         self.inclinometer
             .validate()
             .map_err(|e| e.within("inclinometer"))?;
-        self.stroke.validate().map_err(|e| e.within("stroke"))
+        self.stroke.validate().map_err(|e| e.within("stroke"))?;
+        self.pressure.validate().map_err(|e| e.within("pressure"))
     }
 }
 
@@ -103,6 +131,7 @@ impl Default for SensorParams {
                 speed_filter_time_constant_s: 0.005,
                 delay_s: 0.0,
             },
+            pressure: PressureSensorParams::default(),
         }
     }
 }
