@@ -28,7 +28,9 @@ use crate::core::supervisor::{
     self, BusInput, ControllerReport, JoystickInput, LeverInput, LoopErrors, PerJoint, SensorInput,
     StrokeInput, Supervisor, SupervisorInput, SupervisorOutput, ValveDriverInput,
 };
-use crate::core::{ControlInput, ControlOutput, Controller, Measurement, Reachability, Setpoints};
+use crate::core::{
+    ControlInput, ControlOutput, Controller, Joint, Measurement, Reachability, Setpoints,
+};
 
 use super::config::{DaemonConfig, InclCal, SensorCal};
 
@@ -1590,17 +1592,18 @@ impl DaemonNode {
                     retracted_m + (c.sign * s.value.position_mm + c.offset) / 1000.0
                 })
         };
-        // The load pressure the cylinder's force gives over its cap area: cap − rod × the
-        // annulus' share of the cap area. The tilt has no transmitters.
-        let load = |c: &crate::core::config::CylinderConfig, cap_bar: f64, rod_bar: f64| {
-            let annulus_share = 1.0 - (c.rod_mm / c.bore_mm).powi(2);
-            (cap_bar - rod_bar * annulus_share) * 1e5
+        // Each cylinder's load pressure, from its areas as the controller has them. The
+        // tilt has no transmitters.
+        let load = |j: Joint, cap_bar: f64, rod_bar: f64| {
+            self.controller
+                .cylinder(j)
+                .load_pressure_pa(cap_bar * 1e5, rod_bar * 1e5)
         };
         let (boom_pa, arm_pa) = self.inputs.pressure.map_or((f64::NAN, f64::NAN), |s| {
             let v = s.value;
             (
-                load(&joints.boom.cylinder, v.boom_cap_bar, v.boom_rod_bar),
-                load(&joints.arm.cylinder, v.arm_cap_bar, v.arm_rod_bar),
+                load(Joint::Boom, v.boom_cap_bar, v.boom_rod_bar),
+                load(Joint::Arm, v.arm_cap_bar, v.arm_rod_bar),
             )
         });
         Measurement {

@@ -126,6 +126,20 @@ impl Cylinder {
 }
 
 impl Cylinder {
+    /// Load pressure (Pa, + extends) of chamber pressures `cap_pa` and `rod_pa`: the net
+    /// force on the rod over the cap area, what the pressure feedback damps with.
+    ///
+    /// ```
+    /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Cylinder};
+    /// let c = Cylinder::from_config(&ControllerConfig::default().joints.boom.cylinder);
+    /// assert_eq!(c.load_pressure_pa(100e5, 0.0), 100e5);
+    /// assert!(c.load_pressure_pa(100e5, 100e5) > 0.0);
+    /// ```
+    #[must_use]
+    pub fn load_pressure_pa(&self, cap_pa: f64, rod_pa: f64) -> f64 {
+        cap_pa - rod_pa * self.annulus_area_m2 / self.cap_area_m2
+    }
+
     /// Piston speed (m/s, signed, + extends) produced by a metered-in flow q (m³/s) fed to the
     /// cap side (`extend = true`) or the rod side: the inverse of
     /// [`Cylinder::meter_in_flow_m3_per_s`].

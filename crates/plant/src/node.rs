@@ -532,21 +532,21 @@ impl PlantNode {
             over |= !(bar.is_finite() && bar <= hi);
             clamp_finite(bar, lo, hi)
         };
-        let v = CylinderPressures {
-            boom_cap_bar: read(truth.p_cap_pa.boom),
-            boom_rod_bar: read(truth.p_rod_pa.boom),
-            arm_cap_bar: read(truth.p_cap_pa.arm),
-            arm_rod_bar: read(truth.p_rod_pa.arm),
-            status: PressureStatus::Ok,
-            counter: self.pressure_tx.next(),
-        };
+        let boom_cap_bar = read(truth.p_cap_pa.boom);
+        let boom_rod_bar = read(truth.p_rod_pa.boom);
+        let arm_cap_bar = read(truth.p_cap_pa.arm);
+        let arm_rod_bar = read(truth.p_rod_pa.arm);
         CylinderPressures {
+            boom_cap_bar,
+            boom_rod_bar,
+            arm_cap_bar,
+            arm_rod_bar,
             status: if over {
                 PressureStatus::OutOfRange
             } else {
                 PressureStatus::Ok
             },
-            ..v
+            counter: self.pressure_tx.next(),
         }
     }
 

@@ -541,6 +541,22 @@ impl Controller {
         }
     }
 
+    /// The cylinder (stroke, end stops, areas) of a joint.
+    ///
+    /// ```
+    /// # use sheetpiler_core::{config::ControllerConfig, controller::Controller, reach::Joint};
+    /// let c = Controller::new(ControllerConfig::default()).unwrap();
+    /// assert_eq!(c.cylinder(Joint::Arm).load_pressure_pa(50e5, 0.0), 50e5);
+    /// ```
+    #[must_use]
+    pub fn cylinder(&self, joint: Joint) -> &Cylinder {
+        match joint {
+            Joint::Boom => &self.cylinders[0],
+            Joint::Arm => &self.cylinders[1],
+            Joint::Tilt => &self.cylinders[2],
+        }
+    }
+
     /// True while engaged (an active mode has run since the last Standby/Hold).
     ///
     /// ```
