@@ -216,6 +216,53 @@ fn the_pressure_frame_carries_the_chamber_pressures_every_20_ms_with_an_advancin
     assert!(errors_bar.iter().all(|e| e.abs() < 3.0));
 }
 
+/// The pressure frames in `frames`.
+fn pressures_of(frames: &[Frame]) -> Vec<can::CylinderPressures> {
+    decode_all(frames)
+        .into_iter()
+        .filter_map(|m| match m {
+            Message::CylinderPressures(p) => Some(p),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The pressure frames of the next `cycles` steps.
+fn pressures_over(n: &mut PlantNode, cycles: usize) -> Vec<can::CylinderPressures> {
+    (0..cycles).flat_map(|_| pressures_of(&step(n))).collect()
+}
+
+#[test]
+fn the_pressure_module_falls_silent_freezes_reports_an_open_circuit_and_heals() {
+    let mut n = node();
+    n.emit();
+    let before = pressures_over(&mut n, 10);
+    assert_eq!(before.len(), 5);
+    n.apply_fault(&"pressure silent".parse().unwrap());
+    assert!(pressures_over(&mut n, 10).is_empty());
+    n.apply_fault(&"pressure frozen".parse().unwrap());
+    let frozen = pressures_over(&mut n, 10);
+    assert_eq!(frozen.len(), 5);
+    // The last frame repeated whole: values and counter.
+    assert!(frozen.iter().all(|p| *p == frozen[0]), "{frozen:?}");
+    n.apply_fault(&"pressure open-circuit".parse().unwrap());
+    let open = pressures_over(&mut n, 10);
+    assert_eq!(open.len(), 5);
+    assert!(
+        open.iter()
+            .all(|p| p.status == can::PressureStatus::OpenCircuit)
+    );
+    assert!(
+        open.windows(2)
+            .all(|w| w[1].counter == (w[0].counter + 1) % 16)
+    );
+    n.apply_fault(&"pressure ok".parse().unwrap());
+    let healed = pressures_over(&mut n, 10);
+    assert_eq!(healed.len(), 5);
+    assert!(healed.iter().all(|p| p.status == can::PressureStatus::Ok));
+    assert_ne!(healed[0], healed[1]);
+}
+
 #[test]
 fn stroke_counters_advance_by_one_and_freeze_with_counter_stopped() {
     let mut n = node();

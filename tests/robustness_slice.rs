@@ -182,7 +182,7 @@ fn slice() -> Vec<(&'static str, Variant)> {
             "sensor noise x2, latency 20 ms",
             variant(
                 MachineVariant {
-                    noise_scale: [2.0; 2],
+                    noise_scale: [2.0; 3],
                     sensor_delay_s: [0.02; 2],
                     ..m()
                 },

@@ -135,6 +135,8 @@ pub struct PeerNames {
     pub joystick: Option<J1939Name>,
     /// Valve driver.
     pub valve_driver: Option<J1939Name>,
+    /// Cylinder pressure input module (heard only where the pressure feedback is on).
+    pub pressure_io: Option<J1939Name>,
 }
 
 impl Default for J1939Config {
@@ -212,6 +214,7 @@ impl J1939Config {
             ("tilt_stroke", p.tilt_stroke),
             ("joystick", p.joystick),
             ("valve_driver", p.valve_driver),
+            ("pressure_io", p.pressure_io),
         ] {
             let Some(name) = name else { continue };
             let value = name.value().map_err(|e| Refused::NotAllowed {

@@ -523,6 +523,19 @@ fn stall_verdict(held: &[&Status]) -> (String, bool) {
     match (fault, reach, end) {
         (Some(f), _, _) => (format!("fault {}", f.name()), true),
         (None, Some(r), _) => (format!("reach {r:?}"), true),
+        // "Stroke complete" on a stroke the pile was not fed through: the setpoint reached
+        // the end and the pile stayed short of it. The bus gave a reason, but not the true
+        // one (the operator reads "done"): counted with the silent stalls.
+        (None, None, Some(s))
+            if s.mode == DaemonMode::Feed
+                && s.rate_mm_per_s == 0.0
+                && s.withheld == can::FeedWithheldReason::StrokeComplete =>
+        {
+            (
+                "stroke complete by the setpoint, the pile short of it".to_string(),
+                false,
+            )
+        }
         // A feed withheld with its reason in DaemonDiag was said on the bus (the operator's
         // display shows it): the stroke ran out of time, it did not stall silently.
         (None, None, Some(s))
@@ -1351,6 +1364,10 @@ mod tests {
         assert!(!said, "{reason}");
         // Still feeding when the time ran out: too slow, not said.
         assert!(!stall_verdict(&[&feed(20.0, W::None)]).1);
+        // "Stroke complete" while the pile is short of the stroke (the verdict is asked only
+        // for strokes not fed whole): a reason, but not the true one.
+        let (reason, said) = stall_verdict(&[&feed(75.5, W::None), &feed(0.0, W::StrokeComplete)]);
+        assert!(!said && reason.contains("short"), "{reason}");
         // A fault anywhere on the way says it, whatever the end.
         let faulted = Status {
             fault: 45,

@@ -139,10 +139,11 @@ enum Peer {
     Stroke(Cylinder),
     Joystick,
     ValveDriver,
+    PressureIo,
 }
 
 impl Peer {
-    const ALL: [Peer; 8] = [
+    const ALL: [Peer; 9] = [
         Peer::Incl(Link::Boom),
         Peer::Incl(Link::Arm),
         Peer::Incl(Link::Piler),
@@ -151,6 +152,7 @@ impl Peer {
         Peer::Stroke(Cylinder::Tilt),
         Peer::Joystick,
         Peer::ValveDriver,
+        Peer::PressureIo,
     ];
 
     fn name(self, peers: &super::config::PeerNames) -> Option<can::J1939Name> {
@@ -163,6 +165,7 @@ impl Peer {
             Peer::Stroke(Cylinder::Tilt) => peers.tilt_stroke,
             Peer::Joystick => peers.joystick,
             Peer::ValveDriver => peers.valve_driver,
+            Peer::PressureIo => peers.pressure_io,
         }
     }
 
@@ -176,6 +179,7 @@ impl Peer {
             Peer::Stroke(Cylinder::Tilt) => &mut a.tilt_stroke,
             Peer::Joystick => &mut a.joystick,
             Peer::ValveDriver => &mut a.valve_driver,
+            Peer::PressureIo => &mut a.pressure_io,
         }
     }
 
@@ -185,6 +189,7 @@ impl Peer {
             (Peer::Incl(link), _) => vec![can::codec::incl_spec(link).pgn],
             (Peer::Stroke(cyl), _) => vec![can::codec::stroke_spec(cyl).pgn],
             (Peer::Joystick, _) => vec![can::spec::joystick::MESSAGE.pgn],
+            (Peer::PressureIo, _) => vec![can::spec::cylinder_pressures::MESSAGE.pgn],
             (Peer::ValveDriver, ValveDriverProfile::ValveCmd) => {
                 vec![can::spec::valve_status::MESSAGE.pgn]
             }
@@ -451,7 +456,7 @@ impl DaemonNode {
         let mut filters: Vec<IdFilter> = ids.into_iter().map(IdFilter::exact).collect();
         // A peer followed by its NAME may claim any address: its PGNs from any sender.
         for peer in Peer::ALL {
-            if peer.name(&self.config.j1939.peers).is_some() {
+            if peer.name(&self.config.j1939.peers).is_some() && self.hears(peer) {
                 for pgn in peer.pgns(self.config.bus.valve_driver_profile) {
                     let filter = IdFilter::pdu2_from_any(pgn);
                     if !filters.contains(&filter) {
@@ -589,10 +594,17 @@ impl DaemonNode {
     /// Whether `id` carries the PGN of a peer followed by its NAME.
     fn followed_pgn(&self, id: u32) -> bool {
         let pgn = can::j1939::pgn(id);
-        Peer::ALL.iter().any(|p| {
+        Peer::ALL.iter().any(|&p| {
             p.name(&self.config.j1939.peers).is_some()
+                && self.hears(p)
                 && p.pgns(self.config.bus.valve_driver_profile).contains(&pgn)
         })
+    }
+
+    /// Whether the daemon listens to `peer` at all: the pressure module only where the
+    /// pressure feedback uses its frame.
+    fn hears(&self, peer: Peer) -> bool {
+        peer != Peer::PressureIo || self.config.controller.pressure_feedback.is_on()
     }
 
     /// A claim by a peer listed in `[j1939.peers]`: from now on it is heard at the address
@@ -1922,6 +1934,7 @@ fn reach_status(reach: &Reachability) -> ReachStatus {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::config::PressureFeedbackConfig;
 
     #[test]
     fn feed_withheld_reasons_keep_their_codes_on_the_bus() {
@@ -2115,6 +2128,75 @@ mod tests {
         };
         node.on_frame(&claim_frame(0x94, other), 70);
         assert_eq!(node.config().addresses.boom_incl, 0x93);
+        assert_eq!(node.rx_stats().decode_errors, 0);
+    }
+
+    fn pressure_frame(sa: u8, counter: u8) -> Frame {
+        let msg = Message::CylinderPressures(can::CylinderPressures {
+            boom_cap_bar: 120.0,
+            boom_rod_bar: 20.0,
+            arm_cap_bar: 60.0,
+            arm_rod_bar: 90.0,
+            status: can::PressureStatus::Ok,
+            counter,
+        });
+        let addrs = can::Addresses {
+            pressure_io: sa,
+            ..can::Addresses::default()
+        };
+        can::encode(&msg, &addrs).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn the_pressure_module_is_followed_by_its_name_where_the_pressure_feedback_hears_it() {
+        let name = can::J1939Name {
+            identity_number: 5150,
+            manufacturer_code: 229,
+            function: 138,
+            industry_group: 3,
+            arbitrary_address_capable: true,
+            ..can::J1939Name::default()
+        };
+        let home = can::Addresses::default().pressure_io;
+        let mut config = DaemonConfig::embedded_default().unwrap_or_else(|e| panic!("{e}"));
+        config.j1939.peers.pressure_io = Some(name);
+        // With the feedback off (as shipped) the module is not heard, whatever its NAME.
+        let off = DaemonNode::new(config.clone()).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            !off.accept_filters()
+                .iter()
+                .any(|f| f.passes(pressure_frame(0x9D, 0).id)
+                    || f.passes(pressure_frame(home, 0).id))
+        );
+        config.controller.pressure_feedback = PressureFeedbackConfig::measured();
+        config.validate().unwrap_or_else(|e| panic!("{e}"));
+        let mut node = DaemonNode::new(config).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            node.accept_filters()
+                .iter()
+                .any(|f| f.passes(pressure_frame(0x9D, 0).id))
+        );
+        assert_eq!(
+            node.on_frame(&pressure_frame(home, 0), 10),
+            FrameEvent::Stored
+        );
+        assert_eq!(
+            node.on_frame(&pressure_frame(0x9D, 1), 20),
+            FrameEvent::Ignored
+        );
+        assert_eq!(
+            node.on_frame(&claim_frame(0x9D, name), 30),
+            FrameEvent::Network
+        );
+        assert_eq!(node.config().addresses.pressure_io, 0x9D);
+        assert_eq!(
+            node.on_frame(&pressure_frame(0x9D, 1), 40),
+            FrameEvent::Stored
+        );
+        assert_eq!(
+            node.on_frame(&pressure_frame(home, 2), 50),
+            FrameEvent::Ignored
+        );
         assert_eq!(node.rx_stats().decode_errors, 0);
     }
 

@@ -13,6 +13,9 @@
 //! coil-short <boom|arm|tilt>                  shorted coil on a valve channel
 //! coil-ok <boom|arm|tilt>                     heal the coil of a valve channel
 //! boulder <factor>                            soil stiffness and resistance × factor (1 = nominal)
+//! pressure <silent|frozen|open-circuit|ok>    the pressure input module: no frames, frames
+//!                                             repeated (values and counter), status "open
+//!                                             circuit", or healed
 //! clear [<sensor>|driver|soil]                remove all faults, or those of one target
 //! ```
 //!
@@ -43,7 +46,7 @@
 //!
 //! Stroke and inclinometer frames carry no checksum in the DBC: "corrupt-checksum" on a
 //! sensor sends its frame one byte short, which receivers reject as a wrong length. Coil
-//! faults have no FaultKind and are set from the command line only.
+//! faults and the pressure module's have no FaultKind and are set from the command line only.
 
 use std::fmt;
 use std::str::FromStr;
@@ -81,6 +84,34 @@ pub enum Fault {
     Coil(Channel, CoilFault),
     /// Soil stiffness and resistance multiplied by this factor (a boulder).
     Boulder(f64),
+    /// A fault of the pressure input module (`None` heals it).
+    Pressure(Option<PressureFault>),
+}
+
+/// What a faulty pressure input module does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PressureFault {
+    /// It sends nothing.
+    Silent,
+    /// It repeats its last frame, counter included.
+    Frozen,
+    /// Its frames say "open circuit" (a transmitter's wire cut).
+    OpenCircuit,
+}
+
+impl PressureFault {
+    const NAMES: [(PressureFault, &'static str); 3] = [
+        (PressureFault::Silent, "silent"),
+        (PressureFault::Frozen, "frozen"),
+        (PressureFault::OpenCircuit, "open-circuit"),
+    ];
+
+    fn name(self) -> &'static str {
+        Self::NAMES
+            .iter()
+            .find(|(f, _)| *f == self)
+            .map_or("?", |(_, n)| n)
+    }
 }
 
 /// A change to the fault set.
@@ -123,6 +154,8 @@ pub struct FaultSet {
     pub coils: [CoilFault; 3],
     /// Soil stiffness/resistance multiplier.
     pub soil_factor: f64,
+    /// The pressure input module's fault.
+    pub pressure: Option<PressureFault>,
 }
 
 impl Default for FaultSet {
@@ -132,6 +165,7 @@ impl Default for FaultSet {
             driver_stopped: false,
             coils: [CoilFault::None; 3],
             soil_factor: 1.0,
+            pressure: None,
         }
     }
 }
@@ -182,6 +216,7 @@ impl FaultSet {
             }
             Fault::Boulder(f) if f.is_finite() && f > 0.0 => self.soil_factor = f,
             Fault::Boulder(_) => {}
+            Fault::Pressure(f) => self.pressure = f,
         }
     }
 }
@@ -194,7 +229,7 @@ pub enum FaultParseError {
     Empty,
     /// Unknown verb.
     #[error(
-        "unknown fault command `{0}` (expected drop, freeze, bias, noise, corrupt-checksum, stop-driver, coil-open, coil-short, coil-ok, boulder or clear)"
+        "unknown fault command `{0}` (expected drop, freeze, bias, noise, corrupt-checksum, stop-driver, coil-open, coil-short, coil-ok, boulder, pressure or clear)"
     )]
     UnknownCommand(String),
     /// Unknown sensor name.
@@ -234,6 +269,9 @@ pub enum FaultParseError {
     /// Bad freeze mode.
     #[error("freeze mode `{0}` (expected counter-running or counter-stopped)")]
     BadFreezeMode(String),
+    /// Bad pressure module fault.
+    #[error("pressure fault `{0}` (expected silent, frozen, open-circuit or ok)")]
+    BadPressureFault(String),
 }
 
 fn parse_sensor(cmd: &'static str, w: Option<&str>) -> Result<SensorId, FaultParseError> {
@@ -364,6 +402,23 @@ impl FromStr for FaultCommand {
                 }
                 ("boulder", FaultCommand::Set(Fault::Boulder(v)))
             }
+            "pressure" => {
+                let w = words.next().ok_or(FaultParseError::Missing {
+                    command: "pressure",
+                    what: "silent, frozen, open-circuit or ok",
+                })?;
+                let fault = match w {
+                    "ok" => None,
+                    _ => Some(
+                        PressureFault::NAMES
+                            .iter()
+                            .find(|(_, n)| *n == w)
+                            .map(|(f, _)| *f)
+                            .ok_or_else(|| FaultParseError::BadPressureFault(w.to_string()))?,
+                    ),
+                };
+                ("pressure", FaultCommand::Set(Fault::Pressure(fault)))
+            }
             "clear" => match words.next() {
                 None => ("clear", FaultCommand::ClearAll),
                 Some("driver") => ("clear", FaultCommand::ClearDriver),
@@ -408,6 +463,8 @@ impl fmt::Display for FaultCommand {
             FaultCommand::Set(Fault::Coil(ch, CoilFault::Open)) => write!(f, "coil-open {ch}"),
             FaultCommand::Set(Fault::Coil(ch, CoilFault::None)) => write!(f, "coil-ok {ch}"),
             FaultCommand::Set(Fault::Boulder(v)) => write!(f, "boulder {v}"),
+            FaultCommand::Set(Fault::Pressure(None)) => write!(f, "pressure ok"),
+            FaultCommand::Set(Fault::Pressure(Some(p))) => write!(f, "pressure {}", p.name()),
             FaultCommand::ClearAll => write!(f, "clear"),
             FaultCommand::ClearSensor(id) => write!(f, "clear {id}"),
             FaultCommand::ClearDriver => write!(f, "clear driver"),
@@ -463,6 +520,22 @@ mod tests {
         assert!("explode".parse::<FaultCommand>().is_err());
         assert_eq!("".parse::<FaultCommand>(), Err(FaultParseError::Empty));
         assert!("freeze arm-incl sometimes".parse::<FaultCommand>().is_err());
+        let e = "pressure leaking".parse::<FaultCommand>().unwrap_err();
+        assert!(e.to_string().contains("leaking"), "{e}");
+        assert!("pressure".parse::<FaultCommand>().is_err());
+        assert!("pressure silent now".parse::<FaultCommand>().is_err());
+    }
+
+    #[test]
+    fn the_pressure_module_fault_is_set_healed_and_cleared() {
+        let mut f = FaultSet::default();
+        f.apply(&"pressure frozen".parse().unwrap());
+        assert_eq!(f.pressure, Some(PressureFault::Frozen));
+        f.apply(&"pressure ok".parse().unwrap());
+        assert_eq!(f.pressure, None);
+        f.apply(&"pressure silent".parse().unwrap());
+        f.apply(&FaultCommand::ClearAll);
+        assert_eq!(f.pressure, None);
     }
 
     #[test]
@@ -482,6 +555,10 @@ mod tests {
             "clear driver",
             "clear soil",
             "clear arm-stroke",
+            "pressure silent",
+            "pressure frozen",
+            "pressure open-circuit",
+            "pressure ok",
         ] {
             let c: FaultCommand = text.parse().unwrap();
             let back: FaultCommand = c.to_string().parse().unwrap();

@@ -24,7 +24,7 @@ use sheetpiler_can::{
 };
 
 use super::driver::{self, DriverStatus};
-use super::faults::{CounterMode, Fault, FaultCommand};
+use super::faults::{CounterMode, Fault, FaultCommand, PressureFault};
 use super::operator::{Operator, OperatorScript};
 use super::params::PlantParams;
 use super::sensors::{SensorId, SensorReading, SensorSample};
@@ -93,6 +93,8 @@ pub struct PlantNode {
     pressure_rng: ChaCha8Rng,
     /// Rolling counter of the pressure frame.
     pressure_tx: TxCounter,
+    /// The pressure frame last sent (what a frozen module repeats).
+    pressure_last: Option<CylinderPressures>,
 }
 
 /// Offset of the pressure transmitters' noise seed from the plant's seed.
@@ -124,6 +126,7 @@ impl PlantNode {
         Ok(Self {
             pressure_rng,
             pressure_tx: TxCounter::new(),
+            pressure_last: None,
             plant: Plant::new(params)?,
             integrity,
             profile,
@@ -272,8 +275,22 @@ impl PlantNode {
         let pressure_every = (spec::cylinder_pressures::MESSAGE.cycle_time_ms / period_ms()).max(1);
         // Like the other sensors, nothing before the first step.
         if self.cycle_index > 0 && self.cycle_index.is_multiple_of(pressure_every) {
-            let msg = Message::CylinderPressures(self.cylinder_pressures());
-            if let Some(frame) = self.encode(&msg) {
+            let fault = self.plant.faults().pressure;
+            let fresh = self.cylinder_pressures();
+            let pressures = match fault {
+                Some(PressureFault::Frozen) => *self.pressure_last.get_or_insert(fresh),
+                Some(PressureFault::OpenCircuit) => CylinderPressures {
+                    status: PressureStatus::OpenCircuit,
+                    ..fresh
+                },
+                None | Some(PressureFault::Silent) => fresh,
+            };
+            if fault != Some(PressureFault::Frozen) {
+                self.pressure_last = Some(pressures);
+            }
+            if fault != Some(PressureFault::Silent)
+                && let Some(frame) = self.encode(&Message::CylinderPressures(pressures))
+            {
                 frames.push(frame);
             }
         }

@@ -19,7 +19,7 @@
 //! | shaft friction, toe resistance, lateral modulus, lateral ultimate, each | × 0.5 … 2, log-uniform ([`SOIL_SCALE`]) |
 //! | layered soil (probability [`LAYERED_PROBABILITY`]) | 1–2 bands 0.3–1.5 m thick between 0 and 5 m, × 0.5 … 2 log-uniform |
 //! | boulder (probability [`BOULDER_PROBABILITY`]) | stiffness and resistance × 5 … 10 ([`BOULDER_FACTOR`]) over [`BOULDER_THICKNESS_M`] at a random depth the toe passes in the stroke |
-//! | sensor noise (inclinometers, stroke sensors) | × 1 … 2 of the data sheet ([`NOISE_SCALE`]) |
+//! | sensor noise (inclinometers, stroke sensors, pressure transmitters), each | × 1 … 2 of the data sheet ([`NOISE_SCALE`]; the pressures' from a stream of their own, [`PRESSURE_NOISE_STREAM`]) |
 //! | sensor transport delay (inclinometers, stroke sensors) | 0 … 20 ms ([`SENSOR_DELAY_S`]) |
 //! | initial pile tilt | θd ± 2° ([`INITIAL_TILT_DEG`]) |
 //!
@@ -68,7 +68,13 @@ pub const BOULDER_FACTOR: (f64, f64) = (5.0, 10.0);
 /// Boulder thickness, m.
 pub const BOULDER_THICKNESS_M: f64 = 0.3;
 /// Sensor noise multiplier range.
+///
+/// The pressure transmitters' multiplier comes from a stream of its own
+/// ([`PRESSURE_NOISE_STREAM`]): they came after the matrix's other draws, and every earlier
+/// seed keeps its variant.
 pub const NOISE_SCALE: (f64, f64) = (1.0, 2.0);
+/// Seed offset (`seed ^ this`) of the pressure transmitters' noise multiplier ("PRNS").
+pub const PRESSURE_NOISE_STREAM: u64 = 0x5052_4E53;
 /// Sensor transport delay range, s.
 pub const SENSOR_DELAY_S: (f64, f64) = (0.0, 0.020);
 /// Initial tilt of the pile from θd, degrees (±).
@@ -239,8 +245,8 @@ pub struct MachineVariant {
     pub body_mass_scale: [f64; 3],
     /// Pile mass multiplier.
     pub pile_mass_scale: f64,
-    /// Sensor noise multipliers (inclinometers, stroke sensors).
-    pub noise_scale: [f64; 2],
+    /// Sensor noise multipliers (inclinometers, stroke sensors, pressure transmitters).
+    pub noise_scale: [f64; 3],
     /// Sensor transport delays (inclinometers, stroke sensors), s.
     pub sensor_delay_s: [f64; 2],
     /// Initial pile tilt from θd, degrees.
@@ -266,7 +272,7 @@ impl Default for MachineVariant {
             friction_scale: [1.0; 3],
             body_mass_scale: [1.0; 3],
             pile_mass_scale: 1.0,
-            noise_scale: [1.0; 2],
+            noise_scale: [1.0; 3],
             sensor_delay_s: [0.0; 2],
             initial_tilt_deg: 1.5,
             pins_moved_m: [[0.0; 4]; 3],
@@ -422,7 +428,14 @@ impl Variant {
             friction_scale: [(); 3].map(|()| log_uniform(&mut rng, FRICTION_SCALE)),
             body_mass_scale: [(); 3].map(|()| uniform(&mut rng, BODY_MASS_SCALE)),
             pile_mass_scale: uniform(&mut rng, PILE_MASS_SCALE),
-            noise_scale: [(); 2].map(|()| uniform(&mut rng, NOISE_SCALE)),
+            noise_scale: [
+                uniform(&mut rng, NOISE_SCALE),
+                uniform(&mut rng, NOISE_SCALE),
+                uniform(
+                    &mut ChaCha8Rng::seed_from_u64(seed ^ PRESSURE_NOISE_STREAM),
+                    NOISE_SCALE,
+                ),
+            ],
             sensor_delay_s: [(); 2].map(|()| uniform(&mut rng, SENSOR_DELAY_S)),
             initial_tilt_deg: uniform(&mut rng, (-INITIAL_TILT_DEG, INITIAL_TILT_DEG)),
             pins_moved_m: [[0.0; 4]; 3],
@@ -501,6 +514,7 @@ impl Variant {
             p.pile.mass_per_length_kg_per_m *= m.pile_mass_scale;
             p.sensors.inclinometer.noise_deg *= m.noise_scale[0];
             p.sensors.stroke.noise_m *= m.noise_scale[1];
+            p.sensors.pressure.noise_bar *= m.noise_scale[2];
             p.sensors.inclinometer.delay_s = m.sensor_delay_s[0];
             p.sensors.stroke.delay_s = m.sensor_delay_s[1];
             for (c, d) in [
@@ -793,6 +807,7 @@ mod tests {
         let base = PlantParams::default();
         let (mut long, mut boulders, mut layered) = (0, 0, 0);
         let mut starts = std::collections::HashSet::new();
+        let mut pressure_noise = Vec::new();
         for seed in 1..=300 {
             let v = Variant::generate(seed);
             let pt = v.point;
@@ -813,6 +828,8 @@ mod tests {
             assert!(m.friction_scale.iter().all(|s| (0.5..=2.0).contains(s)));
             assert!(m.initial_tilt_deg.abs() <= 2.0);
             assert!(m.sensor_delay_s.iter().all(|d| (0.0..=0.02).contains(d)));
+            assert!(m.noise_scale.iter().all(|s| (1.0..=2.0).contains(s)));
+            pressure_noise.push(m.noise_scale[2]);
             if let Some(b) = v.boulder {
                 boulders += 1;
                 assert!((5.0..=10.0).contains(&b.factor));
@@ -838,6 +855,13 @@ mod tests {
         assert!(long > 30, "{long} long strokes");
         assert!((50..=130).contains(&boulders), "{boulders}");
         assert!((100..=200).contains(&layered), "{layered}");
+        // The pressures' multiplier spans its range (its own stream, not a copy of another).
+        let (lo, hi) = pressure_noise
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(lo, hi), &s| {
+                (lo.min(s), hi.max(s))
+            });
+        assert!(lo < 1.1 && hi > 1.9, "{lo} {hi}");
     }
 
     #[test]
