@@ -205,6 +205,20 @@ async fn run_socketcan_loop(mut node: DaemonNode, options: RunOptions) -> Result
         node.config().bus.rx_buffer_bytes,
     )?;
     tracing::info!(%interface, trigger = ?node.config().cycle.trigger, "CAN interface open");
+    // Said once at the start: with a gain on, a silent pressure module stops the machine
+    // (pressure_invalid), so the technician must see which setting is running.
+    let pf = &node.config().controller.pressure_feedback;
+    if pf.is_on() {
+        tracing::info!(
+            boom_per_100bar = pf.boom_per_100bar,
+            arm_per_100bar = pf.arm_per_100bar,
+            highpass_s = pf.highpass_s,
+            source_address = format_args!("{:#04X}", node.config().addresses.pressure_io),
+            "pressure feedback on: CylinderPressures is required (late, bad or frozen is pressure_invalid)"
+        );
+    } else {
+        tracing::info!("pressure feedback off: CylinderPressures is not used");
+    }
     let mut notifier = service::Notifier::from_env();
     let (reason, stats) = runtime::run(
         &mut bus,
