@@ -609,11 +609,13 @@ impl DaemonNode {
 
     /// A claim by a peer listed in `[j1939.peers]`: from now on it is heard at the address
     /// it claimed, unless that address belongs to another role or to the daemon (then the
-    /// claim is refused with an error in the log, and the peer's frames time out).
+    /// claim is refused with an error in the log, and the peer's frames time out). A peer the
+    /// daemon does not listen to (the pressure module with the feedback off) is not followed.
     fn follow_peer(&mut self, claim: &can::AddressClaim) {
         let Some(peer) = Peer::ALL
             .into_iter()
             .find(|p| p.name(&self.config.j1939.peers) == Some(claim.name))
+            .filter(|&p| self.hears(p))
         else {
             return;
         };
@@ -2160,8 +2162,11 @@ mod tests {
         let home = can::Addresses::default().pressure_io;
         let mut config = DaemonConfig::embedded_default().unwrap_or_else(|e| panic!("{e}"));
         config.j1939.peers.pressure_io = Some(name);
-        // With the feedback off (as shipped) the module is not heard, whatever its NAME.
-        let off = DaemonNode::new(config.clone()).unwrap_or_else(|e| panic!("{e}"));
+        // With the feedback off (as shipped) the module is not heard, whatever its NAME, and
+        // its claim moves nothing.
+        let mut off = DaemonNode::new(config.clone()).unwrap_or_else(|e| panic!("{e}"));
+        off.on_frame(&claim_frame(0x9D, name), 5);
+        assert_eq!(off.config().addresses.pressure_io, home);
         assert!(
             !off.accept_filters()
                 .iter()
