@@ -494,3 +494,47 @@ fn a_hanging_pile_aligns_and_is_fed_whole_with_the_pressure_feedback_and_swings_
         }
     }
 }
+
+/// The slice's boulder (×7.5 over 0.3 m from 1.2 m: the toe, 0.3 m in the ground at the
+/// start, reaches it 0.9 m into the stroke) is beyond the machine: the boom pushes at the
+/// pump's limit there (the plant's truth). The stroke must end there refused, with the
+/// reason on the bus, and stop pushing before the pile is bent off the line: within the
+/// lateral bound up to the refusal, and no further off than without the refusal criterion.
+#[test]
+fn the_slice_boulder_is_refused_at_the_machines_thrust_with_its_reason() {
+    let base = DaemonConfig::embedded_default().unwrap();
+    let (_, boulder) = slice()
+        .into_iter()
+        .find(|(name, _)| name.starts_with("boulder"))
+        .unwrap();
+    let case = Case {
+        variant: boulder,
+        law: Law::Ours,
+        noise_seed: 1,
+    };
+    let mut never = base.clone();
+    never.controller.feed.refusal = None;
+    let run = |config: &DaemonConfig| {
+        matrix::run_cases(std::slice::from_ref(&case), config, 1, false)
+            .remove(0)
+            .metrics
+            .unwrap()
+    };
+    let (refused, pushed) = (run(&base), run(&never));
+    println!("refused: {}", refused.line());
+    println!("without the criterion: {}", pushed.line());
+    assert!(
+        refused.stall_reason.contains("Refusal") && !refused.silent,
+        "{}",
+        refused.line()
+    );
+    assert_eq!(refused.boulder_thrust_limited, Some(true));
+    assert!((0.85..=1.0).contains(&refused.fed_m), "{}", refused.line());
+    assert!(refused.lateral_max_m <= 0.020, "{}", refused.line());
+    assert!(
+        refused.lateral_max_m <= pushed.lateral_max_m,
+        "{} against {}",
+        refused.line(),
+        pushed.line()
+    );
+}

@@ -303,6 +303,11 @@ pub struct Metrics {
     pub stall_reason: String,
     /// Stopped short with nothing on the bus saying why.
     pub silent: bool,
+    /// A case with a boulder whose toe reached it: whether the boom's rod side (pushing down) stood
+    /// at the pump's limit there (the compensator's regulation band). The machine then
+    /// pushed as hard as it can along the line, and no law could have fed on (the plant's
+    /// truth, which the daemon does not see). None without a boulder, or short of it.
+    pub boulder_thrust_limited: Option<bool>,
 }
 
 impl Metrics {
@@ -426,6 +431,8 @@ pub fn run_case(
         return Ok((m, run.trace, None));
     }
     let prepared = prepare(case, base)?;
+    let h = &prepared.params.hydraulics;
+    let pump_limit_pa = h.pump_compensator_pa - h.pump_regulation_band_pa;
     let result = simulate::run_lockstep_with(
         prepared.config.clone(),
         prepared.params,
@@ -484,6 +491,10 @@ pub fn run_case(
         rate,
     );
     m.start_delay_s = first.map_or(f64::NAN, |t| t - PUSH_AT_S);
+    m.boulder_thrust_limited = case
+        .variant
+        .boulder
+        .and_then(|b| boulder_thrust_limited(&result.trace, b.depth_m, pump_limit_pa));
     if !m.completed {
         let mut held: Vec<&Status> = statuses
             .iter()
@@ -506,6 +517,15 @@ pub fn run_case(
     Ok((m, trace, Some(result)))
 }
 
+/// Whether the boom pushed down at the pump's limit `pump_limit_pa` (its rod side, which
+/// lowers the boom) while the
+/// toe was in the boulder that starts at `depth_m`; None if the toe never reached it.
+fn boulder_thrust_limited(trace: &[TraceRecord], depth_m: f64, pump_limit_pa: f64) -> Option<bool> {
+    let mut inside = trace.iter().filter(|r| r.depth_m >= depth_m).peekable();
+    inside.peek()?;
+    Some(inside.any(|r| r.p_rod_pa.boom >= pump_limit_pa))
+}
+
 /// Why an unfinished stroke stopped, from the status timeline the operator held the lever
 /// through, and whether the bus said so (a fault, a reach finding, or a feed-withheld reason in
 /// DaemonDiag): `(reason, said)`. A stop the bus did not explain is a silent stall.
@@ -521,6 +541,20 @@ fn stall_verdict(held: &[&Status]) -> (String, bool) {
         .map(|s| s.reach);
     let end = held.last().copied();
     match (fault, reach, end) {
+        // A withheld feed's fault carries the reason it was withheld for (refusal, not
+        // aligned, ...): the last one DaemonDiag gave before the fault.
+        (Some(f @ crate::core::fault::Fault::FeedWithheld), _, _) => {
+            let why = held
+                .iter()
+                .take_while(|s| s.fault == 0)
+                .filter(|s| s.withheld != can::FeedWithheldReason::None)
+                .last()
+                .map(|s| s.withheld);
+            match why {
+                Some(w) => (format!("fault {} ({w:?})", f.name()), true),
+                None => (format!("fault {}", f.name()), true),
+            }
+        }
         (Some(f), _, _) => (format!("fault {}", f.name()), true),
         (None, Some(r), _) => (format!("reach {r:?}"), true),
         // "Stroke complete" on a stroke the pile was not fed through: the setpoint reached
@@ -588,6 +622,7 @@ fn measure(
         completed: false,
         stall_reason: String::new(),
         silent: false,
+        boulder_thrust_limited: None,
     };
     let Some((a, b)) = window else {
         // Nothing was fed: no tracking figures (they count as missed bounds).
@@ -764,6 +799,9 @@ pub struct Stats {
     pub silent: usize,
     /// Stall reasons and their counts, most frequent first.
     pub reasons: Vec<(String, usize)>,
+    /// Cases with a boulder, those whose toe reached it, and of those the ones where the boom
+    /// pushed at the pump's limit in it (`Metrics::boulder_thrust_limited`).
+    pub boulders: [usize; 3],
 }
 
 impl Stats {
@@ -802,6 +840,13 @@ impl Stats {
             ],
             silent: count(|m| m.silent),
             reasons,
+            boulders: [
+                rs.iter()
+                    .filter(|r| r.case.variant.boulder.is_some())
+                    .count(),
+                count(|m| m.boulder_thrust_limited.is_some()),
+                count(|m| m.boulder_thrust_limited == Some(true)),
+            ],
         }
     }
 
@@ -867,6 +912,13 @@ impl Stats {
         );
         for (reason, n) in self.reasons.iter().take(6) {
             let _ = writeln!(s, "  stalled {n:>4}×: {reason}");
+        }
+        let [boulders, reached, limited] = self.boulders;
+        if boulders > 0 {
+            let _ = writeln!(
+                s,
+                "  boulders: {boulders} cases, the toe reached {reached}; the boom pushed at the pump's limit in {limited} of those (the machine's thrust)"
+            );
         }
         s
     }
@@ -1013,7 +1065,7 @@ fn output_err(path: &Path, e: impl std::fmt::Display) -> DaemonError {
 #[must_use]
 pub fn to_csv(results: &[CaseResult]) -> String {
     let mut s = String::from(
-        "law,variant_seed,noise_seed,feed_rate_m_per_min,theta_d_deg,start,stroke_m,toe_embed_m,soil,boulder_depth_m,boulder_factor,lateral_max_mm,lateral_rms_mm,orientation_max_deg,orientation_rms_deg,fed_m,rate_ratio,start_delay_s,completed,pass,silent,stall_reason,flags\n",
+        "law,variant_seed,noise_seed,feed_rate_m_per_min,theta_d_deg,start,stroke_m,toe_embed_m,soil,boulder_depth_m,boulder_factor,lateral_max_mm,lateral_rms_mm,orientation_max_deg,orientation_rms_deg,fed_m,rate_ratio,start_delay_s,completed,pass,silent,boulder_thrust_limited,stall_reason,flags\n",
     );
     for r in results {
         let v = &r.case.variant;
@@ -1038,7 +1090,7 @@ pub fn to_csv(results: &[CaseResult]) -> String {
             Ok(m) => {
                 let _ = write!(
                     s,
-                    "{:.3},{:.3},{:.4},{:.4},{:.3},{:.3},{:.2},{},{},{},\"{}\",",
+                    "{:.3},{:.3},{:.4},{:.4},{:.3},{:.3},{:.2},{},{},{},{},\"{}\",",
                     m.lateral_max_m * 1e3,
                     m.lateral_rms_m * 1e3,
                     m.orientation_max_rad.to_degrees(),
@@ -1049,13 +1101,15 @@ pub fn to_csv(results: &[CaseResult]) -> String {
                     m.completed,
                     m.pass(),
                     m.silent,
+                    m.boulder_thrust_limited
+                        .map_or(String::new(), |b| b.to_string()),
                     m.stall_reason.replace('"', "'")
                 );
             }
             Err(e) => {
                 let _ = write!(
                     s,
-                    ",,,,,,,false,false,false,\"run failed: {}\",",
+                    ",,,,,,,false,false,false,,\"run failed: {}\",",
                     e.replace('"', "'")
                 );
             }
@@ -1375,6 +1429,17 @@ mod tests {
         };
         let (reason, said) = stall_verdict(&[&faulted, &feed(0.0, W::None)]);
         assert!(said && reason.starts_with("fault "), "{reason}");
+        // A feed-withheld fault names what it was withheld for: the last reason before it.
+        let (reason, said) = stall_verdict(&[
+            &feed(75.5, W::None),
+            &feed(0.0, W::NotAligned),
+            &feed(0.0, W::Refusal),
+            &faulted,
+        ]);
+        assert!(
+            said && reason == "fault feed_withheld (Refusal)",
+            "{reason}"
+        );
     }
 
     #[test]

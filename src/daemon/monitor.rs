@@ -425,6 +425,7 @@ fn withheld_reason_text(reason: FeedWithheldReason) -> Option<&'static str> {
         FeedWithheldReason::Reach => Some("controller: reach limit ahead"),
         FeedWithheldReason::InvalidCommand => Some("controller: invalid feed command"),
         FeedWithheldReason::StrokeComplete => Some("controller: stroke complete"),
+        FeedWithheldReason::Refusal => Some("controller: refusal (the pile does not follow)"),
     }
 }
 

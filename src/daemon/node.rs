@@ -1040,6 +1040,14 @@ impl DaemonNode {
         if control.feed_withheld != self.last_control.feed_withheld {
             // Logged once per change of reason: a withheld feed is never silent.
             match control.feed_withheld {
+                Some(crate::core::FeedWithheld::Refusal) => tracing::warn!(
+                    reason = "refusal",
+                    code = crate::core::FeedWithheld::Refusal.code(),
+                    fed_m = control.d_m - control.d_i_m,
+                    "feed withheld: refusal, the pile stopped following the feed (a boulder or a \
+                     layer the machine cannot push through); the boom and arm stop pushing and \
+                     hold the pile; release the lever, then lift and re-drive it or stop here"
+                ),
                 Some(reason) => tracing::warn!(
                     reason = reason.name(),
                     code = reason.code(),
@@ -1859,6 +1867,7 @@ fn feed_withheld_reason(reason: Option<crate::core::FeedWithheld>) -> can::FeedW
         Some(W::Reach) => can::FeedWithheldReason::Reach,
         Some(W::InvalidCommand) => can::FeedWithheldReason::InvalidCommand,
         Some(W::StrokeComplete) => can::FeedWithheldReason::StrokeComplete,
+        Some(W::Refusal) => can::FeedWithheldReason::Refusal,
     }
 }
 
@@ -1948,6 +1957,7 @@ mod tests {
             W::Reach,
             W::InvalidCommand,
             W::StrokeComplete,
+            W::Refusal,
         ] {
             let bus = feed_withheld_reason(Some(w));
             assert_eq!(bus.raw(), w.code(), "{}", w.name());

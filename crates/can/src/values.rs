@@ -520,6 +520,9 @@ raw_enum! {
         InvalidCommand = 4,
         /// The stroke has reached its configured length.
         StrokeComplete = 5,
+        /// The pile stopped following the feed (a boulder, a layer too hard to push
+        /// through); withheld until the lever is released.
+        Refusal = 6,
     }
 }
 

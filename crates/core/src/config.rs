@@ -280,6 +280,28 @@ pub struct FeedConfig {
     /// sheet hunts and the feed stalls; a start at a fraction jumps past that.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ramp_start_fraction: Option<f64>,
+    /// When a stroke counts as refused (the pile no longer follows the feed: a boulder, a
+    /// layer the machine cannot push through), so the feed stops pushing instead of bending
+    /// the pile against it (None: never; the stroke then ends on its orientation or its
+    /// withheld time).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refusal: Option<RefusalConfig>,
+}
+
+/// The refusal criterion of a running stroke: the feed setpoint leads the pile along the
+/// line by more than `lead_m` while the pile advances at less than `speed_fraction` of the
+/// applied rate, for `time_s`. Both at once: in stiff soil the pile lags the setpoint but
+/// follows it; against a boulder it stands while the setpoint runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefusalConfig {
+    /// Lead of the feed setpoint over the pile along the line, m (> 0).
+    pub lead_m: f64,
+    /// The pile's speed along the line (low-passed) as a fraction of the applied feed rate
+    /// below which it counts as not following, 0..1.
+    pub speed_fraction: f64,
+    /// How long both must hold, s (> 0).
+    pub time_s: f64,
 }
 
 /// Boom lever mapping of the actuator-space (semi-automatic) mode.
@@ -516,6 +538,7 @@ impl Default for ControllerConfig {
                 max_stroke_m: 1.5,
                 accel_m_per_s2: None,
                 ramp_start_fraction: None,
+                refusal: None,
                 theta_d_max_deg: 20.0,
             },
             semi_auto: SemiAutoConfig::default(),
@@ -819,6 +842,17 @@ impl ControllerConfig {
         if let Some(f0) = f.ramp_start_fraction {
             check("feed.ramp_start_fraction", f0, 0.0, 1.0, false)?;
         }
+        if let Some(r) = f.refusal {
+            check("feed.refusal.lead_m", r.lead_m, 0.0, 2.0, true)?;
+            check(
+                "feed.refusal.speed_fraction",
+                r.speed_fraction,
+                0.0,
+                1.0,
+                true,
+            )?;
+            check("feed.refusal.time_s", r.time_s, 0.0, 60.0, true)?;
+        }
         for (name, &k) in ["boom", "arm", "tilt"].iter().zip(&self.feed_forward.scale) {
             check(&format!("feed_forward.scale.{name}"), k, 0.0, 2.0, false)?;
         }
@@ -976,6 +1010,66 @@ mod tests {
             let e = cfg.validate().unwrap_err().to_string();
             assert!(e.contains("feed.ramp_start_fraction"), "{e}");
         }
+
+        // The refusal criterion, key by key: each bad value names its key.
+        let good = RefusalConfig {
+            lead_m: 0.06,
+            speed_fraction: 0.25,
+            time_s: 0.5,
+        };
+        let bad_ones = [
+            (
+                "feed.refusal.lead_m",
+                RefusalConfig {
+                    lead_m: 0.0,
+                    ..good
+                },
+            ),
+            (
+                "feed.refusal.lead_m",
+                RefusalConfig {
+                    lead_m: f64::NAN,
+                    ..good
+                },
+            ),
+            (
+                "feed.refusal.speed_fraction",
+                RefusalConfig {
+                    speed_fraction: 1.5,
+                    ..good
+                },
+            ),
+            (
+                "feed.refusal.speed_fraction",
+                RefusalConfig {
+                    speed_fraction: 0.0,
+                    ..good
+                },
+            ),
+            (
+                "feed.refusal.time_s",
+                RefusalConfig {
+                    time_s: -1.0,
+                    ..good
+                },
+            ),
+            (
+                "feed.refusal.time_s",
+                RefusalConfig {
+                    time_s: f64::INFINITY,
+                    ..good
+                },
+            ),
+        ];
+        for (key, bad) in bad_ones {
+            let mut cfg = ControllerConfig::default();
+            cfg.feed.refusal = Some(bad);
+            let e = cfg.validate().unwrap_err().to_string();
+            assert!(e.contains(key), "{key}: {e}");
+        }
+        let mut cfg = ControllerConfig::default();
+        cfg.feed.refusal = Some(good);
+        assert!(cfg.validate().is_ok());
 
         // The boom range through the pins' dead centre (φ − γ = π at about 116°).
         let mut cfg = ControllerConfig::default();

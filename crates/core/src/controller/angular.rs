@@ -6,7 +6,7 @@ use crate::pid::{Pid, depth_gain_scale};
 use crate::reach::{Command, Reachability, Sensor, UnreachableReason};
 
 use super::{
-    AngularState, ControlInput, ControlOutput, Controller, FeedWithheld, Line, Mode,
+    AngularState, ControlInput, ControlOutput, Controller, FeedWithheld, Line, Mode, RefusalWatch,
     SETTLE_WAIT_FACTOR, SETTLE_WAIT_TOL_FRACTION, Setpoints, State,
 };
 
@@ -25,7 +25,55 @@ pub(super) const CAPTURE_FILTER_S: f64 = 0.1;
 /// slowest rate 45 → 49 %; with 10 mm a boulder variant crept at 24 % of the rate.
 pub(super) const PAUSE_LEAD_M: f64 = 0.003;
 
+/// Time constant of the low-pass on the pile's speed along the line that the refusal
+/// criterion compares with the feed rate, s: P differenced over one 10 ms cycle carries the
+/// inclinometers' noise at some 30 mm/s; over 0.3 s that falls to a few mm/s, against feed
+/// rates of 17–100 mm/s.
+pub(super) const REFUSAL_SPEED_FILTER_S: f64 = 0.3;
+
 impl Controller {
+    /// Updates the refusal watch of a stroke in Feed with this cycle's filtered P and returns
+    /// whether the stroke is refused. The criterion (`config::RefusalConfig`) counts only
+    /// cycles after one that fed: a pause for θ neither builds nor clears it. A released
+    /// lever (or a withdrawal) clears a refusal: pushing the lever again is the operator's
+    /// deliberate retry.
+    fn watch_refusal(
+        &self,
+        w: &mut RefusalWatch,
+        line: &Line,
+        p_filtered_m: nalgebra::Vector2<f64>,
+        d_dot_last_m_per_s: f64,
+        cmd_m_per_s: f64,
+        dt_s: f64,
+    ) -> bool {
+        let d_pile_m = line.frame.d_m(p_filtered_m);
+        if let Some(last) = w.d_pile_last_m
+            && dt_s > 0.0
+        {
+            let alpha = dt_s / (REFUSAL_SPEED_FILTER_S + dt_s);
+            let next =
+                w.pile_speed_m_per_s + ((d_pile_m - last) / dt_s - w.pile_speed_m_per_s) * alpha;
+            w.pile_speed_m_per_s = if next.is_finite() { next } else { 0.0 };
+        }
+        w.d_pile_last_m = d_pile_m.is_finite().then_some(d_pile_m);
+        let Some(cfg) = self.refusal else {
+            return false;
+        };
+        if cmd_m_per_s <= 0.0 {
+            w.refused = false;
+            w.held_s = 0.0;
+            return false;
+        }
+        if !w.refused && line.started && d_dot_last_m_per_s > 0.0 {
+            let lead_m = line.d_m - d_pile_m;
+            let stands = lead_m > cfg.lead_m
+                && w.pile_speed_m_per_s < cfg.speed_fraction * d_dot_last_m_per_s;
+            w.held_s = if stands { w.held_s + dt_s } else { 0.0 };
+            w.refused = w.held_s >= cfg.time_s;
+        }
+        w.refused
+    }
+
     /// Runs the angular law; returns the step of this cycle's setpoint from the measured
     /// posture per joint (θ1, θ2, θ), rad, or `None` when there is no setpoint.
     pub(super) fn step_angular(
@@ -68,6 +116,7 @@ impl Controller {
                     settle_wait_s: 0.0,
                     d_dot_last_m_per_s: 0.0,
                     p_filtered_m: p_meas,
+                    refusal: RefusalWatch::default(),
                 }
             }
         };
@@ -115,6 +164,14 @@ impl Controller {
                 0.0
             };
             let cmd_asked = cmd;
+            let refused = self.watch_refusal(
+                &mut st.refusal,
+                &line,
+                st.p_filtered_m,
+                st.d_dot_last_m_per_s,
+                cmd_asked,
+                input.dt_s,
+            );
             // A stroke starts only with θ settled within the alignment tolerance (for the
             // settling time, as alignment itself: a tilt swinging through the tolerance has
             // not arrived, and the correction after the start would move the grip sideways);
@@ -129,7 +186,7 @@ impl Controller {
             let settled = st.align_within_s >= self.align_settle_s
                 || (st.settle_wait_s >= SETTLE_WAIT_FACTOR * self.align_settle_s
                     && e3.abs() <= SETTLE_WAIT_TOL_FRACTION * self.align_tol_rad);
-            let may_feed = st.aligned && (line.moving || settled);
+            let may_feed = st.aligned && (line.moving || settled) && !refused;
             st.settle_wait_s = if cmd > 0.0 && st.aligned && !may_feed {
                 st.settle_wait_s + input.dt_s
             } else {
@@ -140,6 +197,8 @@ impl Controller {
                 None
             } else if !reach_cmd_ok {
                 Some(FeedWithheld::InvalidCommand)
+            } else if refused {
+                Some(FeedWithheld::Refusal)
             } else if !st.aligned {
                 Some(FeedWithheld::NotAligned)
             } else if !may_feed {
@@ -186,10 +245,10 @@ impl Controller {
                 && cmd == 0.0
                 && matches!(
                     withheld,
-                    Some(FeedWithheld::NotAligned | FeedWithheld::Settling)
+                    Some(FeedWithheld::NotAligned | FeedWithheld::Settling | FeedWithheld::Refusal)
                 )
             {
-                // A stroke paused for θ holds the pile where it is, not where the feed had
+                // A stroke paused for θ (or refused) holds the pile where it is, not where the feed had
                 // got to: a setpoint ahead of P (the pile lagging in stiff ground) keeps the
                 // boom and arm pushing, and on a pile already off its angle that push bends it
                 // further, past what the tilt can take back. Pulled back to within
@@ -454,6 +513,108 @@ mod tests {
         // Once started, the line stays where it was captured.
         let later = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
         assert_eq!(later.s_i_m, out.s_i_m);
+    }
+
+    /// Aligned as [`aligned`], with the refusal criterion: 30 mm of lead, a quarter of the
+    /// rate, 0.3 s.
+    fn aligned_refusing() -> Controller {
+        let mut cfg = ControllerConfig::default();
+        cfg.feed.refusal = Some(crate::config::RefusalConfig {
+            lead_m: 0.03,
+            speed_fraction: 0.25,
+            time_s: 0.3,
+        });
+        let mut c = Controller::new(cfg).unwrap();
+        for _ in 0..60 {
+            c.step(&input(Mode::Align, 0.0, 0.0, 0.0));
+        }
+        assert!(c.step(&input(Mode::Feed, 0.0, 0.0, 0.0)).aligned);
+        c
+    }
+
+    /// The Feed input with P measured `along_m` down the line (θd = 0) from the nominal
+    /// posture's P.
+    fn input_along(c: &Controller, d_dot: f64, along_m: f64) -> ControlInput {
+        let mut i = input(Mode::Feed, d_dot, 0.0, 0.0);
+        let frame = LineFrame::new(0.0);
+        let p0 = p_of(c, &i.measurement);
+        let p = frame.point_m(frame.s_m(p0), frame.d_m(p0) + along_m);
+        let a = c.linkage.inverse_m(p).unwrap();
+        i.measurement.boom_angle_rad = a.theta1_rad;
+        i.measurement.arm_angle_rad = -a.theta2_rad;
+        i
+    }
+
+    #[test]
+    fn a_pile_that_stops_following_the_feed_is_refused_until_the_lever_is_released() {
+        let mut c = aligned_refusing();
+        let m = input(Mode::Feed, 0.05, 0.0, 0.0).measurement;
+        let d_p = LineFrame::new(0.0).d_m(p_of(&c, &m));
+        // The feed runs at 0.05 m/s while P stands (a boulder): the lead passes 30 mm after
+        // 0.6 s, and 0.3 s later the stroke is refused.
+        let mut refused_at = None;
+        let mut last_fed = None;
+        for k in 1..=150 {
+            let out = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+            if out.feed_withheld == Some(FeedWithheld::Refusal) {
+                refused_at = Some((k, out));
+                break;
+            }
+            assert_eq!(out.feed_withheld, None, "cycle {k}");
+            last_fed = Some(out);
+        }
+        let (k, refused) = refused_at.expect("a standing pile is refused");
+        let t_s = f64::from(k) * DT_S;
+        assert!((0.85..=1.0).contains(&t_s), "refused after {t_s} s");
+        let lead_m = last_fed.unwrap().d_m - d_p;
+        assert!(lead_m > 0.03, "lead {lead_m}");
+        // The boom and arm stop pushing: the setpoint comes back to PAUSE_LEAD_M ahead of P.
+        assert_eq!(refused.d_dot_m_per_s, 0.0);
+        assert!(
+            (refused.d_m - (d_p + PAUSE_LEAD_M)).abs() < 1e-6,
+            "{}",
+            refused.d_m
+        );
+        // It stays refused while the lever is held, even once the pile has come to rest on
+        // its setpoint (no lead left): pushing on is the operator's decision.
+        for _ in 0..200 {
+            let out = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+            assert_eq!(out.feed_withheld, Some(FeedWithheld::Refusal));
+            assert_eq!(out.d_m, refused.d_m);
+        }
+        // Released, then pushed again: the retry feeds.
+        assert_eq!(
+            c.step(&input(Mode::Feed, 0.0, 0.0, 0.0)).feed_withheld,
+            None
+        );
+        let retry = c.step(&input(Mode::Feed, 0.05, 0.0, 0.0));
+        assert_eq!(retry.feed_withheld, None);
+        assert!(retry.d_dot_m_per_s > 0.0);
+    }
+
+    #[test]
+    fn a_pile_that_lags_the_feed_but_follows_it_is_not_refused() {
+        let mut c = aligned_refusing();
+        // Stiff ground: P stands until the setpoint is 20 mm ahead, follows at 40 % of the
+        // rate until 60 mm behind it, then at the rate (3 s in all): the lead exceeds the
+        // criterion's 30 mm for seconds, but the pile moves.
+        let (rate, mut along_m, mut d_m) = (0.05, 0.0, None::<f64>);
+        let mut lead_max_m: f64 = 0.0;
+        for k in 0..300 {
+            let out = c.step(&input_along(&c, rate, along_m));
+            assert_eq!(out.feed_withheld, None, "cycle {k}");
+            let start = *d_m.get_or_insert(out.d_m - out.d_dot_m_per_s * DT_S);
+            let lead = out.d_m - start - along_m;
+            lead_max_m = lead_max_m.max(lead);
+            along_m += if lead < 0.02 && along_m == 0.0 {
+                0.0
+            } else if lead < 0.06 {
+                0.4 * rate * DT_S
+            } else {
+                rate * DT_S
+            };
+        }
+        assert!(lead_max_m > 0.05, "lead {lead_max_m}");
     }
 
     #[test]

@@ -237,6 +237,9 @@ pub enum FeedWithheld {
     InvalidCommand = 4,
     /// The stroke has reached its configured length (not a fault: release the lever).
     StrokeComplete = 5,
+    /// Refusal: the pile stopped following the feed (a boulder, a layer the machine cannot
+    /// push through); the feed stays stopped until the lever is released.
+    Refusal = 6,
 }
 
 impl FeedWithheld {
@@ -255,6 +258,7 @@ impl FeedWithheld {
             Self::Reach => "reach",
             Self::InvalidCommand => "invalid_command",
             Self::StrokeComplete => "stroke_complete",
+            Self::Refusal => "refusal",
         }
     }
 
@@ -339,6 +343,21 @@ struct AngularState {
     /// P measured, low-passed (`angular::CAPTURE_FILTER_S`): the line is captured through
     /// it, not through one noisy sample (the inclinometers' noise moves P by millimetres).
     p_filtered_m: Vector2<f64>,
+    /// The refusal watch of the running stroke.
+    refusal: RefusalWatch,
+}
+
+/// What the refusal criterion (`config::RefusalConfig`) watches in a stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct RefusalWatch {
+    /// The filtered P's feed coordinate in the previous Feed cycle, m.
+    d_pile_last_m: Option<f64>,
+    /// The pile's speed along the line, low-passed over `angular::REFUSAL_SPEED_FILTER_S`, m/s.
+    pile_speed_m_per_s: f64,
+    /// How long the criterion has held, s.
+    held_s: f64,
+    /// Refused: the feed stays withheld until the lever is released.
+    refused: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -386,6 +405,8 @@ pub struct Controller {
     feed_accel_m_per_s2: f64,
     /// Fraction of the commanded rate a stroke's first start jumps to (0: from rest).
     feed_ramp_start_fraction: f64,
+    /// When a stroke counts as refused (None: never).
+    refusal: Option<crate::config::RefusalConfig>,
     theta_d_max_rad: f64,
     boom_lever_gain: f64,
     stretch_margin: f64,
@@ -479,6 +500,7 @@ impl Controller {
             max_stroke_m: cfg.feed.max_stroke_m,
             feed_accel_m_per_s2: cfg.feed.accel_m_per_s2.unwrap_or(f64::INFINITY),
             feed_ramp_start_fraction: cfg.feed.ramp_start_fraction.unwrap_or(0.0),
+            refusal: cfg.feed.refusal,
             theta_d_max_rad: cfg.feed.theta_d_max_deg.to_radians(),
             boom_lever_gain: cfg.semi_auto.boom_lever_gain,
             stretch_margin: cfg.reach.stretch_margin,
