@@ -285,3 +285,40 @@ fn kill_9_during_writes_leaves_a_log_whose_every_line_parses() {
         "after a start, no trace without a record and none missing"
     );
 }
+
+/// A stroke into a boulder the machine cannot push through (the soil ×7.5 over 0.3 m from
+/// 1.2 m below the surface: the README stroke's toe reaches it 0.9 m into the stroke) is
+/// recorded as refused where it was, and ended by the withheld feed's fault.
+#[test]
+fn a_refused_stroke_records_where_the_pile_met_refusal() {
+    let dir = fresh_dir("pilelog-refusal");
+    let mut config = DaemonConfig::embedded_default().unwrap();
+    config.pile_log.dir = Some(dir.clone());
+    let mut params = sheetpiler::plant::PlantParams::default();
+    params.soil.layers = vec![sheetpiler::plant::params::SoilLayer {
+        from_depth_m: 1.2,
+        to_depth_m: 1.5,
+        factor: 7.5,
+    }];
+    let script = sheetpiler::plant::OperatorScript::default();
+    let duration_s = script.end_s() + 2.0;
+    sheetpiler::daemon::simulate::run_lockstep(config, params, script, duration_s).unwrap();
+    let (records, bad) = pilelog::read_dir(&dir).unwrap();
+    assert_eq!(bad, 0);
+    let r = records.first().unwrap();
+    let at = r
+        .refused_at_m
+        .unwrap_or_else(|| panic!("no refusal recorded: {r:?}"));
+    assert!((0.85..=0.95).contains(&at), "refused at {at} m");
+    assert!(r.depth_driven_m >= at && r.depth_driven_m < 1.0, "{r:?}");
+    assert_eq!(r.ended_by, "feed_withheld");
+    assert!(
+        r.faults.iter().any(|f| f.name == "feed_withheld"),
+        "{:?}",
+        r.faults
+    );
+    // The CSV view carries it in its last column.
+    let row = pilelog::csv_row(r);
+    assert!(row.ends_with(&format!(",{at:.3}")), "{row}");
+    assert!(pilelog::CSV_HEADER.ends_with(",refused_at_m"));
+}

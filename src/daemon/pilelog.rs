@@ -82,6 +82,11 @@ pub struct PileRecord {
     pub verticality_end_deg: f64,
     /// Why the stroke ended (the mode change's cause, or `shutdown`).
     pub ended_by: String,
+    /// Feed coordinate moved from the start point when the stroke was first refused (the pile
+    /// stopped following the feed: a boulder, a layer the machine could not push through), m;
+    /// absent when it was not. A piling record notes where a pile met refusal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refused_at_m: Option<f64>,
     /// Every fault raised during the stroke, in catalogue order.
     pub faults: Vec<FaultEntry>,
     /// FNV-1a 64 of the configuration (its canonical TOML), hex.
@@ -108,6 +113,8 @@ struct Stroke {
     fed: TrackingMetrics,
     pending: TrackingMetrics,
     feed_end_d_m: Option<f64>,
+    /// Feed coordinate of the first cycle the controller called the stroke refused.
+    refused_d_m: Option<f64>,
     last_us: u64,
     last_orientation_rad: f64,
     faults: crate::core::fault::FaultSet,
@@ -292,12 +299,18 @@ impl StrokeRecorder {
                 fed: TrackingMetrics::new(),
                 pending: TrackingMetrics::new(),
                 feed_end_d_m: None,
+                refused_d_m: None,
                 last_us: now_us,
                 last_orientation_rad: 0.0,
                 faults: crate::core::fault::FaultSet::EMPTY,
                 trace: TraceBuffer::new(trace_every),
             });
             stroke.faults = stroke.faults.union(sup.faults_raised);
+            if c.feed_withheld == Some(crate::core::FeedWithheld::Refusal)
+                && stroke.refused_d_m.is_none()
+            {
+                stroke.refused_d_m = Some(c.d_m);
+            }
             stroke.last_us = now_us;
             stroke.last_orientation_rad = c.errors.piler;
             if sup.mode == Mode::Feed {
@@ -376,6 +389,9 @@ impl StrokeRecorder {
             orientation_rms_deg: finite_or_zero(f.orientation_rms_rad.to_degrees()),
             verticality_end_deg: finite_or_zero(stroke.last_orientation_rad.to_degrees()),
             ended_by,
+            refused_at_m: stroke
+                .refused_d_m
+                .map(|d| finite_or_zero(d - stroke.start_d_m)),
             faults: faults
                 .iter()
                 .map(|f| FaultEntry {
@@ -950,7 +966,7 @@ pub fn parse_since(text: &str) -> Option<f64> {
 }
 
 /// Column names of the CSV view.
-pub const CSV_HEADER: &str = "start_utc,end_utc,theta_d_deg,start_s_m,start_d_m,depth_driven_m,feed_cycles,lateral_max_mm,lateral_rms_mm,orientation_max_deg,orientation_rms_deg,verticality_end_deg,ended_by,faults,config_hash,id,trace";
+pub const CSV_HEADER: &str = "start_utc,end_utc,theta_d_deg,start_s_m,start_d_m,depth_driven_m,feed_cycles,lateral_max_mm,lateral_rms_mm,orientation_max_deg,orientation_rms_deg,verticality_end_deg,ended_by,faults,config_hash,id,trace,refused_at_m";
 
 /// One record as a CSV row (faults as `name(SPN/FMI)` joined by `;`).
 #[must_use]
@@ -961,7 +977,7 @@ pub fn csv_row(r: &PileRecord) -> String {
         .map(|f| format!("{}({}/{})", f.name, f.spn, f.fmi))
         .collect();
     format!(
-        "{},{},{:.3},{:.4},{:.4},{:.4},{},{:.3},{:.3},{:.4},{:.4},{:.4},{},{},{},{},{}",
+        "{},{},{:.3},{:.4},{:.4},{:.4},{},{:.3},{:.3},{:.4},{:.4},{:.4},{},{},{},{},{},{}",
         iso_utc(r.start_unix_s),
         iso_utc(r.end_unix_s),
         r.theta_d_deg,
@@ -978,7 +994,8 @@ pub fn csv_row(r: &PileRecord) -> String {
         faults.join(";"),
         r.config_hash,
         r.id.map(|id| id.to_string()).unwrap_or_default(),
-        r.trace.as_deref().unwrap_or_default()
+        r.trace.as_deref().unwrap_or_default(),
+        r.refused_at_m.map_or(String::new(), |d| format!("{d:.3}"))
     )
 }
 
@@ -1024,14 +1041,19 @@ pub fn list(options: &PilesOptions) -> Result<Vec<PileRecord>, super::DaemonErro
         }
     } else {
         println!(
-            "{:>5}  {:<20}  {:>7}  {:>8}  {:>13}  {:>14}  {:>8}  faults",
+            "{:>5}  {:<20}  {:>7}  {:>8}  {:>13}  {:>14}  {:>8}  refusal, faults",
             "id", "start (UTC)", "θd °", "depth m", "lateral mm", "orientation °", "end °"
         );
         for r in &records {
             let faults: Vec<String> = r
-                .faults
-                .iter()
-                .map(|f| format!("{} (SPN {} FMI {})", f.name, f.spn, f.fmi))
+                .refused_at_m
+                .map(|d| format!("refusal at {d:.3} m"))
+                .into_iter()
+                .chain(
+                    r.faults
+                        .iter()
+                        .map(|f| format!("{} (SPN {} FMI {})", f.name, f.spn, f.fmi)),
+                )
                 .collect();
             println!(
                 "{:>5}  {:<20}  {:>7.2}  {:>8.3}  {:>6.2}/{:>6.2}  {:>6.3}/{:>6.3}  {:>8.3}  {}",
@@ -1111,6 +1133,7 @@ pub fn demo_stroke(i: u64) -> CompletedStroke {
         orientation_rms_deg: 0.05,
         verticality_end_deg: 0.01,
         ended_by: "enable released".into(),
+        refused_at_m: None,
         faults: vec![FaultEntry {
             name: "arm_stroke_timeout".into(),
             spn: 520_204,
@@ -1202,6 +1225,7 @@ mod tests {
                 fed: TrackingMetrics::new(),
                 pending: TrackingMetrics::new(),
                 feed_end_d_m: Some(4.0),
+                refused_d_m: None,
                 last_us: 5,
                 last_orientation_rad: f64::NAN,
                 faults: crate::core::fault::FaultSet::EMPTY,
