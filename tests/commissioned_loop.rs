@@ -7,7 +7,9 @@
 //! the pins and the identified start currents (through the overlay, as the daemon loads it).
 //! Prints each run's figures and the pass counts.
 //!
-//! Measured when written (variants 1–8): 0, 0 and 3 of 8 within the bounds. Uncommissioned
+//! Measured when written (variants 1–8): 0, 0 and 3 of 8 within the bounds (re-measured
+//! 2026-12-24: 0, 1 and 3; variant 5 with the fitted pins only at the orientation bound,
+//! 0.150°). Uncommissioned
 //! 4 never feed (a start current the data sheet has wrong withholds the feed, or the
 //! drawing's pins trip the plausibility check) and 2 feed the whole stroke; with pins and
 //! valves, 5 feed it whole. The pins alone rescue none (each of those also has a wrong start
