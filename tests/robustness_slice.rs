@@ -496,12 +496,12 @@ fn a_hanging_pile_aligns_and_is_fed_whole_with_the_pressure_feedback_and_swings_
 }
 
 /// The slice's boulder (×7.5 over 0.3 m from 1.2 m: the toe, 0.3 m in the ground at the
-/// start, reaches it 0.9 m into the stroke) is beyond the machine: the boom pushes at the
-/// pump's limit there (the plant's truth). The stroke must end there refused, with the
+/// start, reaches it 0.9 m into the stroke) stops the pile: the boom pushes at the pump's
+/// limit there (the plant's truth). The stroke must end there refused, with the
 /// reason on the bus, and stop pushing before the pile is bent off the line: within the
 /// lateral bound up to the refusal, and no further off than without the refusal criterion.
 #[test]
-fn the_slice_boulder_is_refused_at_the_machines_thrust_with_its_reason() {
+fn the_slice_boulder_is_refused_at_the_booms_limit_with_its_reason() {
     let base = DaemonConfig::embedded_default().unwrap();
     let (_, boulder) = slice()
         .into_iter()

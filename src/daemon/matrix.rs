@@ -303,10 +303,10 @@ pub struct Metrics {
     pub stall_reason: String,
     /// Stopped short with nothing on the bus saying why.
     pub silent: bool,
-    /// A case with a boulder whose toe reached it: whether the boom's rod side (pushing down) stood
-    /// at the pump's limit there (the compensator's regulation band). The machine then
-    /// pushed as hard as it can along the line, and no law could have fed on (the plant's
-    /// truth, which the daemon does not see). None without a boulder, or short of it.
+    /// A case with a boulder whose toe reached it: whether the boom's rod side (pushing down)
+    /// stood at the pump's limit there (the compensator's regulation band): the boom pushed as
+    /// hard as it can (the plant's truth, which the daemon does not see; what the arm and tilt
+    /// could still add along the pile is not judged). None without a boulder, or short of it.
     pub boulder_thrust_limited: Option<bool>,
 }
 
@@ -414,6 +414,8 @@ pub fn run_case(
             time_limit_s: time_limit_s(pt.stroke_m, rate),
         };
         let person = HumanParams::generate(case.noise_seed);
+        let h = &params.hydraulics;
+        let pump_limit_pa = h.pump_compensator_pa - h.pump_regulation_band_pa;
         let run = human::run(params, &person, &task, case.noise_seed)
             .map_err(|e| DaemonError::Check(format!("manual run: {e}")))?;
         let window = run
@@ -428,6 +430,10 @@ pub fn run_case(
             };
         }
         m.start_delay_s = run.feed_start_s.map_or(f64::NAN, |s| s - PUSH_AT_S);
+        m.boulder_thrust_limited = case
+            .variant
+            .boulder
+            .and_then(|b| boulder_thrust_limited(&run.trace, b.depth_m, pump_limit_pa));
         return Ok((m, run.trace, None));
     }
     let prepared = prepare(case, base)?;
@@ -917,7 +923,7 @@ impl Stats {
         if boulders > 0 {
             let _ = writeln!(
                 s,
-                "  boulders: {boulders} cases, the toe reached {reached}; the boom pushed at the pump's limit in {limited} of those (the machine's thrust)"
+                "  boulders: {boulders} cases, the toe reached {reached}; the boom pushed at the pump's limit in {limited} of those"
             );
         }
         s
