@@ -414,8 +414,7 @@ pub fn run_case(
             time_limit_s: time_limit_s(pt.stroke_m, rate),
         };
         let person = HumanParams::generate(case.noise_seed);
-        let h = &params.hydraulics;
-        let pump_limit_pa = h.pump_compensator_pa - h.pump_regulation_band_pa;
+        let pump_limit_pa = pump_limit_pa(&params);
         let run = human::run(params, &person, &task, case.noise_seed)
             .map_err(|e| DaemonError::Check(format!("manual run: {e}")))?;
         let window = run
@@ -430,15 +429,11 @@ pub fn run_case(
             };
         }
         m.start_delay_s = run.feed_start_s.map_or(f64::NAN, |s| s - PUSH_AT_S);
-        m.boulder_thrust_limited = case
-            .variant
-            .boulder
-            .and_then(|b| boulder_thrust_limited(&run.trace, b.depth_m, pump_limit_pa));
+        m.boulder_thrust_limited = boulder_thrust_limited(&case.variant, &run.trace, pump_limit_pa);
         return Ok((m, run.trace, None));
     }
     let prepared = prepare(case, base)?;
-    let h = &prepared.params.hydraulics;
-    let pump_limit_pa = h.pump_compensator_pa - h.pump_regulation_band_pa;
+    let pump_limit_pa = pump_limit_pa(&prepared.params);
     let result = simulate::run_lockstep_with(
         prepared.config.clone(),
         prepared.params,
@@ -497,10 +492,7 @@ pub fn run_case(
         rate,
     );
     m.start_delay_s = first.map_or(f64::NAN, |t| t - PUSH_AT_S);
-    m.boulder_thrust_limited = case
-        .variant
-        .boulder
-        .and_then(|b| boulder_thrust_limited(&result.trace, b.depth_m, pump_limit_pa));
+    m.boulder_thrust_limited = boulder_thrust_limited(&case.variant, &result.trace, pump_limit_pa);
     if !m.completed {
         let mut held: Vec<&Status> = statuses
             .iter()
@@ -523,10 +515,22 @@ pub fn run_case(
     Ok((m, trace, Some(result)))
 }
 
-/// Whether the boom pushed down at the pump's limit `pump_limit_pa` (its rod side, which
-/// lowers the boom) while the
-/// toe was in the boulder that starts at `depth_m`; None if the toe never reached it.
-fn boulder_thrust_limited(trace: &[TraceRecord], depth_m: f64, pump_limit_pa: f64) -> Option<bool> {
+/// The pressure from which the plant's pump gives no more flow (the bottom of the
+/// compensator's regulation band), Pa.
+fn pump_limit_pa(params: &PlantParams) -> f64 {
+    let h = &params.hydraulics;
+    h.pump_compensator_pa - h.pump_regulation_band_pa
+}
+
+/// For a `variant` with a boulder: whether the boom pushed down at the pump's limit
+/// `pump_limit_pa` (its rod side, which lowers the boom) while the
+/// toe was in the boulder; None without a boulder or if the toe never reached it.
+fn boulder_thrust_limited(
+    variant: &Variant,
+    trace: &[TraceRecord],
+    pump_limit_pa: f64,
+) -> Option<bool> {
+    let depth_m = variant.boulder?.depth_m;
     let mut inside = trace.iter().filter(|r| r.depth_m >= depth_m).peekable();
     inside.peek()?;
     Some(inside.any(|r| r.p_rod_pa.boom >= pump_limit_pa))
