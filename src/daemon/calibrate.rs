@@ -17,6 +17,7 @@ use super::config::DaemonConfig;
 use super::node::DaemonNode;
 use super::overlay::{self, CalibrationOverlay, MachineIdentity};
 use crate::core::commission::{Event, Guards, Outcome, Sequencer, Task, TaskError, TaskKind};
+use crate::core::flow_id::{FlowFitError, FlowModel};
 use crate::core::linkage::{self, FitLimits, LinkageError, LinkageFit, SweepConfig};
 use crate::core::per_joint::PerJoint;
 use crate::core::sensor_zero::{SENSOR_NAMES, ZeroConfig, ZeroEvent, Zeroing, is_inclinometer};
@@ -43,10 +44,14 @@ pub const BOOM_GAIN_OFFSETS_MA: (f64, f64) = (40.0, 80.0);
 /// [`ValveIdConfig::around`], the boom with two gain steps [`BOOM_GAIN_OFFSETS_MA`] above its
 /// start current; the tilt, identified with the pile hanging (the soil holds it otherwise),
 /// slower against the swing (1 s settling, 2 s averaging, from 80 % of the data sheet, 80 mm
-/// of travel).
+/// of travel). `flow` (boom and arm, where the chamber pressures are heard) adds the flow
+/// balance ([`flow_model`]).
 #[must_use]
-pub fn settings(valve: usize, deadband_ma: f64) -> ValveIdConfig {
-    let base = ValveIdConfig::around(deadband_ma);
+pub fn settings(valve: usize, deadband_ma: f64, flow: Option<FlowModel>) -> ValveIdConfig {
+    let base = ValveIdConfig {
+        flow,
+        ..ValveIdConfig::around(deadband_ma)
+    };
     if valve == 0 {
         ValveIdConfig {
             gain_offsets_ma: Some(BOOM_GAIN_OFFSETS_MA),
@@ -104,12 +109,37 @@ pub fn tasks(config: &DaemonConfig, valves: &[usize]) -> Vec<Task> {
             out.push(Task {
                 valve,
                 direction,
-                kind: TaskKind::Valve(settings(valve, deadband_ma)),
+                kind: TaskKind::Valve(settings(valve, deadband_ma, flow_model(config, valve))),
                 new_posture: new_posture && k == 0,
             });
         }
     }
     out
+}
+
+/// The flow balance's model of valve channel `valve` from `config`: the cylinder's areas,
+/// `[commissioning] supply_bar`, `tank_bar` and `hose_volume_l`, the valve's nominal drop; `None` for the tilt
+/// (no transmitters) or without a configured supply pressure.
+#[must_use]
+pub fn flow_model(config: &DaemonConfig, valve: usize) -> Option<FlowModel> {
+    let (supply_pa, tank_pa) = config.commissioning.pressures_pa()?;
+    let c = &config.controller;
+    let (joint, dp_nom_bar) = match valve {
+        0 => (&c.joints.boom, c.valves.boom.dp_nom_bar),
+        1 => (&c.joints.arm, c.valves.arm.dp_nom_bar),
+        _ => return None,
+    };
+    let cyl = crate::core::hydraulics::Cylinder::from_config(&joint.cylinder);
+    Some(FlowModel {
+        cap_area_m2: cyl.cap_area_m2(),
+        rod_area_m2: cyl.annulus_area_m2(),
+        supply_pa,
+        tank_pa,
+        nominal_drop_pa: dp_nom_bar * 1e5,
+        retracted_m: joint.cylinder.retracted_m,
+        stroke_m: joint.cylinder.stroke_m,
+        hose_volume_m3: config.commissioning.hose_volume_l() * 1e-3,
+    })
 }
 
 /// The motion guards from the configuration: each cylinder's end stops and end margin, and
@@ -276,6 +306,18 @@ pub fn print_fits<E: Display>(fits: &PerJoint<[Result<ValveFit, E>; 2]>) -> usiz
                         f.points,
                         f.residual_m_per_s * 1e3
                     );
+                    match f.flow {
+                        Ok(flow) => println!(
+                            "{name:<4} {direction:<7} flow gain {:.4} L/min per mA at the nominal drop (opening from {:.1} mA), flow balance residual {:.1} % over {} moving and {} still steps",
+                            flow.gain_l_per_min_per_ma,
+                            flow.start_ma,
+                            100.0 * flow.relative_residual,
+                            flow.steps.0,
+                            flow.steps.1
+                        ),
+                        Err(FlowFitError::NotConfigured) => {}
+                        Err(e) => println!("{name:<4} {direction:<7} {e}"),
+                    }
                 }
                 Err(e) => println!(
                     "{name:<4} {direction:<7} not identified: {e} (the configured start current stays)"

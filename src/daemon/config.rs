@@ -75,13 +75,43 @@ pub struct DaemonConfig {
 }
 
 /// Commissioning (`[commissioning]`, optional).
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CommissioningConfig {
     /// The calibration overlay (`sheetpilerd calibrate valves` writes it); when absent,
     /// `calibration.toml` in `$STATE_DIRECTORY` if it exists. A configured file must exist.
     pub overlay: Option<std::path::PathBuf>,
+    /// The supply pressure at the valve block (the pump's compensator setting, read at its
+    /// test port), bar: with it `calibrate valves` listens to the boom's and arm's chamber
+    /// pressures (CylinderPressures) and fits their flow gain. `None`: speed gains only.
+    pub supply_bar: Option<f64>,
+    /// The return line pressure, bar (with `supply_bar`; default 3 bar).
+    pub tank_bar: Option<f64>,
+    /// The oil between the valve and each cylinder chamber of the boom and the arm (hoses,
+    /// pipes, dead volume), L (default 1: some 4 m of 3/4-inch hose).
+    pub hose_volume_l: Option<f64>,
 }
+
+impl CommissioningConfig {
+    /// Supply and tank pressures for the flow gain, Pa, when the supply is configured.
+    #[must_use]
+    pub fn pressures_pa(&self) -> Option<(f64, f64)> {
+        self.supply_bar
+            .map(|s| (s * 1e5, self.tank_bar.unwrap_or(DEFAULT_TANK_BAR) * 1e5))
+    }
+
+    /// The oil volume between the valve and each chamber, L.
+    #[must_use]
+    pub fn hose_volume_l(&self) -> f64 {
+        self.hose_volume_l.unwrap_or(DEFAULT_HOSE_VOLUME_L)
+    }
+}
+
+/// The return line pressure assumed when `[commissioning] tank_bar` is not set, bar.
+pub const DEFAULT_TANK_BAR: f64 = 3.0;
+
+/// The hose volume assumed when `[commissioning] hose_volume_l` is not set, L.
+pub const DEFAULT_HOSE_VOLUME_L: f64 = 1.0;
 
 /// The daemon as a J1939 node (`[j1939]`, optional): the NAME it claims its address with
 /// (J1939-81) and what it answers to identification requests (J1939-71, -73).
@@ -478,6 +508,22 @@ impl DaemonConfig {
             .into());
         }
         check_u32("pile_log.keep", p.keep, 1, 100)?;
+        if let Some(supply) = self.commissioning.supply_bar {
+            check_f64("commissioning.supply_bar", supply, 50.0, 500.0, false)?;
+        }
+        if let Some(tank) = self.commissioning.tank_bar {
+            let supply = self.commissioning.supply_bar.unwrap_or(500.0);
+            check_f64(
+                "commissioning.tank_bar",
+                tank,
+                0.0,
+                (0.2 * supply).min(30.0),
+                false,
+            )?;
+        }
+        if let Some(v) = self.commissioning.hose_volume_l {
+            check_f64("commissioning.hose_volume_l", v, 0.0, 50.0, false)?;
+        }
         let c = &self.cycle;
         check_u32("cycle.period_ms", c.period_ms, 2, 100)?;
         check_u32(

@@ -221,6 +221,9 @@ struct CommissionReadings {
     /// Per joint: the relative joint angle from the (calibrated) inclinometers, rad, when
     /// both of its inclinometers are fresh.
     angles_rad: [Option<f64>; 3],
+    /// Per valve channel: the chamber pressures (boom, arm; the tilt has none), when heard,
+    /// fresh and good.
+    pressures: [Option<crate::core::flow_id::ChamberPressures>; 3],
 }
 
 /// The daemon's whole state between cycles.
@@ -434,8 +437,8 @@ impl DaemonNode {
             id(can::codec::stroke_spec(Cylinder::Tilt), a.tilt_stroke),
             id(&can::spec::joystick::MESSAGE, a.joystick),
         ];
-        // The chamber pressures only where the pressure feedback uses them.
-        if self.config.controller.pressure_feedback.is_on() {
+        // The chamber pressures only where the pressure feedback or commissioning uses them.
+        if self.hears_pressures() {
             ids.push(id(&can::spec::cylinder_pressures::MESSAGE, a.pressure_io));
         }
         match self.config.bus.valve_driver_profile {
@@ -604,7 +607,15 @@ impl DaemonNode {
     /// Whether the daemon listens to `peer` at all: the pressure module only where the
     /// pressure feedback uses its frame.
     fn hears(&self, peer: Peer) -> bool {
-        peer != Peer::PressureIo || self.config.controller.pressure_feedback.is_on()
+        peer != Peer::PressureIo || self.hears_pressures()
+    }
+
+    /// Whether the chamber pressures are used: by the pressure feedback, or by `calibrate
+    /// valves` for the flow gain when `[commissioning] supply_bar` is set.
+    fn hears_pressures(&self) -> bool {
+        self.config.controller.pressure_feedback.is_on()
+            || (matches!(self.commission, Some(Commission::Valves(_)))
+                && self.config.commissioning.supply_bar.is_some())
     }
 
     /// A claim by a peer listed in `[j1939.peers]`: from now on it is heard at the address
@@ -1160,6 +1171,7 @@ impl DaemonNode {
     /// configured sign and without its offset (inclinometers in degrees, strokes in mm).
     fn commission_readings(
         &self,
+        now_us: u64,
         faults: supervisor_fault::FaultSet,
         measurement: &Measurement,
     ) -> CommissionReadings {
@@ -1171,7 +1183,31 @@ impl DaemonNode {
             strokes: [None; 3],
             raw: [None; 6],
             angles_rad: [None; 3],
+            pressures: [None; 3],
         };
+        // The chamber pressures within the supervisor's receive timeout, status good.
+        let s = &self.config.supervisor;
+        let timeout_us =
+            u64::from(s.pressure_period_ms) * u64::from(s.sensor_timeout_periods) * 1000;
+        if let Some(p) = self.inputs.pressure.filter(|p| {
+            self.hears_pressures()
+                && p.value.status == can::PressureStatus::Ok
+                && now_us.saturating_sub(p.at_us) <= timeout_us
+        }) {
+            let v = p.value;
+            let pair = |cap_bar: f64, rod_bar: f64| {
+                Some(crate::core::flow_id::ChamberPressures {
+                    cap_pa: cap_bar * 1e5,
+                    rod_pa: rod_bar * 1e5,
+                })
+                .filter(|c| c.cap_pa.is_finite() && c.rod_pa.is_finite())
+            };
+            out.pressures = [
+                pair(v.boom_cap_bar, v.boom_rod_bar),
+                pair(v.arm_cap_bar, v.arm_rod_bar),
+                None,
+            ];
+        }
         for (i, c) in incl.into_iter().enumerate() {
             let Some(s) = self.inputs.incl.get(i).copied().flatten() else {
                 continue;
@@ -1241,7 +1277,7 @@ impl DaemonNode {
             .most_severe()
             .map(supervisor_fault::Fault::name)
             .or((sup.mode == supervisor::Mode::Fault).then_some("fault"));
-        let readings = self.commission_readings(sup.faults, measurement);
+        let readings = self.commission_readings(now_us, sup.faults, measurement);
         let (current_ma, over) = match self.commission.as_mut() {
             Some(Commission::Valves(seq) | Commission::Linkage(seq)) => {
                 let input = crate::core::commission::Input {
@@ -1249,6 +1285,7 @@ impl DaemonNode {
                     fault,
                     strokes: readings.strokes,
                     angles_rad: readings.angles_rad,
+                    pressures: readings.pressures,
                     dt_s,
                 };
                 let out = seq.step(&input);

@@ -78,6 +78,15 @@ pub struct DirectionFit {
     pub residual_mm_per_s: f64,
     /// Moving steps fitted.
     pub points: u32,
+    /// Flow per edge at the nominal pressure drop per mA above the start current, from the
+    /// chamber pressures' flow balance, L/min per mA; absent without pressures (the tilt, or
+    /// no `[commissioning] supply_bar`) or when the balance did not fit. Reported for the
+    /// technician; the daemon does not apply it yet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flow_gain_l_per_min_per_ma: Option<f64>,
+    /// The flow balance's residual relative to the flow (0..1), with the gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flow_residual: Option<f64>,
 }
 
 impl DirectionFit {
@@ -90,6 +99,8 @@ impl DirectionFit {
             speed_gain_mm_per_s_per_ma: fit.gain_m_per_s_per_ma.map(|g| g * 1e3),
             residual_mm_per_s: fit.residual_m_per_s * 1e3,
             points: u32::try_from(fit.points).unwrap_or(u32::MAX),
+            flow_gain_l_per_min_per_ma: fit.flow.ok().map(|f| f.gain_l_per_min_per_ma),
+            flow_residual: fit.flow.ok().map(|f| f.relative_residual),
         }
     }
 }
@@ -700,6 +711,7 @@ mod tests {
             bracket_ma: (start_current_ma - 2.0, start_current_ma + 2.0),
             steps: [(0.0, 0.0); crate::core::valve_id::MAX_POINTS],
             line: (1.5e-4, -0.06),
+            flow: Err(crate::core::flow_id::FlowFitError::NotConfigured),
         }
     }
 

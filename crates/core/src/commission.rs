@@ -26,6 +26,7 @@
 //! until it has been released once; so does a direction stopped by a joystick that fell
 //! silent.
 
+use crate::flow_id::ChamberPressures;
 use crate::linkage::{LinkageSample, Sweep, SweepConfig, SweepError};
 use crate::valve_id::{Direction, ValveFit, ValveIdConfig, ValveIdError, ValveIdentification};
 
@@ -123,6 +124,10 @@ pub struct Input {
     /// Per joint (boom, arm, tilt): the relative joint angle from the inclinometers, rad,
     /// `None` when one of them is missing, stale or not finite (a sweep records nothing).
     pub angles_rad: [Option<f64>; 3],
+    /// Per valve channel: the cylinder's chamber pressures, `None` when the channel has no
+    /// transmitters or the sample is missing, stale or bad (the flow gain then is not
+    /// identified; the start current is).
+    pub pressures: [Option<ChamberPressures>; 3],
     /// Time since the previous cycle, s.
     pub dt_s: f64,
 }
@@ -466,7 +471,8 @@ impl Sequencer {
         };
         let (current_ma, step, result) = match procedure.as_mut() {
             Procedure::Valve(id) => {
-                let current_ma = id.step(speed_m_per_s, length_m, input.dt_s);
+                let pressures = input.pressures.get(task.valve).copied().flatten();
+                let current_ma = id.step(speed_m_per_s, length_m, pressures, input.dt_s);
                 let result = id
                     .result()
                     .map(|r| r.map(Outcome::Valve).map_err(TaskError::Identification));
@@ -620,6 +626,7 @@ mod tests {
             fault: None,
             strokes: [s, s, s],
             angles_rad: [Some(cyl.length_m - 2.0); 3],
+            pressures: [None; 3],
             dt_s: 0.01,
         }
     }

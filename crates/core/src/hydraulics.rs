@@ -45,6 +45,18 @@ impl Cylinder {
         }
     }
 
+    /// Cap side (piston) area of all the channel's cylinders together, m².
+    #[must_use]
+    pub fn cap_area_m2(&self) -> f64 {
+        self.cap_area_m2
+    }
+
+    /// Rod side (annulus) area of all the channel's cylinders together, m².
+    #[must_use]
+    pub fn annulus_area_m2(&self) -> f64 {
+        self.annulus_area_m2
+    }
+
     /// Fully retracted length, m.
     ///
     /// ```

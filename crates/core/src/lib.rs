@@ -26,6 +26,8 @@
 //! - [`sensor_zero`]: commissioning's sensor zeroing (each sensor's offset from a measured,
 //!   still reference posture).
 //! - [`supervisor`]: the safety supervisor state machine.
+//! - [`flow_id`]: commissioning's flow gain of a valve from its cylinder's chamber
+//!   pressures (each chamber's flow balance with compressibility and leakage, least squares).
 //! - [`valve_id`]: commissioning's valve identification (start current and speed gain per
 //!   valve and direction, from current steps and the stroke-speed signal).
 //! - [`commission`]: the hold-to-run sequence of `calibrate valves` on the machine (enable,
@@ -41,6 +43,7 @@ pub mod commission;
 pub mod config;
 pub mod controller;
 pub mod fault;
+pub mod flow_id;
 pub mod geometry;
 pub mod hydraulics;
 pub mod joint;

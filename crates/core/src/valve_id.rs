@@ -30,6 +30,8 @@
 //! sends zero current whenever it stops it; the procedure itself commands zero in every
 //! phase but its steps.
 
+use crate::flow_id::{self, ChamberPressures, Dwell, FlowFit, FlowFitError, FlowModel, FlowRow};
+
 /// The direction of motion identified.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Direction {
@@ -78,6 +80,10 @@ pub struct ValveIdConfig {
     /// the start steps, each for the settling time and the dwell; the gain is then the
     /// secant between their speeds, identified when both move and the higher moves faster.
     pub gain_offsets_ma: Option<(f64, f64)>,
+    /// The cylinder's areas and the supply and tank pressures (`None`: the channel has no
+    /// pressure transmitters): with them every held step's chamber pressures are recorded
+    /// and the flow gain is fitted ([`crate::flow_id`]).
+    pub flow: Option<FlowModel>,
 }
 
 impl ValveIdConfig {
@@ -99,6 +105,7 @@ impl ValveIdConfig {
             max_travel_m: 0.04,
             max_relative_residual: 0.25,
             gain_offsets_ma: None,
+            flow: None,
         }
     }
 }
@@ -131,6 +138,8 @@ pub struct ValveFit {
     /// The line the gain is the slope of (least-squares through the start steps, or the
     /// secant through the gain steps): speed = slope·current + intercept, (m/s per mA, m/s).
     pub line: (f64, f64),
+    /// The flow gain from the chamber pressures' flow balance, or why there is none.
+    pub flow: Result<FlowFit, FlowFitError>,
 }
 
 /// Why an identification failed. The caller commands zero current.
@@ -190,6 +199,22 @@ enum Phase {
 /// Fitted steps kept (more than any configuration asks for).
 pub const MAX_POINTS: usize = 16;
 
+/// How much earlier than the speed the chamber pressures start to be recorded on a step, s:
+/// their slope is what the flow balance is most sensitive to, and a longer window averages
+/// the transmitters' noise down (the spool has settled within 0.15 s of a step).
+fn pressure_lead_s(settle_s: f64) -> f64 {
+    PRESSURE_LEAD_S.min(settle_s - SPOOL_SETTLED_S).max(0.0)
+}
+
+/// See [`pressure_lead_s`], s.
+const PRESSURE_LEAD_S: f64 = 0.25;
+
+/// Time after a step by which the spool has settled (3 × its slowest time constant), s.
+const SPOOL_SETTLED_S: f64 = 0.15;
+
+/// Still steps kept for the flow balance (the latest; the drift's counts as one).
+const STILL_ROWS: usize = 12;
+
 /// One identification of one valve section in one direction. Feed it every cycle with
 /// [`ValveIdentification::step`]; it returns the signed current to command.
 #[derive(Debug, Clone, PartialEq)]
@@ -214,6 +239,13 @@ pub struct ValveIdentification {
     n: usize,
     /// Both gain steps are recorded (the last two points).
     gain_steps_held: bool,
+    /// The chamber pressures of the current dwell.
+    dwell: Dwell,
+    /// The flow rows of the moving steps, by fitted point.
+    open_rows: [Option<FlowRow>; MAX_POINTS],
+    /// The flow rows of the latest still steps (a ring), and the next slot.
+    still_rows: [Option<FlowRow>; STILL_ROWS],
+    still_next: usize,
 }
 
 impl ValveIdentification {
@@ -235,6 +267,10 @@ impl ValveIdentification {
             fitted: [(0.0, 0.0); MAX_POINTS],
             n: 0,
             gain_steps_held: false,
+            dwell: Dwell::default(),
+            open_rows: [None; MAX_POINTS],
+            still_rows: [None; STILL_ROWS],
+            still_next: 0,
         }
     }
 
@@ -257,10 +293,17 @@ impl ValveIdentification {
         }
     }
 
-    /// One cycle: the measured cylinder speed (m/s, + extends) and position (m), and the time
-    /// since the previous cycle. Returns the coil current to command this cycle (mA, signed:
+    /// One cycle: the measured cylinder speed (m/s, + extends) and position (m), the chamber
+    /// pressures when fresh (`None`: missing, stale or not configured), and the time since
+    /// the previous cycle. Returns the coil current to command this cycle (mA, signed:
     /// + extends); 0 once finished or on invalid input.
-    pub fn step(&mut self, speed_m_per_s: f64, position_m: f64, dt_s: f64) -> f64 {
+    pub fn step(
+        &mut self,
+        speed_m_per_s: f64,
+        position_m: f64,
+        pressures: Option<ChamberPressures>,
+        dt_s: f64,
+    ) -> f64 {
         if matches!(self.phase, Phase::Done(_)) {
             return 0.0;
         }
@@ -279,6 +322,9 @@ impl ValveIdentification {
             self.sum_m_per_s += speed_m_per_s * self.direction.sign();
             self.samples += 1;
         }
+        if self.cfg.flow.is_some() && self.phase_s > settle_s - pressure_lead_s(settle_s) {
+            self.dwell.add(self.phase_s, pressures);
+        }
         let travelled = (position_m - start).abs();
         if travelled > self.cfg.max_travel_m {
             let r = if self.n >= 2 {
@@ -294,7 +340,7 @@ impl ValveIdentification {
         }
         if self.phase_s >= settle_s + self.cfg.dwell_s && self.samples > 0 {
             let mean = self.sum_m_per_s / f64::from(self.samples);
-            self.next_phase(mean);
+            self.next_phase(mean, position_m);
         }
         match self.phase {
             Phase::Step(_) | Phase::Gain(_) => {
@@ -304,15 +350,29 @@ impl ValveIdentification {
         }
     }
 
-    /// Closes the phase whose dwell has the mean speed `mean` (along the direction).
-    fn next_phase(&mut self, mean: f64) {
+    /// Closes the phase whose dwell has the mean speed `mean` (along the direction), the
+    /// cylinder at `position_m`.
+    fn next_phase(&mut self, mean: f64, position_m: f64) {
         self.phase_s = 0.0;
         self.sum_m_per_s = 0.0;
         self.samples = 0;
+        let held_ma = self.step_ma().unwrap_or(0.0);
+        let settle_s = match self.phase {
+            Phase::Drift => self.cfg.drift_settle_s,
+            _ => self.cfg.settle_s,
+        };
+        // The pressures' line at the middle of the speed's dwell.
+        let row = std::mem::take(&mut self.dwell).row(
+            held_ma,
+            mean,
+            position_m,
+            settle_s + 0.5 * self.cfg.dwell_s,
+        );
         self.phase = match self.phase {
             Phase::Drift => {
                 self.drift_m_per_s = mean;
                 self.still = 1;
+                self.push_still_row(row);
                 Phase::Step(0)
             }
             Phase::Step(k) => {
@@ -330,11 +390,11 @@ impl ValveIdentification {
                 {
                     Phase::Done(Err(ValveIdError::InvertedPolarity { current_ma }))
                 } else if reversed {
-                    self.absorb_still(current_ma, mean);
+                    self.absorb_still(current_ma, mean, row);
                     self.after_step(k, current_ma)
                 } else if self.n >= 2 {
                     // The opening is confirmed: every later step is a point of the fit.
-                    self.record(current_ma, moved);
+                    self.record(current_ma, moved, row);
                     self.after_step(k, current_ma)
                 } else if self.n == 1 {
                     // A tentative opening is confirmed by a speed that rises again by more
@@ -348,26 +408,31 @@ impl ValveIdentification {
                                 current_ma: tentative.0,
                             }))
                         } else {
-                            self.record(current_ma, moved);
+                            self.record(current_ma, moved, row);
                             self.after_step(k, current_ma)
                         }
                     } else {
                         self.n = 0;
-                        self.absorb_still(tentative.0, tentative.1 + self.drift_m_per_s);
+                        let tentative_row = self.open_rows.first_mut().and_then(Option::take);
+                        self.absorb_still(
+                            tentative.0,
+                            tentative.1 + self.drift_m_per_s,
+                            tentative_row,
+                        );
                         let moved = mean - self.drift_m_per_s;
                         if moved > self.cfg.moving_m_per_s {
-                            self.record(current_ma, moved);
+                            self.record(current_ma, moved, row);
                         } else {
-                            self.absorb_still(current_ma, mean);
+                            self.absorb_still(current_ma, mean, row);
                         }
                         self.after_step(k, current_ma)
                     }
                 } else if moved > self.cfg.moving_m_per_s {
-                    self.record(current_ma, moved);
+                    self.record(current_ma, moved, row);
                     self.after_step(k, current_ma)
                 } else {
                     // Still: part of the drift (leakage under load).
-                    self.absorb_still(current_ma, mean);
+                    self.absorb_still(current_ma, mean, row);
                     self.after_step(k, current_ma)
                 }
             }
@@ -375,6 +440,7 @@ impl ValveIdentification {
                 self.record(
                     self.gain_current_ma(j).unwrap_or(f64::NAN),
                     mean - self.drift_m_per_s,
+                    row,
                 );
                 if j == 0 {
                     Phase::Gain(1)
@@ -398,17 +464,29 @@ impl ValveIdentification {
         Some(self.start_found_ma()? + if j == 0 { a } else { b })
     }
 
-    /// A moving step: a point of the fit.
-    fn record(&mut self, current_ma: f64, moved: f64) {
+    /// A moving step: a point of the fit, with its flow row.
+    fn record(&mut self, current_ma: f64, moved: f64, row: Option<FlowRow>) {
         if let Some(slot) = self.fitted.get_mut(self.n) {
             *slot = (current_ma, moved);
+            if let Some(r) = self.open_rows.get_mut(self.n) {
+                *r = row;
+            }
             self.n += 1;
         }
     }
 
+    /// A still step's flow row into the ring of the latest.
+    fn push_still_row(&mut self, row: Option<FlowRow>) {
+        if let Some(slot) = self.still_rows.get_mut(self.still_next % STILL_ROWS) {
+            *slot = row;
+        }
+        self.still_next += 1;
+    }
+
     /// A still step at `current_ma` with mean speed `mean`: into the drift (weighted to the
     /// recent steps: the drift wanders), and the lower end of the bracket.
-    fn absorb_still(&mut self, current_ma: f64, mean: f64) {
+    fn absorb_still(&mut self, current_ma: f64, mean: f64, row: Option<FlowRow>) {
+        self.push_still_row(row);
         self.still += 1;
         self.drift_m_per_s += (mean - self.drift_m_per_s) / f64::from(self.still.min(3));
         self.last_still_ma = Some(current_ma);
@@ -483,6 +561,7 @@ impl ValveIdentification {
         };
         let first_moving = pts.first().map_or(f64::NAN, |p| p.0);
         let last_still = self.last_still_ma.unwrap_or(f64::NAN);
+        let flow = self.flow_fit(last_still);
         Ok(ValveFit {
             start_current_ma: 0.5 * (last_still + first_moving),
             bracket_ma: (last_still, first_moving),
@@ -493,7 +572,32 @@ impl ValveIdentification {
             drift_m_per_s: self.drift_m_per_s,
             steps: self.fitted,
             line,
+            flow,
         })
+    }
+
+    /// The flow balance over every moving step and the still steps below the bracket (the
+    /// last still step may already lie above the start current, its flow hidden by the
+    /// leakage).
+    fn flow_fit(&self, last_still_ma: f64) -> Result<FlowFit, FlowFitError> {
+        let model = self.cfg.flow.ok_or(FlowFitError::NotConfigured)?;
+        let moving = self.open_rows.get(..self.n).unwrap_or(&[]);
+        let missing = moving.iter().filter(|r| r.is_none()).count();
+        if missing > 0 {
+            return Err(FlowFitError::PressuresMissing { steps: missing });
+        }
+        let open: Vec<FlowRow> = moving.iter().flatten().copied().collect();
+        let filled = self.still_next.min(STILL_ROWS);
+        let still: Vec<FlowRow> = self
+            .still_rows
+            .get(..filled)
+            .unwrap_or(&[])
+            .iter()
+            .flatten()
+            .filter(|r| r.current_ma < last_still_ma)
+            .copied()
+            .collect();
+        flow_id::fit(&model, self.direction, &open, &still)
     }
 }
 
@@ -517,7 +621,7 @@ mod tests {
             let target = polarity * current.signum() * g * (current.abs() - i0_ma).max(0.0) + drift;
             v += (target - v) * 0.01 / 0.03;
             z += v * 0.01;
-            current = id.step(v, z, 0.01);
+            current = id.step(v, z, None, 0.01);
             if let Some(r) = id.result() {
                 assert_eq!(current, 0.0, "zero once finished");
                 return r;
@@ -556,7 +660,7 @@ mod tests {
             };
             v += (target - v) * 0.01 / 0.03;
             z += v * 0.01;
-            current = id.step(v, z, 0.01);
+            current = id.step(v, z, None, 0.01);
             if let Some(r) = id.result() {
                 return r.unwrap();
             }
@@ -607,7 +711,7 @@ mod tests {
             Err(ValveIdError::NoMotion { points: 0, .. })
         ));
         let mut id = ValveIdentification::new(ValveIdConfig::around(400.0), Direction::Extend);
-        assert_eq!(id.step(f64::NAN, 0.0, 0.01), 0.0);
+        assert_eq!(id.step(f64::NAN, 0.0, None, 0.01), 0.0);
         assert_eq!(id.result(), Some(Err(ValveIdError::InvalidInput)));
     }
 }
