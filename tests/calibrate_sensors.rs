@@ -202,6 +202,23 @@ fn the_overlay_keeps_the_valve_section_and_the_daemon_applies_the_offsets() {
             assert!(rows >= 2, "{valve} {direction}: {rows} steps in the report");
         }
     }
+    // The flow balance: boom and arm have their gain, the tilt (no transmitters) says why not.
+    let flow = std::fs::read_to_string(dir.join("report/valves-flow.csv")).unwrap();
+    for valve in ["boom", "arm"] {
+        for direction in ["extend", "retract"] {
+            let row = flow
+                .lines()
+                .find(|l| l.starts_with(&format!("{valve},{direction},")))
+                .unwrap_or_else(|| panic!("{valve} {direction} missing:\n{flow}"));
+            let gain: f64 = row.split(',').nth(2).unwrap().parse().unwrap();
+            assert!((0.05..0.2).contains(&gain), "{row}");
+        }
+    }
+    assert!(
+        flow.lines()
+            .any(|l| l.starts_with("tilt,extend,") && l.contains("no chamber pressures")),
+        "{flow}"
+    );
     let svg = std::fs::read_to_string(dir.join("report/valves.svg")).unwrap();
     assert!(svg.contains("speed beyond the drift (mm/s)") && svg.contains("tilt retract: start"));
     calibrate::finish_zeroing(&node, "test".into(), Some(out.clone())).unwrap();

@@ -61,6 +61,21 @@ fn invalid_cases() -> Vec<(String, String, String)> {
             "cycle.overrun_threshold_ms",
         ),
         ("cycle.rt_priority", Integer(120), "cycle.rt_priority"),
+        (
+            "commissioning.supply_bar",
+            Float(20.0),
+            "commissioning.supply_bar",
+        ),
+        (
+            "commissioning.tank_bar",
+            Float(f64::NAN),
+            "commissioning.tank_bar",
+        ),
+        (
+            "commissioning.hose_volume_l",
+            Float(-1.0),
+            "commissioning.hose_volume_l",
+        ),
         ("cycle.trigger", S("sometimes".into()), "trigger"),
         (
             "bus.valve_integrity",

@@ -205,7 +205,8 @@ enum CalibrateStep {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Also write the fits' report into this directory: valves-steps.csv (each moving
-        /// step, the start current, the line) and valves.svg (speed against current).
+        /// step, the start current, the line), valves-flow.csv (the flow gains from the
+        /// chamber pressures) and valves.svg (speed against current).
         #[arg(long)]
         report: Option<PathBuf>,
     },

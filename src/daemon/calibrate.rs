@@ -344,8 +344,9 @@ fn write_report_file(path: &std::path::Path, text: &str) -> Result<(), DaemonErr
 }
 
 /// Writes the valve fits' report into `dir`: `valves-steps.csv` (each identified
-/// direction's moving steps, the start current and the line through them) and, with feature
-/// `sim`, `valves.svg` (speed against current per direction).
+/// direction's moving steps, the start current and the line through them), `valves-flow.csv`
+/// (each direction's flow gain from the chamber pressures, or why there is none) and, with
+/// feature `sim`, `valves.svg` (speed against current per direction).
 ///
 /// # Errors
 /// A file that cannot be written (73).
@@ -359,9 +360,26 @@ pub fn write_valve_report<E>(
         "valve,direction,current_ma,speed_mm_per_s,start_current_ma,slope_mm_per_s_per_ma,intercept_mm_per_s\n",
     );
     let mut panels = Vec::new();
+    // The flow balance's result per direction, or why there is none.
+    let mut flow = String::from(
+        "valve,direction,flow_gain_l_per_min_per_ma,opening_ma,relative_residual,bulk_modulus_gpa,moving_steps,still_steps,note\n",
+    );
     for (name, pair) in VALVE_NAMES.iter().zip(fits.iter()) {
         for (direction, fit) in ["extend", "retract"].into_iter().zip(pair) {
             let Ok(f) = fit else { continue };
+            let _ = match f.flow {
+                Ok(g) => writeln!(
+                    flow,
+                    "{name},{direction},{:.5},{:.1},{:.4},{:.3},{},{},",
+                    g.gain_l_per_min_per_ma,
+                    g.start_ma,
+                    g.relative_residual,
+                    g.bulk_modulus_pa * 1e-9,
+                    g.steps.0,
+                    g.steps.1
+                ),
+                Err(e) => writeln!(flow, "{name},{direction},,,,,,,\"{e}\""),
+            };
             for &(i, v) in f.steps.iter().take(f.points) {
                 let _ = writeln!(
                     csv,
@@ -376,6 +394,7 @@ pub fn write_valve_report<E>(
         }
     }
     write_report_file(&dir.join("valves-steps.csv"), &csv)?;
+    write_report_file(&dir.join("valves-flow.csv"), &flow)?;
     #[cfg(feature = "sim")]
     if !panels.is_empty() {
         let path = dir.join("valves.svg");

@@ -2197,6 +2197,33 @@ mod tests {
     }
 
     #[test]
+    fn calibrate_valves_hears_the_chamber_pressures_where_the_supply_pressure_is_configured() {
+        let home = can::Addresses::default().pressure_io;
+        let config = DaemonConfig::embedded_default().unwrap_or_else(|e| panic!("{e}"));
+        assert!(!config.controller.pressure_feedback.is_on());
+        let hears = |config: DaemonConfig| {
+            let node = super::super::calibrate::commissioning_node(config, &[0])
+                .unwrap_or_else(|e| panic!("{e}"));
+            node.accept_filters()
+                .iter()
+                .any(|f| f.passes(pressure_frame(home, 0).id))
+        };
+        assert!(config.commissioning.supply_bar.is_some());
+        assert!(hears(config.clone()), "the flow balance needs them");
+        let mut speeds_only = config.clone();
+        speeds_only.commissioning.supply_bar = None;
+        assert!(!hears(speeds_only));
+        // Running, not commissioning: the feedback is off, so not heard.
+        let node = DaemonNode::new(config).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            !node
+                .accept_filters()
+                .iter()
+                .any(|f| f.passes(pressure_frame(home, 0).id))
+        );
+    }
+
+    #[test]
     fn the_pressure_module_is_followed_by_its_name_where_the_pressure_feedback_hears_it() {
         let name = can::J1939Name {
             identity_number: 5150,
