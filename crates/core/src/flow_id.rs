@@ -80,11 +80,13 @@ pub struct ChamberPressures {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Line {
     origin_pa: Option<f64>,
-    last: f64,
+    last: (f64, f64),
     sy: f64,
     sty: f64,
-    /// Σ of the squared differences between successive samples.
+    /// Σ Δp², Σ Δp·Δt and Σ Δt² between successive samples.
     sdd: f64,
+    sdt: f64,
+    stt: f64,
 }
 
 impl Line {
@@ -92,23 +94,27 @@ impl Line {
         let first = self.origin_pa.is_none();
         let y = p_pa - *self.origin_pa.get_or_insert(p_pa);
         if !first {
-            self.sdd += (y - self.last).powi(2);
+            let (dt, dy) = (t_s - self.last.0, y - self.last.1);
+            self.sdd += dy * dy;
+            self.sdt += dy * dt;
+            self.stt += dt * dt;
         }
-        self.last = y;
+        self.last = (t_s, y);
         self.sy += y;
         self.sty += t_s * y;
     }
 
     /// (value at `at_s`, slope, the slope's variance), given the time sums `n`, Σt and
     /// Σ(t − t̄)². The transmitter's noise variance comes from the successive differences
-    /// (σ² ≈ Σ(Δp)²/(2(n − 1))), which a pressure curving over the dwell does not inflate as
-    /// the scatter about the line would.
+    /// less the line's own rise between them (σ² ≈ Σ(Δp − ṗ·Δt)²/(2(n − 1))), which a
+    /// pressure curving over the dwell does not inflate as the scatter about the line would.
     fn fit(&self, n: f64, st: f64, sxx: f64, at_s: f64) -> (f64, f64, f64) {
         let t_mean = st / n;
         let y_mean = self.sy / n;
         let sxy = self.sty - st * y_mean;
         let slope = sxy / sxx;
-        let variance = self.sdd / (2.0 * (n - 1.0)) / sxx;
+        let noise = (self.sdd - 2.0 * slope * self.sdt + slope * slope * self.stt).max(0.0);
+        let variance = noise / (2.0 * (n - 1.0)) / sxx;
         let origin = self.origin_pa.unwrap_or(0.0);
         (origin + y_mean + slope * (at_s - t_mean), slope, variance)
     }
