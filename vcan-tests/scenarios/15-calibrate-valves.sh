@@ -8,7 +8,10 @@
 # data sheet says 400 mA). Operator script: enable pressed at 1 s, released at 6 s while
 # boom extend holds a step, pressed again at 7 s and held. Checked: the first ValveCmd after
 # the release is zero and the one before it drove the boom; DaemonStatus says Commissioning;
-# calibrate exits 0 and its overlay has both boom start currents within 10 mA of 300 mA.
+# calibrate exits 0 and its overlay has both boom start currents within 10 mA of 300 mA, and
+# both boom flow gains (from the plant's CylinderPressures frames: the configuration sets
+# [commissioning] supply_bar) within 3 % of the plant's 90 L/min over 1200 - 300 mA, 0.1 L/min
+# per mA.
 # shellcheck source=vcan-tests/stroke.sh
 source "$VCAN_TESTS_DIR/stroke.sh"
 
@@ -73,7 +76,7 @@ judge() {
     others="$(grep -v -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
     assert_ge "DaemonStatus frames saying Commissioning" "${commissioning:-0}" 100
     assert_eq "DaemonStatus frames saying another mode" 0 "${others:-0}"
-    "$VCAN_PYTHON" - "$SCENARIO_DIR/calibration.toml" <<'PY' || fail "the overlay's boom start currents are not within 10 mA of 300 mA (calibration.toml)"
+    "$VCAN_PYTHON" - "$SCENARIO_DIR/calibration.toml" <<'PY' || fail "the overlay's boom start currents are not within 10 mA of 300 mA, or its flow gains not within 3 % of 0.1 L/min per mA (calibration.toml)"
 import sys, tomllib
 with open(sys.argv[1], "rb") as f:
     boom = tomllib.load(f)["valves"]["boom"]
@@ -82,6 +85,9 @@ for direction in ("extend", "retract"):
     got = boom[direction]["start_current_ma"]
     print(f"boom {direction}: {got} mA (plant 300 mA)")
     ok &= abs(got - 300.0) <= 10.0
+    flow = boom[direction].get("flow_gain_l_per_min_per_ma")
+    print(f"boom {direction}: flow gain {flow} L/min per mA (plant 0.1)")
+    ok &= flow is not None and abs(flow / 0.1 - 1.0) <= 0.03
 sys.exit(0 if ok else 1)
 PY
 }
