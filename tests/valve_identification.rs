@@ -178,14 +178,14 @@ fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
 /// (320 bar) the plant's regulated one exactly.
 ///
 /// Measured (`cargo test --release --test valve_identification flow_gains -- --nocapture`):
-/// 80 sections median 1.2 %, p90 3.9 %, worst 9.9 %, 70 within 3 %. Boom (40) median 0.7 %,
-/// worst 2.9 %: all within issue 11's ±3 %. Arm extend median 1.2 %, worst 5.6 % (18 of 20
-/// within 3 %); arm retract median 2.8 %, worst 9.9 %, reading 2 % high on average (12 of
+/// 80 sections median 1.0 %, p90 3.6 %, worst 6.1 %, 68 within 3 %. Boom (40) median 0.75 %,
+/// worst 2.8 %: all within issue 11's ±3 %. Arm extend median 1.4 %, worst 5.8 % (16 of 20
+/// within 3 %); arm retract median 2.6 %, worst 6.1 %, reading 2 % high on average (12 of
 /// 20): the arm's three or four moving steps each ramp the chambers against the soil, so its
 /// compressibility term is large and its slopes are what the transmitters' noise blurs. The
-/// bounds: the boom within the issue's 3 %; the arm's median within 3 % and its worst within
-/// 12 % (a regression bound, not the target); the balance's opening within 10 mA of the true
-/// start current (measured: median 0.2 mA, worst 1.6).
+/// bounds: every section fitted; the boom within the issue's 3 %; the arm's median within
+/// 3 % and its worst within 8 % (a regression bound, not the target); the balance's opening
+/// within 10 mA of the true start current (measured: median 0.3 mA, worst 1.5).
 #[test]
 fn flow_gains_from_the_chamber_pressures_on_20_plant_variants() {
     let config = DaemonConfig::embedded_default().unwrap();
@@ -200,13 +200,10 @@ fn flow_gains_from_the_chamber_pressures_on_20_plant_variants() {
             let dp_cfg = config.controller.valves.boom.dp_nom_bar * 1e5;
             let fits = identify(params, k, &format!("seed {seed}"));
             for (d, fit) in fits.into_iter().enumerate() {
-                let flow = match fit.flow {
-                    Ok(f) => f,
-                    Err(e) => {
-                        eprintln!("seed {seed} valve {k} direction {d}: ERR {e}");
-                        continue;
-                    }
-                };
+                // Every section has its flow gain: a refused fit fails the test.
+                let flow = fit
+                    .flow
+                    .unwrap_or_else(|e| panic!("seed {seed} valve {k} direction {d}: {e}"));
                 let db = v.deadband_ma * trim.deadband_scale[d];
                 let truth = trim.flow_scale[d]
                     * v.nominal_flow_m3_per_s
@@ -238,6 +235,7 @@ fn flow_gains_from_the_chamber_pressures_on_20_plant_variants() {
             100.0 * q(e, 90),
             100.0 * e[e.len() - 1]
         );
+        assert_eq!(e.len(), 40, "{name}");
     }
     eprintln!(
         "the balance's opening against the true start current: median {:.2} mA, worst {:.2}",
@@ -251,7 +249,7 @@ fn flow_gains_from_the_chamber_pressures_on_20_plant_variants() {
         worst(&errors[0])
     );
     assert!(
-        q(&errors[1], 50) <= 0.03 && worst(&errors[1]) <= 0.12,
+        q(&errors[1], 50) <= 0.03 && worst(&errors[1]) <= 0.08,
         "arm median {:.3}, worst {:.3}",
         q(&errors[1], 50),
         worst(&errors[1])

@@ -120,16 +120,40 @@ impl Line {
     }
 }
 
-/// Running sums of one dwell (the samples of a held step after its settling time): the
-/// pressures' lines over time, by least squares, one sample per received frame.
+/// Time sums of the samples of one line: n, Σt, Σt².
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Dwell {
+struct Times {
     n: f64,
     st: f64,
     stt: f64,
+}
+
+impl Times {
+    fn add(&mut self, t_s: f64) {
+        self.n += 1.0;
+        self.st += t_s;
+        self.stt += t_s * t_s;
+    }
+
+    /// Σ(t − t̄)², when there are enough samples for a slope and its noise.
+    fn sxx(&self) -> Option<f64> {
+        let sxx = self.stt - self.st * self.st / self.n;
+        (self.n >= 4.0 && sxx > 0.0).then_some(sxx)
+    }
+}
+
+/// Running sums of one dwell (the samples of a held step after its settling time): the
+/// pressures' lines over time, by least squares, one sample per received frame, and the
+/// cylinder position's line (its slope is the speed: the stroke sensor's position resolves
+/// 0.01 mm, its speed signal only 0.1 mm/s, as coarse as the first moving steps' speed).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Dwell {
+    times: Times,
     cap: Line,
     rod: Line,
     last: Option<ChamberPressures>,
+    position_times: Times,
+    position: Line,
     /// A sample without pressures was seen: the row is not usable.
     missing: bool,
 }
@@ -148,30 +172,37 @@ impl Dwell {
             return;
         }
         self.last = Some(p);
-        self.n += 1.0;
-        self.st += t_s;
-        self.stt += t_s * t_s;
+        self.times.add(t_s);
         self.cap.add(t_s, p.cap_pa);
         self.rod.add(t_s, p.rod_pa);
     }
 
-    /// The dwell's row at `current_ma` with mean speed `speed_m_per_s` along the direction,
-    /// the pressures taken on their fitted line at `at_s` (the middle of the speed's window):
-    /// `None` when a sample lacked pressures or the dwell is too short for a slope.
+    /// Adds a cylinder length sample (m) at time `t_s`.
+    pub fn add_position(&mut self, t_s: f64, length_m: f64) {
+        if length_m.is_finite() {
+            self.position_times.add(t_s);
+            self.position.add(t_s, length_m);
+        }
+    }
+
+    /// The dwell's row at `current_ma` for a direction of sign `sign` (+1 extend): the speed
+    /// along it from the position's slope, the pressures taken on their lines at the
+    /// window's middle. `None` when a sample lacked pressures or the dwell is too short.
     #[must_use]
-    pub fn row(
-        &self,
-        current_ma: f64,
-        speed_m_per_s: f64,
-        position_m: f64,
-        at_s: f64,
-    ) -> Option<FlowRow> {
-        let sxx = self.stt - self.st * self.st / self.n;
-        if self.missing || self.n < 4.0 || sxx.is_nan() || sxx <= 0.0 {
+    pub fn row(&self, current_ma: f64, sign: f64) -> Option<FlowRow> {
+        let t = self.position_times;
+        let (Some(sxx), Some(sxx_x)) = (self.times.sxx(), t.sxx()) else {
+            return None;
+        };
+        if self.missing {
             return None;
         }
-        let (cap_pa, cap_pa_per_s, cap_var) = self.cap.fit(self.n, self.st, sxx, at_s);
-        let (rod_pa, rod_pa_per_s, rod_var) = self.rod.fit(self.n, self.st, sxx, at_s);
+        let at_s = t.st / t.n;
+        let (position_m, speed, _) = self.position.fit(t.n, t.st, sxx_x, at_s);
+        let speed_m_per_s = sign * speed;
+        let (n, st) = (self.times.n, self.times.st);
+        let (cap_pa, cap_pa_per_s, cap_var) = self.cap.fit(n, st, sxx, at_s);
+        let (rod_pa, rod_pa_per_s, rod_var) = self.rod.fit(n, st, sxx, at_s);
         let row = FlowRow {
             current_ma,
             speed_m_per_s,
@@ -508,7 +539,7 @@ mod tests {
     #[test]
     fn a_dwell_without_pressures_gives_no_row() {
         let mut d = Dwell::default();
-        for t in 0..10 {
+        for t in 0..=10 {
             let t = f64::from(t) * 0.01;
             d.add(
                 t,
@@ -517,12 +548,16 @@ mod tests {
                     rod_pa: 2e6,
                 }),
             );
+            d.add_position(t, 2.0 - 1e-3 * t);
         }
-        let row = d.row(400.0, 1e-3, 2.0, 0.1).unwrap_or_default();
+        // Retracting at 1 mm/s: +1 mm/s along the direction, at the window's middle.
+        let row = d.row(400.0, -1.0).unwrap_or_default();
         assert!((row.cap_pa_per_s - 1e6).abs() < 1e-3, "{row:?}");
-        assert!((row.cap_pa - 1.1e6).abs() < 1e-3, "{row:?}");
+        assert!((row.cap_pa - 1.05e6).abs() < 1e-3, "{row:?}");
+        assert!((row.speed_m_per_s - 1e-3).abs() < 1e-12, "{row:?}");
+        assert!((row.position_m - (2.0 - 5e-5)).abs() < 1e-12, "{row:?}");
         assert!(row.rod_pa_per_s.abs() < 1e-3);
         d.add(0.1, None);
-        assert_eq!(d.row(400.0, 1e-3, 2.0, 0.1), None);
+        assert_eq!(d.row(400.0, -1.0), None);
     }
 }

@@ -324,6 +324,7 @@ impl ValveIdentification {
         }
         if self.cfg.flow.is_some() && self.phase_s > settle_s - pressure_lead_s(settle_s) {
             self.dwell.add(self.phase_s, pressures);
+            self.dwell.add_position(self.phase_s, position_m);
         }
         let travelled = (position_m - start).abs();
         if travelled > self.cfg.max_travel_m {
@@ -340,7 +341,7 @@ impl ValveIdentification {
         }
         if self.phase_s >= settle_s + self.cfg.dwell_s && self.samples > 0 {
             let mean = self.sum_m_per_s / f64::from(self.samples);
-            self.next_phase(mean, position_m);
+            self.next_phase(mean);
         }
         match self.phase {
             Phase::Step(_) | Phase::Gain(_) => {
@@ -350,24 +351,13 @@ impl ValveIdentification {
         }
     }
 
-    /// Closes the phase whose dwell has the mean speed `mean` (along the direction), the
-    /// cylinder at `position_m`.
-    fn next_phase(&mut self, mean: f64, position_m: f64) {
+    /// Closes the phase whose dwell has the mean speed `mean` (along the direction).
+    fn next_phase(&mut self, mean: f64) {
         self.phase_s = 0.0;
         self.sum_m_per_s = 0.0;
         self.samples = 0;
         let held_ma = self.step_ma().unwrap_or(0.0);
-        let settle_s = match self.phase {
-            Phase::Drift => self.cfg.drift_settle_s,
-            _ => self.cfg.settle_s,
-        };
-        // The pressures' line at the middle of the speed's dwell.
-        let row = std::mem::take(&mut self.dwell).row(
-            held_ma,
-            mean,
-            position_m,
-            settle_s + 0.5 * self.cfg.dwell_s,
-        );
+        let row = std::mem::take(&mut self.dwell).row(held_ma, self.direction.sign());
         self.phase = match self.phase {
             Phase::Drift => {
                 self.drift_m_per_s = mean;
