@@ -117,9 +117,9 @@ pub fn tasks(config: &DaemonConfig, valves: &[usize]) -> Vec<Task> {
     out
 }
 
-/// The flow balance's model of valve channel `valve` from `config`: the cylinder's areas,
-/// `[commissioning] supply_bar`, `tank_bar` and `hose_volume_l`, the valve's nominal drop; `None` for the tilt
-/// (no transmitters) or without a configured supply pressure.
+/// The flow balance's model of valve channel `valve` from `config`: the cylinder's areas
+/// and lengths, `[commissioning] supply_bar`, `tank_bar` and `hose_volume_l`, the valve's
+/// nominal drop; `None` for the tilt (no transmitters) or without a configured supply.
 #[must_use]
 pub fn flow_model(config: &DaemonConfig, valve: usize) -> Option<FlowModel> {
     let (supply_pa, tank_pa) = config.commissioning.pressures_pa()?;

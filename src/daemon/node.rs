@@ -604,8 +604,8 @@ impl DaemonNode {
         })
     }
 
-    /// Whether the daemon listens to `peer` at all: the pressure module only where the
-    /// pressure feedback uses its frame.
+    /// Whether the daemon listens to `peer` at all: the pressure module only where its frame
+    /// is used ([`Self::hears_pressures`]).
     fn hears(&self, peer: Peer) -> bool {
         peer != Peer::PressureIo || self.hears_pressures()
     }
@@ -1188,19 +1188,19 @@ impl DaemonNode {
         // The chamber pressures within the supervisor's receive timeout, status good.
         let s = &self.config.supervisor;
         let timeout_us =
-            u64::from(s.pressure_period_ms) * u64::from(s.sensor_timeout_periods) * 1000;
+            supervisor::detect::timeout_us(s.pressure_period_ms, s.sensor_timeout_periods);
         if let Some(p) = self.inputs.pressure.filter(|p| {
             self.hears_pressures()
                 && p.value.status == can::PressureStatus::Ok
                 && now_us.saturating_sub(p.at_us) <= timeout_us
         }) {
             let v = p.value;
+            // A sample that is not finite is refused by the identification's dwell.
             let pair = |cap_bar: f64, rod_bar: f64| {
                 Some(crate::core::flow_id::ChamberPressures {
                     cap_pa: cap_bar * 1e5,
                     rod_pa: rod_bar * 1e5,
                 })
-                .filter(|c| c.cap_pa.is_finite() && c.rod_pa.is_finite())
             };
             out.pressures = [
                 pair(v.boom_cap_bar, v.boom_rod_bar),

@@ -222,7 +222,7 @@ impl Dwell {
 pub struct FlowRow {
     /// The step's current (magnitude), mA.
     pub current_ma: f64,
-    /// Mean cylinder speed along the direction, m/s.
+    /// Cylinder speed along the direction over the dwell (its position's slope), m/s.
     pub speed_m_per_s: f64,
     /// Mean cylinder length, m.
     pub position_m: f64,
@@ -530,10 +530,8 @@ mod tests {
         let exact =
             fit(&model(), Direction::Extend, &open, &still).unwrap_or_else(|e| panic!("{e}"));
         let (open, still) = rows(4.0e-12, 380.0, 0.8e9, 1e-13, 1e8);
-        let compensated = fit(&model(), Direction::Extend, &open, &still);
-        if let Ok(c) = compensated {
-            assert!(c.bulk_modulus_pa < exact.bulk_modulus_pa, "{c:?} {exact:?}");
-        }
+        let c = fit(&model(), Direction::Extend, &open, &still).unwrap_or_else(|e| panic!("{e}"));
+        assert!(c.bulk_modulus_pa < exact.bulk_modulus_pa, "{c:?} {exact:?}");
     }
 
     #[test]

@@ -239,7 +239,7 @@ pub struct ValveIdentification {
     n: usize,
     /// Both gain steps are recorded (the last two points).
     gain_steps_held: bool,
-    /// The chamber pressures of the current dwell.
+    /// The chamber pressures and cylinder positions of the current dwell.
     dwell: Dwell,
     /// The flow rows of the moving steps, by fitted point.
     open_rows: [Option<FlowRow>; MAX_POINTS],

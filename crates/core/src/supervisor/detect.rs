@@ -63,7 +63,7 @@ pub fn stroke_usable(faults: FaultSet, joint: usize) -> bool {
 }
 
 /// Timeout in µs: more than `periods` periods of `period_ms` without a frame.
-pub(super) fn timeout_us(period_ms: u32, periods: u32) -> u64 {
+pub fn timeout_us(period_ms: u32, periods: u32) -> u64 {
     u64::from(period_ms) * u64::from(periods) * 1000
 }
 
