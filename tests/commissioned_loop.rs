@@ -3,13 +3,14 @@
 //! and lag, initial tilt, and the pins), at the README's operating point (A, 3 m/min, θd = 0,
 //! a 2 m stroke in the variant's soil), commissioned in the README's order through the
 //! daemon's node (`calibrate linkage`, then `calibrate valves` with the fitted pins), the
-//! README's stroke three ways: with the data sheet and the drawing; with the fitted pins; with
-//! the pins and the identified start currents (through the overlay, as the daemon loads it).
+//! README's stroke four ways: with the data sheet and the drawing; with the fitted pins; with
+//! the pins and the identified start currents; and with the flow gains from the chamber
+//! pressures too (through the overlay, as the daemon loads it).
 //! Prints each run's figures and the pass counts.
 //!
 //! Measured when written (variants 1–8): 0, 0 and 3 of 8 within the bounds (re-measured
 //! 2026-12-24: 0, 1 and 3; variant 5 with the fitted pins only at the orientation bound,
-//! 0.150°). Uncommissioned
+//! 0.150°; 2026-12-25 with the flow gains: 0, 1, 3 and 3, no pass changed by them). Uncommissioned
 //! 4 never feed (a start current the data sheet has wrong withholds the feed, or the
 //! drawing's pins trip the plausibility check) and 2 feed the whole stroke; with pins and
 //! valves, 5 feed it whole. The pins alone rescue none (each of those also has a wrong start
@@ -63,9 +64,9 @@ fn line(s: &TrackingSummary) -> String {
     )
 }
 
-/// Variant `seed` commissioned in the README's order, and its three strokes: uncommissioned,
-/// pins fitted, pins and valves.
-fn commission_and_run(seed: u64) -> [TrackingSummary; 3] {
+/// Variant `seed` commissioned in the README's order, and its four strokes: uncommissioned,
+/// pins fitted, pins and start currents, pins, start currents and flow gains.
+fn commission_and_run(seed: u64) -> [TrackingSummary; 4] {
     let script = OperatorScript::default();
     let duration_s = script.end_s() + 2.0;
     let stroke = |cfg: DaemonConfig, v: &Variant| {
@@ -95,9 +96,33 @@ fn commission_and_run(seed: u64) -> [TrackingSummary; 3] {
     overlay
         .apply(Path::new("(commissioned)"), &mut commissioned)
         .unwrap();
+    // The boom and arm must have had their flow gains (the embedded configuration sets the
+    // supply pressure), else the last two runs are the same run.
+    let flows = [&overlay.valves.boom, &overlay.valves.arm]
+        .iter()
+        .flat_map(|d| [&d.extend, &d.retract])
+        .filter(|d| {
+            d.as_ref()
+                .is_some_and(|d| d.flow_gain_l_per_min_per_ma.is_some())
+        })
+        .count();
+    assert!(flows > 0, "variant {seed}: no flow gain identified");
+    let mut starts_only = overlay.clone();
+    for d in [&mut starts_only.valves.boom, &mut starts_only.valves.arm]
+        .into_iter()
+        .flat_map(|d| [&mut d.extend, &mut d.retract])
+        .flatten()
+    {
+        d.flow_gain_l_per_min_per_ma = None;
+    }
+    let mut start_currents = config();
+    starts_only
+        .apply(Path::new("(start currents)"), &mut start_currents)
+        .unwrap();
     [
         stroke(config(), &v),
         stroke(pins, &v),
+        stroke(start_currents, &v),
         stroke(commissioned, &v),
     ]
 }
@@ -105,40 +130,41 @@ fn commission_and_run(seed: u64) -> [TrackingSummary; 3] {
 #[test]
 fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
     // One thread per variant: each is a long lock-step run of its own.
-    let all: Vec<[TrackingSummary; 3]> = std::thread::scope(|scope| {
+    let all: Vec<[TrackingSummary; 4]> = std::thread::scope(|scope| {
         let handles: Vec<_> = (1..=N)
             .map(|seed| scope.spawn(move || commission_and_run(seed)))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    let mut counts = [0_usize; 3];
+    let mut counts = [0_usize; 4];
     let mut worse = Vec::new();
     for (seed, runs) in (1..=N).zip(&all) {
         for (count, s) in counts.iter_mut().zip(runs) {
             *count += usize::from(passes(s));
         }
-        if passes(&runs[0]) && !passes(&runs[2]) {
+        if passes(&runs[0]) && !passes(&runs[3]) {
             worse.push(seed);
         }
         println!(
-            "variant {seed}: data sheet and drawing: {}; pins fitted: {}; pins and valves: {}",
+            "variant {seed}: data sheet and drawing: {}; pins fitted: {}; pins and start currents: {}; pins, start currents and flow gains: {}",
             line(&runs[0]),
             line(&runs[1]),
-            line(&runs[2])
+            line(&runs[2]),
+            line(&runs[3])
         );
     }
     println!(
-        "passes of {N}: data sheet and drawing {}, pins fitted {}, pins and valves {}",
-        counts[0], counts[1], counts[2]
+        "passes of {N}: data sheet and drawing {}, pins fitted {}, pins and start currents {}, and flow gains {}",
+        counts[0], counts[1], counts[2], counts[3]
     );
     assert!(
         worse.is_empty(),
         "worse off commissioned: variants {worse:?}"
     );
-    assert!(counts[2] >= counts[0], "{counts:?}");
+    assert!(counts[3] >= counts[0], "{counts:?}");
     assert!(
-        counts[2] >= 3,
+        counts[3] >= 3,
         "commissioned passes {} of {N} (3 measured)",
-        counts[2]
+        counts[3]
     );
 }

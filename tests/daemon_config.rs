@@ -76,6 +76,11 @@ fn invalid_cases() -> Vec<(String, String, String)> {
             Float(-1.0),
             "commissioning.hose_volume_l",
         ),
+        (
+            "controller.valves.arm.q_nom_retract_l_per_min",
+            Float(0.0),
+            "controller.valves.arm.q_nom_retract_l_per_min",
+        ),
         ("cycle.trigger", S("sometimes".into()), "trigger"),
         (
             "bus.valve_integrity",

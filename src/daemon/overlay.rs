@@ -19,8 +19,11 @@
 //! direction it has no fit for keeps the configured figure; and each zeroed sensor's offset,
 //! `calibration.<sensor>.offset` (`calibrate sensors`); and each fitted joint's pins,
 //! `controller.joints.<joint>.pin_a_m` and `pin_b_m` (`calibrate linkage`, refused more than
-//! 50 mm from the configured pins). Nothing else is taken from it yet: the speed gains are
-//! reported for the technician, not applied. Each `calibrate` step replaces its own section
+//! 50 mm from the configured pins); and each direction's flow gain from the chamber pressures
+//! as that direction's rated flow, `q_nom_l_per_min` (extend) and `q_nom_retract_l_per_min`:
+//! the gain times the span from the direction's start current to full flow (refused outside
+//! 0.5–2 × the configured rating). The speed gains are reported for the technician, not
+//! applied (they depend on the load). Each `calibrate` step replaces its own section
 //! of an existing overlay of the same machine and keeps the others.
 
 use std::path::{Path, PathBuf};
@@ -39,6 +42,20 @@ pub const FILE_NAME: &str = "calibration.toml";
 
 /// The layout version this daemon reads.
 pub const FORMAT: u32 = 1;
+
+/// The least and the most a measured flow gain may rate a valve edge at, relative to the
+/// configured rated flow: beyond, the gain says more about the supply pressure or a
+/// transmitter than about the valve (the plant's variants span 0.8–1.2).
+pub const MIN_FLOW_RATIO: f64 = 0.5;
+/// See [`MIN_FLOW_RATIO`].
+pub const MAX_FLOW_RATIO: f64 = 2.0;
+
+/// The rated flow (at full current and the nominal drop, L/min) a flow gain per mA gives a
+/// valve edge whose flow starts at `start_ma` and is full at `full_flow_ma`.
+#[must_use]
+pub fn rated_flow_l_per_min(gain_l_per_min_per_ma: f64, start_ma: f64, full_flow_ma: f64) -> f64 {
+    gain_l_per_min_per_ma * (full_flow_ma - start_ma)
+}
 
 /// The machine an overlay was measured on, as its configuration names it (`[j1939]`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -80,8 +97,8 @@ pub struct DirectionFit {
     pub points: u32,
     /// Flow per edge at the nominal pressure drop per mA above the start current, from the
     /// chamber pressures' flow balance, L/min per mA; absent without pressures (the tilt, or
-    /// no `[commissioning] supply_bar`) or when the balance did not fit. Reported for the
-    /// technician; the daemon does not apply it yet.
+    /// no `[commissioning] supply_bar`) or when the balance did not fit. The daemon rates
+    /// the direction's edge with it (`q_nom_l_per_min` or `q_nom_retract_l_per_min`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flow_gain_l_per_min_per_ma: Option<f64>,
     /// The flow balance's residual relative to the flow (0..1), with the gain.
@@ -350,6 +367,9 @@ pub struct Applied {
     /// Per valve (boom, arm, tilt): the name, the configured start currents `[extend,
     /// retract]` and the measured ones that replaced them (`None`: not measured, kept), mA.
     pub deadband_ma: [ValveChange; 3],
+    /// Per valve: the name, the configured rated flows `[extend, retract]` and the ones the
+    /// measured flow gains gave (`None`: no flow gain, kept), L/min.
+    pub rated_flow_l_per_min: [ValveChange; 3],
     /// Per sensor (in [`crate::core::sensor_zero::SENSOR_NAMES`] order): the configured
     /// offset and the zeroed one that replaced it (`None`: not zeroed, kept).
     pub offsets: [(f64, Option<f64>); 6],
@@ -375,6 +395,15 @@ impl Applied {
             })
             .collect();
         parts.push("(start currents extend/retract)".into());
+        for (name, [be, br], after) in &self.rated_flow_l_per_min {
+            if let [Some(_), _] | [_, Some(_)] = after {
+                parts.push(format!(
+                    "{name} rated flow {be:.1}/{br:.1} → {:.1}/{:.1} L/min",
+                    after[0].unwrap_or(*be),
+                    after[1].unwrap_or(*br)
+                ));
+            }
+        }
         for (i, (name, (before, after))) in SENSOR_NAMES.iter().zip(self.offsets).enumerate() {
             if let Some(after) = after {
                 let unit = if is_inclinometer(i) { "°" } else { " mm" };
@@ -429,7 +458,8 @@ impl CalibrationOverlay {
         Ok(format!(
             "# sheetpiler calibration overlay: measured on the machine below, loaded by sheetpilerd\n\
              # on top of its configuration (controller.valves.<valve>.deadband_ma = extend's\n\
-             # start_current_ma, deadband_retract_ma = retract's; calibration.<sensor>.offset = [sensors]'s offset;\n\
+             # start_current_ma, deadband_retract_ma = retract's; q_nom_l_per_min and q_nom_retract_l_per_min =\n\
+             # flow_gain_l_per_min_per_ma × (full_flow_ma − start_current_ma); calibration.<sensor>.offset = [sensors]'s offset;\n\
              # controller.joints.<joint>.pin_a_m, pin_b_m = [linkage]'s).\n\
              # Refused on a machine with another unit_number or serial_number in [j1939].\n\
              # Written by `sheetpilerd calibrate valves`, `calibrate sensors` and `calibrate linkage`.\n{}",
@@ -473,11 +503,12 @@ impl CalibrationOverlay {
             });
         }
         let cv = &config.controller.valves;
-        for (name, valve, full_flow_ma) in [
-            ("boom", &self.valves.boom, cv.boom.full_flow_ma),
-            ("arm", &self.valves.arm, cv.arm.full_flow_ma),
-            ("tilt", &self.valves.tilt, cv.tilt.full_flow_ma),
+        for (name, valve, configured) in [
+            ("boom", &self.valves.boom, &cv.boom),
+            ("arm", &self.valves.arm, &cv.arm),
+            ("tilt", &self.valves.tilt, &cv.tilt),
         ] {
+            let full_flow_ma = configured.full_flow_ma;
             for (direction, fit) in [("extend", &valve.extend), ("retract", &valve.retract)] {
                 let Some(fit) = fit else { continue };
                 let key = |field: &str| format!("valves.{name}.{direction}.{field}");
@@ -510,6 +541,35 @@ impl CalibrationOverlay {
                         f64::INFINITY,
                         true,
                     )?;
+                }
+                if let Some(residual) = fit.flow_residual {
+                    check_f64(&key("flow_residual"), residual, 0.0, 1.0, false)?;
+                }
+                if let Some(gain) = fit.flow_gain_l_per_min_per_ma {
+                    check_f64(
+                        &key("flow_gain_l_per_min_per_ma"),
+                        gain,
+                        0.0,
+                        f64::INFINITY,
+                        true,
+                    )?;
+                    let data_sheet = if direction == "extend" {
+                        configured.q_nom_l_per_min
+                    } else {
+                        configured
+                            .q_nom_retract_l_per_min
+                            .unwrap_or(configured.q_nom_l_per_min)
+                    };
+                    let rated = rated_flow_l_per_min(gain, fit.start_current_ma, full_flow_ma);
+                    let ratio = rated / data_sheet;
+                    if !(MIN_FLOW_RATIO..=MAX_FLOW_RATIO).contains(&ratio) {
+                        return Err(Refused::Inconsistent {
+                            key: key("flow_gain_l_per_min_per_ma"),
+                            reason: format!(
+                                "{gain:.4} L/min per mA rates the edge at {rated:.1} L/min, {ratio:.2} × the configured {data_sheet:.1} (allowed {MIN_FLOW_RATIO}–{MAX_FLOW_RATIO}): a wrong [commissioning] supply_bar, pressure transmitter or valve"
+                            ),
+                        });
+                    }
                 }
             }
         }
@@ -576,13 +636,12 @@ impl CalibrationOverlay {
         };
         self.check(config).map_err(refused)?;
         let cv = &mut config.controller.valves;
-        let mut deadband_ma = [
-            ("boom", [0.0; 2], [None; 2]),
-            ("arm", [0.0; 2], [None; 2]),
-            ("tilt", [0.0; 2], [None; 2]),
-        ];
-        for ((slot, valve), found) in deadband_ma
+        let unchanged = |name| (name, [0.0; 2], [None; 2]);
+        let mut deadband_ma = ["boom", "arm", "tilt"].map(unchanged);
+        let mut rated_flows = ["boom", "arm", "tilt"].map(unchanged);
+        for (((slot, flow_slot), valve), found) in deadband_ma
             .iter_mut()
+            .zip(rated_flows.iter_mut())
             .zip([&mut cv.boom, &mut cv.arm, &mut cv.tilt])
             .zip([&self.valves.boom, &self.valves.arm, &self.valves.tilt])
         {
@@ -596,6 +655,34 @@ impl CalibrationOverlay {
                 valve.deadband_retract_ma = Some(measured[1].unwrap_or(before[1]));
             }
             *slot = (slot.0, before, measured);
+            // Each direction's rated flow from its flow gain over the span from its start
+            // current (as applied) to full flow: what the valve law inverts.
+            let flow_before = [
+                valve.q_nom_l_per_min,
+                valve
+                    .q_nom_retract_l_per_min
+                    .unwrap_or(valve.q_nom_l_per_min),
+            ];
+            let start = [
+                valve.deadband_ma,
+                valve.deadband_retract_ma.unwrap_or(valve.deadband_ma),
+            ];
+            let mut rated = [None; 2];
+            for ((r, fit), start_ma) in rated
+                .iter_mut()
+                .zip([&found.extend, &found.retract])
+                .zip(start)
+            {
+                *r = fit
+                    .as_ref()
+                    .and_then(|f| f.flow_gain_l_per_min_per_ma)
+                    .map(|g| rated_flow_l_per_min(g, start_ma, valve.full_flow_ma));
+            }
+            if let [Some(_), _] | [_, Some(_)] = rated {
+                valve.q_nom_l_per_min = rated[0].unwrap_or(flow_before[0]);
+                valve.q_nom_retract_l_per_min = Some(rated[1].unwrap_or(flow_before[1]));
+            }
+            *flow_slot = (flow_slot.0, flow_before, rated);
         }
         let cal = &mut config.calibration;
         let mut configured = [
@@ -642,6 +729,7 @@ impl CalibrationOverlay {
             path: path.to_owned(),
             created: self.created.clone(),
             deadband_ma,
+            rated_flow_l_per_min: rated_flows,
             offsets,
             pins_moved_mm,
         })
@@ -719,9 +807,23 @@ mod tests {
         DaemonConfig::embedded_default().unwrap_or_else(|e| panic!("{e}"))
     }
 
+    /// A fit whose chamber pressures also gave a flow gain, L/min per mA.
+    fn flow_fit(start_current_ma: f64, gain_l_per_min_per_ma: f64) -> ValveFit {
+        ValveFit {
+            flow: Ok(crate::core::flow_id::FlowFit {
+                gain_l_per_min_per_ma,
+                start_ma: start_current_ma + 1.0,
+                relative_residual: 0.02,
+                bulk_modulus_pa: 0.8e9,
+                steps: (4, 5),
+            }),
+            ..fit(start_current_ma)
+        }
+    }
+
     fn overlay(config: &DaemonConfig) -> CalibrationOverlay {
         let fits: PerJoint<[Result<ValveFit, String>; 2]> = PerJoint {
-            boom: [Ok(fit(410.0)), Ok(fit(420.0))],
+            boom: [Ok(flow_fit(410.0, 0.125)), Ok(fit(420.0))],
             arm: [Ok(fit(380.0)), Err("no motion".into())],
             piler: [Err("inverted".into()), Err("no motion".into())],
         };
@@ -761,6 +863,15 @@ mod tests {
             (380.0, Some(before_arm))
         );
         assert_eq!(v.tilt, before_tilt);
+        // Boom extend: 0.125 L/min per mA over 1200 − 410 mA rates its edge at 98.75 L/min;
+        // retract had no flow gain and keeps the configured 90; the arm had none at all.
+        assert!((v.boom.q_nom_l_per_min - 98.75).abs() < 1e-9);
+        assert_eq!(v.boom.q_nom_retract_l_per_min, Some(90.0));
+        assert_eq!(
+            (v.arm.q_nom_l_per_min, v.arm.q_nom_retract_l_per_min),
+            (90.0, None)
+        );
+        assert_eq!(applied.rated_flow_l_per_min[1].2, [None, None]);
         assert_eq!(applied.deadband_ma[0].2, [Some(410.0), Some(420.0)]);
         assert_eq!(applied.deadband_ma[2].2, [None, None]);
         assert!(
@@ -775,6 +886,14 @@ mod tests {
                 .summary()
                 .contains("tilt 400.0/400.0 mA (not measured)")
         );
+        assert!(
+            applied
+                .summary()
+                .contains("boom rated flow 90.0/90.0 → 98.8/90.0 L/min"),
+            "{}",
+            applied.summary()
+        );
+        assert!(!applied.summary().contains("arm rated flow"));
     }
 
     #[test]
@@ -820,6 +939,23 @@ mod tests {
                     }
                 },
                 "valves.boom.retract.uncertainty_ma",
+            ),
+            (
+                |o| {
+                    // 0.25 L/min per mA over 790 mA: 198 L/min, 2.2 × the data sheet's 90.
+                    if let Some(f) = o.valves.boom.extend.as_mut() {
+                        f.flow_gain_l_per_min_per_ma = Some(0.25);
+                    }
+                },
+                "valves.boom.extend.flow_gain_l_per_min_per_ma",
+            ),
+            (
+                |o| {
+                    if let Some(f) = o.valves.boom.extend.as_mut() {
+                        f.flow_residual = Some(f64::NAN);
+                    }
+                },
+                "valves.boom.extend.flow_residual",
             ),
             (|o| o.format = 2, "format"),
         ] {

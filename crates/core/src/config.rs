@@ -126,8 +126,14 @@ pub struct ValvesConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ValveConfig {
-    /// Nominal flow per metering edge at full spool and `dp_nom_bar`, L/min.
+    /// Nominal flow per metering edge at full spool and `dp_nom_bar`, L/min: for both
+    /// directions, or for a positive current (extend) when `q_nom_retract_l_per_min` is set.
     pub q_nom_l_per_min: f64,
+    /// Nominal flow of a negative current (the cylinder retracts), L/min, when the two
+    /// directions differ (commissioning measures each from the chamber pressures); absent =
+    /// `q_nom_l_per_min`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_nom_retract_l_per_min: Option<f64>,
     /// Pressure drop per edge at which `q_nom_l_per_min` is rated, bar.
     pub dp_nom_bar: f64,
     /// Pressure drop per edge assumed by the feed-forward when it inverts the flow law, bar;
@@ -441,6 +447,7 @@ impl Default for ControllerConfig {
         let polar = |r: f64, deg: f64| [r * deg.to_radians().cos(), r * deg.to_radians().sin()];
         let valve = |polarity| ValveConfig {
             q_nom_l_per_min: 90.0,
+            q_nom_retract_l_per_min: None,
             dp_nom_bar: 35.0,
             dp_ff_bar: None,
             deadband_ma: 400.0,
@@ -701,6 +708,15 @@ impl ValveConfig {
             2000.0,
             true,
         )?;
+        if let Some(q) = self.q_nom_retract_l_per_min {
+            check(
+                &format!("{key}.q_nom_retract_l_per_min"),
+                q,
+                0.0,
+                2000.0,
+                true,
+            )?;
+        }
         check(
             &format!("{key}.dp_nom_bar"),
             self.dp_nom_bar,

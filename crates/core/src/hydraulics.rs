@@ -175,7 +175,8 @@ impl Cylinder {
 /// A proportional valve channel: flow law inverse and coil current map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Valve {
-    q_ff_m3_per_s: f64,
+    /// Flow at full spool and the feed-forward's drop, `[extend, retract]`, m³/s.
+    q_ff_m3_per_s: [f64; 2],
     /// Start current of a positive coil current (extend), mA.
     deadband_ma: f64,
     /// Start current of a negative coil current (retract), mA.
@@ -198,9 +199,13 @@ impl Valve {
     pub fn from_config(v: &ValveConfig) -> Self {
         // Eqs 3, 4 with c = q_nom/(u_max·√Δp_nom): at full spool and a drop Δp per edge the
         // flow is q_nom·√(Δp/Δp_nom).
-        let q_nom = v.q_nom_l_per_min * M3_PER_S_PER_L_PER_MIN;
+        let drop = (v.dp_ff_bar.unwrap_or(v.dp_nom_bar) / v.dp_nom_bar).sqrt();
+        let q_ff = |q_nom_l_per_min: f64| q_nom_l_per_min * M3_PER_S_PER_L_PER_MIN * drop;
         Self {
-            q_ff_m3_per_s: q_nom * (v.dp_ff_bar.unwrap_or(v.dp_nom_bar) / v.dp_nom_bar).sqrt(),
+            q_ff_m3_per_s: [
+                q_ff(v.q_nom_l_per_min),
+                q_ff(v.q_nom_retract_l_per_min.unwrap_or(v.q_nom_l_per_min)),
+            ],
             deadband_ma: v.deadband_ma,
             deadband_retract_ma: v.deadband_retract_ma.unwrap_or(v.deadband_ma),
             full_flow_ma: v.full_flow_ma,
@@ -221,31 +226,46 @@ impl Valve {
         self.limit_ma
     }
 
-    /// Spool fraction (magnitude, unclamped) that meters the flow q (m³/s) at the
-    /// feed-forward's assumed pressure drop: the inverse of eqs 3, 4.
+    /// Spool fraction (magnitude, unclamped) that meters the flow q (m³/s) into a cylinder
+    /// that extends (`extend`, a positive coil current) or retracts, at the feed-forward's
+    /// assumed pressure drop: the inverse of eqs 3, 4 with that direction's rated flow.
     ///
     /// ```
     /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
-    /// let v = Valve::from_config(&ControllerConfig::default().valves.arm);
-    /// // 45 L/min is half of the rated 90 L/min at 35 bar.
-    /// assert!((v.fraction_for_flow(45e-3 / 60.0) - 0.5).abs() < 1e-12);
+    /// let mut cfg = ControllerConfig::default().valves.arm;
+    /// cfg.q_nom_retract_l_per_min = Some(72.0);
+    /// let v = Valve::from_config(&cfg);
+    /// // 45 L/min is half of the rated 90 L/min at 35 bar, 5/8 of the retract edge's 72.
+    /// assert!((v.fraction_for_flow(45e-3 / 60.0, true) - 0.5).abs() < 1e-12);
+    /// assert!((v.fraction_for_flow(45e-3 / 60.0, false) - 0.625).abs() < 1e-12);
     /// ```
     #[must_use]
-    pub fn fraction_for_flow(&self, q_m3_per_s: f64) -> f64 {
-        q_m3_per_s / self.q_ff_m3_per_s
+    pub fn fraction_for_flow(&self, q_m3_per_s: f64, extend: bool) -> f64 {
+        q_m3_per_s / self.rated_flow_m3_per_s(extend)
     }
 
-    /// Flow (m³/s, magnitude) metered at spool fraction u at the feed-forward's assumed
-    /// pressure drop (eqs 3, 4 at that drop); the inverse of [`Valve::fraction_for_flow`].
+    /// Flow (m³/s, magnitude) metered at spool fraction u in one direction at the
+    /// feed-forward's assumed pressure drop (eqs 3, 4 at that drop); the inverse of
+    /// [`Valve::fraction_for_flow`].
     ///
     /// ```
     /// # use sheetpiler_core::{config::ControllerConfig, hydraulics::Valve};
     /// let v = Valve::from_config(&ControllerConfig::default().valves.boom);
-    /// assert!((v.flow_for_fraction_m3_per_s(-0.5) - 0.75e-3).abs() < 1e-15);
+    /// assert!((v.flow_for_fraction_m3_per_s(-0.5, false) - 0.75e-3).abs() < 1e-15);
     /// ```
     #[must_use]
-    pub fn flow_for_fraction_m3_per_s(&self, u: f64) -> f64 {
-        u.abs().min(1.0) * self.q_ff_m3_per_s
+    pub fn flow_for_fraction_m3_per_s(&self, u: f64, extend: bool) -> f64 {
+        u.abs().min(1.0) * self.rated_flow_m3_per_s(extend)
+    }
+
+    /// Flow at full spool and the feed-forward's drop in one direction, m³/s.
+    fn rated_flow_m3_per_s(&self, extend: bool) -> f64 {
+        let [extend_m3_per_s, retract_m3_per_s] = self.q_ff_m3_per_s;
+        if extend {
+            extend_m3_per_s
+        } else {
+            retract_m3_per_s
+        }
     }
 
     /// Coil current in mA for a spool fraction u (positive increases the joint angle): the
@@ -376,7 +396,8 @@ mod tests {
         cfg.dp_ff_bar = Some(4.0 * cfg.dp_nom_bar);
         let v = Valve::from_config(&cfg);
         // Twice the flow per spool fraction at four times the drop (√ law).
-        assert!((v.fraction_for_flow(90e-3 / 60.0) - 0.5).abs() < 1e-12);
+        assert!((v.fraction_for_flow(90e-3 / 60.0, true) - 0.5).abs() < 1e-12);
+        assert!((v.fraction_for_flow(90e-3 / 60.0, false) - 0.5).abs() < 1e-12);
     }
 
     #[test]

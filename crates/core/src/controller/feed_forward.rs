@@ -35,7 +35,7 @@ impl Controller {
             ) {
                 let z_dot = t.dz_dphi_m_per_rad(p) * w;
                 let q = c.meter_in_flow_m3_per_s(z_dot);
-                *slot = finite(w.signum() * v.fraction_for_flow(q));
+                *slot = finite(w.signum() * v.fraction_for_flow(q, z_dot > 0.0));
             }
         }
         ff
@@ -57,7 +57,8 @@ impl Controller {
         let [c1, c2, c3] = &self.cylinders;
         let [v1, v2, v3] = &self.valves;
         let extend = u_boom * j1.extend_sign() > 0.0;
-        let z1_dot = c1.speed_for_flow_m_per_s(v1.flow_for_fraction_m3_per_s(u_boom), extend);
+        let z1_dot =
+            c1.speed_for_flow_m_per_s(v1.flow_for_fraction_m3_per_s(u_boom, extend), extend);
         let dz1 = j1.dz_dphi_m_per_rad(phi1_rad);
         if dz1.abs() < f64::EPSILON {
             return [0.0; 2];
@@ -68,7 +69,8 @@ impl Controller {
         let [phi2_d, phi3_d] = phi_d_rad;
         let share = |t: &JointTransform, c: &Cylinder, v: &Valve, phi: f64, w: f64| {
             let z_dot = t.dz_dphi_m_per_rad(phi) * w;
-            finite(z_dot.signum() * v.fraction_for_flow(c.meter_in_flow_m3_per_s(z_dot)))
+            let q = c.meter_in_flow_m3_per_s(z_dot);
+            finite(z_dot.signum() * v.fraction_for_flow(q, z_dot > 0.0))
         };
         [
             share(j2, c2, v2, phi2_d, phi2_dot),

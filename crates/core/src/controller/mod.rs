@@ -960,6 +960,48 @@ mod tests {
     }
 
     #[test]
+    fn feed_forward_meters_each_direction_with_its_own_rated_flow() {
+        // The same stroke with every valve's retract edge rated at 60 instead of 90 L/min:
+        // a retracting cylinder's share grows by 90/60, an extending one's stays.
+        let frame = LineFrame::new(0.0);
+        let p0 = Vector2::new(5.8, 2.0);
+        let (s, d) = (frame.s_m(p0), frame.d_m(p0) + 0.3);
+        let nominal = controller();
+        let mut cfg = ControllerConfig::default();
+        for v in [
+            &mut cfg.valves.boom,
+            &mut cfg.valves.arm,
+            &mut cfg.valves.tilt,
+        ] {
+            v.q_nom_retract_l_per_min = Some(60.0);
+        }
+        let slow_retract = Controller::new(cfg).unwrap();
+        let sol = nominal.linkage.line_target(&frame, s, d).unwrap();
+        let v = frame.e_d() * 0.05;
+        let a = nominal.feed_forward(&sol, 0.0, v);
+        let b = slow_retract.feed_forward(&sol, 0.0, v);
+        let phi = Controller::relative_setpoints(sol.angles, 0.0);
+        let mut seen = [false; 2];
+        for k in 0..3 {
+            // The cylinder extends when ∂z/∂φ and the joint rate (the share's sign) agree.
+            let extend = nominal.joints[k].dz_dphi_m_per_rad(phi[k]) * a[k] > 0.0;
+            let ratio = if extend { 1.0 } else { 1.5 };
+            assert!(a[k].abs() > 1e-4, "joint {k} should move");
+            assert!(
+                (b[k] - ratio * a[k]).abs() < 1e-9,
+                "joint {k}: {} vs {}",
+                b[k],
+                a[k]
+            );
+            seen[usize::from(extend)] = true;
+        }
+        assert!(
+            seen[0],
+            "no cylinder retracts on this stroke: the check says nothing"
+        );
+    }
+
+    #[test]
     fn feed_forward_matches_the_derivative_of_the_law() {
         // Independent check: joint rates from finite differences of the line target along d.
         let c = controller();
@@ -979,7 +1021,7 @@ mod tests {
             let w = (ru[k] - rd[k]) / (2.0 * h) * d_dot;
             let z_dot = c.joints[k].dz_dphi_m_per_rad(phi[k]) * w;
             let q = c.cylinders[k].meter_in_flow_m3_per_s(z_dot);
-            let expected = w.signum() * c.valves[k].fraction_for_flow(q);
+            let expected = w.signum() * c.valves[k].fraction_for_flow(q, z_dot > 0.0);
             assert!(
                 (ff[k] - expected).abs() < 1e-6,
                 "joint {k}: {} vs {expected}",
@@ -1012,7 +1054,8 @@ mod tests {
         let phi2_dot = (phi2_at(phi1 + h) - phi2_at(phi1 - h)) / (2.0 * h) * phi1_dot;
         let z2_dot = c.joints[1].dz_dphi_m_per_rad(f.phi2_rad) * phi2_dot;
         let expected = z2_dot.signum()
-            * c.valves[1].fraction_for_flow(c.cylinders[1].meter_in_flow_m3_per_s(z2_dot));
+            * c.valves[1]
+                .fraction_for_flow(c.cylinders[1].meter_in_flow_m3_per_s(z2_dot), z2_dot > 0.0);
         assert!((ff[0] - expected).abs() < 1e-6, "{} vs {expected}", ff[0]);
     }
 
