@@ -5,8 +5,11 @@
 //! daemon's node (`calibrate linkage`, then `calibrate valves` with the fitted pins), the
 //! README's stroke four ways: with the data sheet and the drawing; with the fitted pins; with
 //! the pins and the identified start currents; and with the flow gains from the chamber
-//! pressures too (through the overlay, as the daemon loads it).
-//! Prints each run's figures and the pass counts.
+//! pressures too (through the overlay, as the daemon loads it). Each stroke runs in the
+//! variant's own ground and in the nominal ground (the machine alone differs: what
+//! commissioning measures). Prints each run's figures and the pass counts.
+//!
+//! 2026-12-25, own ground: 0, 1, 3, 3 of 8; nominal ground: 1, 2, 4, 4 (README).
 //!
 //! Measured when written (variants 1–8): 0, 0 and 3 of 8 within the bounds (re-measured
 //! 2026-12-24: 0, 1 and 3; variant 5 with the fitted pins only at the orientation bound,
@@ -38,7 +41,7 @@ use sheetpiler::daemon::simulate::{
     run_lockstep,
 };
 use sheetpiler::plant::OperatorScript;
-use sheetpiler::plant::variants::{OperatingPoint, Variant};
+use sheetpiler::plant::variants::{OperatingPoint, SoilPreset, Variant};
 use std::path::Path;
 
 /// Variants 1..=N.
@@ -65,8 +68,10 @@ fn line(s: &TrackingSummary) -> String {
 }
 
 /// Variant `seed` commissioned in the README's order, and its four strokes: uncommissioned,
-/// pins fitted, pins and start currents, pins, start currents and flow gains.
-fn commission_and_run(seed: u64) -> [TrackingSummary; 4] {
+/// pins fitted, pins and start currents, pins, start currents and flow gains; each in the
+/// variant's own ground (its soil, layers and boulder) and in the nominal ground (the
+/// machine alone differs).
+fn commission_and_run(seed: u64) -> [[TrackingSummary; 4]; 2] {
     let script = OperatorScript::default();
     let duration_s = script.end_s() + 2.0;
     let stroke = |cfg: DaemonConfig, v: &Variant| {
@@ -119,52 +124,72 @@ fn commission_and_run(seed: u64) -> [TrackingSummary; 4] {
     starts_only
         .apply(Path::new("(start currents)"), &mut start_currents)
         .unwrap();
-    [
-        stroke(config(), &v),
-        stroke(pins, &v),
-        stroke(start_currents, &v),
-        stroke(commissioned, &v),
-    ]
+    let nominal_ground = Variant {
+        soil: SoilPreset::Nominal,
+        boulder: None,
+        ..v.clone()
+    };
+    [&v, &nominal_ground].map(|ground| {
+        [
+            stroke(config(), ground),
+            stroke(pins.clone(), ground),
+            stroke(start_currents.clone(), ground),
+            stroke(commissioned.clone(), ground),
+        ]
+    })
 }
 
 #[test]
 fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
     // One thread per variant: each is a long lock-step run of its own.
-    let all: Vec<[TrackingSummary; 4]> = std::thread::scope(|scope| {
+    let all: Vec<[[TrackingSummary; 4]; 2]> = std::thread::scope(|scope| {
         let handles: Vec<_> = (1..=N)
             .map(|seed| scope.spawn(move || commission_and_run(seed)))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    let mut counts = [0_usize; 4];
+    let mut counts = [[0_usize; 4]; 2];
     let mut worse = Vec::new();
-    for (seed, runs) in (1..=N).zip(&all) {
-        for (count, s) in counts.iter_mut().zip(runs) {
-            *count += usize::from(passes(s));
+    for (seed, grounds) in (1..=N).zip(&all) {
+        for ((ground, runs), counts) in ["its own ground", "the nominal ground"]
+            .iter()
+            .zip(grounds)
+            .zip(counts.iter_mut())
+        {
+            for (count, s) in counts.iter_mut().zip(runs) {
+                *count += usize::from(passes(s));
+            }
+            if passes(&runs[0]) && !passes(&runs[3]) {
+                worse.push((seed, *ground));
+            }
+            println!(
+                "variant {seed} in {ground}: data sheet and drawing: {}; pins fitted: {}; pins and start currents: {}; pins, start currents and flow gains: {}",
+                line(&runs[0]),
+                line(&runs[1]),
+                line(&runs[2]),
+                line(&runs[3])
+            );
         }
-        if passes(&runs[0]) && !passes(&runs[3]) {
-            worse.push(seed);
-        }
+    }
+    for (ground, c) in ["their own ground", "the nominal ground"]
+        .iter()
+        .zip(counts)
+    {
         println!(
-            "variant {seed}: data sheet and drawing: {}; pins fitted: {}; pins and start currents: {}; pins, start currents and flow gains: {}",
-            line(&runs[0]),
-            line(&runs[1]),
-            line(&runs[2]),
-            line(&runs[3])
+            "passes of {N} in {ground}: data sheet and drawing {}, pins fitted {}, pins and start currents {}, and flow gains {}",
+            c[0], c[1], c[2], c[3]
         );
     }
-    println!(
-        "passes of {N}: data sheet and drawing {}, pins fitted {}, pins and start currents {}, and flow gains {}",
-        counts[0], counts[1], counts[2], counts[3]
-    );
     assert!(
         worse.is_empty(),
         "worse off commissioned: variants {worse:?}"
     );
-    assert!(counts[3] >= counts[0], "{counts:?}");
+    for c in counts {
+        assert!(c[3] >= c[0], "{counts:?}");
+    }
     assert!(
-        counts[3] >= 3,
-        "commissioned passes {} of {N} (3 measured)",
-        counts[3]
+        counts[0][3] >= 3,
+        "commissioned passes {} of {N} in their own ground (3 measured)",
+        counts[0][3]
     );
 }

@@ -422,7 +422,7 @@ fn the_true_deadband_law_configures_each_valves_true_start_current() {
 }
 
 #[test]
-fn the_identified_law_configures_start_currents_near_the_true_ones() {
+fn the_identified_law_configures_start_currents_and_flows_near_the_true_ones() {
     // The valve identification runs on the variant before the stroke; each valve's configured
     // start currents are the two directions it found.
     let base = DaemonConfig::embedded_default().unwrap();
@@ -446,6 +446,86 @@ fn the_identified_law_configures_start_currents_near_the_true_ones() {
                 "valve {k} direction {d}: configured {configured:?} mA, true {truth:?}"
             );
         }
+    }
+    // The boom's and arm's rated flows from their chamber pressures' flow gains, within the
+    // identification's bounds (boom 3 %, arm 8 %, tests/valve_identification.rs, plus the
+    // start current's share of the span); the tilt, without transmitters, keeps the data
+    // sheet's.
+    for (k, bound) in [(0, 0.04), (1, 0.09)] {
+        let configured = configured_rated_flows_l_per_min(&prepared.config, k);
+        let truth = true_rated_flows_l_per_min(p, k);
+        assert!(
+            truth.iter().any(|q| (q / 90.0 - 1.0).abs() > bound),
+            "valve {k}: the data sheet's 90 L/min would pass this check too"
+        );
+        for d in 0..2 {
+            let rel = configured[d] / truth[d] - 1.0;
+            assert!(
+                rel.abs() <= bound,
+                "valve {k} direction {d}: configured {configured:?} L/min, true {truth:?}"
+            );
+        }
+    }
+    let tilt = &prepared.config.controller.valves.tilt;
+    assert_eq!(
+        (tilt.q_nom_l_per_min, tilt.q_nom_retract_l_per_min),
+        (base.controller.valves.tilt.q_nom_l_per_min, None)
+    );
+}
+
+/// Valve `k`'s true rated flows `[extend, retract]`, L/min, worked out here from the plant's
+/// nominal flow and trim.
+fn true_rated_flows_l_per_min(p: &sheetpiler::plant::PlantParams, k: usize) -> [f64; 2] {
+    p.valve_trim[k]
+        .flow_scale
+        .map(|s| p.valves.nominal_flow_m3_per_s * 60_000.0 * s)
+}
+
+/// The rated flows `[extend, retract]` the daemon's config gives valve `k`, L/min.
+fn configured_rated_flows_l_per_min(c: &DaemonConfig, k: usize) -> [f64; 2] {
+    let v = &c.controller.valves;
+    let valve = [&v.boom, &v.arm, &v.tilt][k];
+    [
+        valve.q_nom_l_per_min,
+        valve
+            .q_nom_retract_l_per_min
+            .unwrap_or(valve.q_nom_l_per_min),
+    ]
+}
+
+#[test]
+fn the_true_valves_law_configures_each_valves_true_flows_and_start_currents() {
+    let base = DaemonConfig::embedded_default().unwrap();
+    let prepared = matrix::prepare(
+        &Case {
+            variant: Variant::generate(7),
+            law: Law::OursTrueValves,
+            noise_seed: 1,
+        },
+        &base,
+    )
+    .unwrap();
+    let p = &prepared.params;
+    for k in 0..3 {
+        let (flows, true_flows) = (
+            configured_rated_flows_l_per_min(&prepared.config, k),
+            true_rated_flows_l_per_min(p, k),
+        );
+        let (starts, true_starts) = (
+            configured_deadbands_ma(&prepared.config, k),
+            true_deadbands_ma(p, k),
+        );
+        for d in 0..2 {
+            assert!(
+                (flows[d] - true_flows[d]).abs() < 1e-9,
+                "valve {k} direction {d}: {flows:?} vs {true_flows:?}"
+            );
+            assert!((starts[d] - true_starts[d]).abs() < 1e-9);
+        }
+        assert!(
+            true_flows.iter().any(|q| (q - 90.0).abs() > 1.0),
+            "valve {k}: the variant's flows differ from the data sheet"
+        );
     }
 }
 

@@ -288,8 +288,9 @@ struct MatrixArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Laws to run (repeat or comma-separate): ours, pid, semiauto, manual, ours-true-db (ours
-    /// with each valve's true start current: a perfect valve identification), ours-identified
-    /// (ours with the start currents the valve identification finds on the variant),
+    /// with each valve's true start current: a perfect valve identification), ours-true-valves
+    /// (its true rated flows too), ours-identified (ours with the start currents and flow
+    /// gains the valve identification finds on the variant),
     /// ours-pressure (ours with the boom's and arm's pressure feedback on).
     #[arg(long, value_delimiter = ',', default_value = "ours")]
     law: Vec<Law>,
@@ -341,7 +342,7 @@ struct SimulateArgs {
     /// Use the paper's PID-only law as a baseline (feed-forward off, fixed PID gains).
     #[arg(long)]
     no_feed_forward: bool,
-    /// Scenario: the law (ours, pid, semiauto, manual, ours-true-db, ours-identified, ours-pressure); with any scenario flag the run uses
+    /// Scenario: the law (ours, pid, semiauto, manual, ours-true-db, ours-true-valves, ours-identified, ours-pressure); with any scenario flag the run uses
     /// the matrix's stroke operator (lever held until the stroke is done).
     #[arg(long)]
     law: Option<Law>,

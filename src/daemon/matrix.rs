@@ -49,12 +49,17 @@ pub enum Law {
     SemiAuto,
     /// A person on the three levers, no daemon ([`crate::plant::human`]).
     Manual,
-    /// Ours with each valve's start current configured as the variant's true one (the mean
-    /// of its two directions): what a perfect valve identification would give (issue 11).
+    /// Ours with each valve's start currents configured as the variant's true ones, per
+    /// direction: what a perfect start-current identification would give (issue 11).
     OursTrueDeadband,
-    /// Ours with each valve's start current as commissioning's valve identification finds it
-    /// on the variant before the stroke ([`super::commission`]; the mean of both directions,
-    /// the data sheet's where it fails, which the log says).
+    /// [`Law::OursTrueDeadband`] with each valve's true rated flow per direction too (the
+    /// variant's flow scale on the data sheet's): a perfect identification of the whole
+    /// valve law, the upper bound of applying the flow gains.
+    OursTrueValves,
+    /// Ours with each valve's start currents and flow gains per direction as commissioning's
+    /// valve identification finds them on the variant before the stroke
+    /// ([`super::commission`]), through the calibration overlay; the data sheet's where it
+    /// fails, which the log says.
     OursIdentified,
     /// Ours with the pressure feedback on at its measured gains
     /// ([`PressureFeedbackConfig::measured`]; a configuration that has its own gains keeps
@@ -64,12 +69,13 @@ pub enum Law {
 
 impl Law {
     /// All laws, in report order.
-    pub const ALL: [Law; 7] = [
+    pub const ALL: [Law; 8] = [
         Law::Ours,
         Law::Pid,
         Law::SemiAuto,
         Law::Manual,
         Law::OursTrueDeadband,
+        Law::OursTrueValves,
         Law::OursIdentified,
         Law::OursPressure,
     ];
@@ -83,6 +89,7 @@ impl Law {
             Self::SemiAuto => "semiauto",
             Self::Manual => "manual",
             Self::OursTrueDeadband => "ours-true-db",
+            Self::OursTrueValves => "ours-true-valves",
             Self::OursIdentified => "ours-identified",
             Self::OursPressure => "ours-pressure",
         }
@@ -97,7 +104,7 @@ impl std::str::FromStr for Law {
             .find(|l| l.name().eq_ignore_ascii_case(s))
             .ok_or_else(|| {
                 format!(
-                    "unknown law `{s}` (ours, pid, semiauto, manual, ours-true-db, ours-identified, ours-pressure)"
+                    "unknown law `{s}` (ours, pid, semiauto, manual, ours-true-db, ours-true-valves, ours-identified, ours-pressure)"
                 )
             })
     }
@@ -168,7 +175,7 @@ pub fn prepare(case: &Case, base: &DaemonConfig) -> Result<Prepared, DaemonError
     config.controller.feed.max_stroke_m =
         config.controller.feed.max_stroke_m.max(pt.stroke_m + 0.5);
     apply_law(&mut config, case.law);
-    if case.law == Law::OursTrueDeadband {
+    if matches!(case.law, Law::OursTrueDeadband | Law::OursTrueValves) {
         let v = &mut config.controller.valves;
         for (k, valve) in [&mut v.boom, &mut v.arm, &mut v.tilt]
             .into_iter()
@@ -177,6 +184,12 @@ pub fn prepare(case: &Case, base: &DaemonConfig) -> Result<Prepared, DaemonError
             if let Some([extend, retract]) = params.deadbands_ma(k) {
                 valve.deadband_ma = extend;
                 valve.deadband_retract_ma = Some(retract);
+            }
+            if case.law == Law::OursTrueValves
+                && let Some([extend, retract]) = params.rated_flows_l_per_min(k)
+            {
+                valve.q_nom_l_per_min = extend;
+                valve.q_nom_retract_l_per_min = Some(retract);
             }
         }
     }
@@ -238,7 +251,11 @@ fn time_limit_s(stroke_m: f64, rate_m_per_s: f64) -> f64 {
 /// The semi-automatic law has no pressure feedback either way (it acts in the angular law).
 pub fn apply_law(config: &mut DaemonConfig, law: Law) {
     match law {
-        Law::Ours | Law::Manual | Law::OursTrueDeadband | Law::OursIdentified => {}
+        Law::Ours
+        | Law::Manual
+        | Law::OursTrueDeadband
+        | Law::OursTrueValves
+        | Law::OursIdentified => {}
         Law::Pid => {
             // The paper's PID-only law: no feed-forward, none of our additions.
             config.controller.feed_forward.enabled = false;

@@ -129,6 +129,15 @@ impl PlantParams {
         Some(s.map(|scale| self.valves.deadband_ma * scale))
     }
 
+    /// The true rated flow per edge at full spool and the nominal drop, `[extend, retract]`,
+    /// of valve `valve` (0 boom, 1 arm, 2 tilt), L/min: what a perfect flow identification
+    /// would configure. `None` for another index.
+    #[must_use]
+    pub fn rated_flows_l_per_min(&self, valve: usize) -> Option<[f64; 2]> {
+        let s = self.valve_trim.get(valve)?.flow_scale;
+        Some(s.map(|scale| self.valves.nominal_flow_m3_per_s * 60.0e3 * scale))
+    }
+
     /// Reads, parses and validates a plant config file (the layout of `config/plant.toml`;
     /// missing keys take their defaults, unknown keys are errors).
     pub fn load(path: &std::path::Path) -> Result<PlantParams, PlantConfigError> {
