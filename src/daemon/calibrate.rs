@@ -482,9 +482,11 @@ pub fn store(
     overlay.created = created;
     overlay.source = source;
     set(&mut overlay);
-    // Refuse to write what the daemon would refuse to read.
-    overlay
-        .check(config)
+    // Refuse to write what the daemon would refuse to read: applied to the configuration
+    // as the daemon will apply it on loading (the overlay's checks, then the whole
+    // configuration's validation).
+    let applied = overlay
+        .apply(&out, &mut config.clone())
         .map_err(|e| DaemonError::Check(format!("the measured values are not usable: {e}")))?;
     let text = overlay.to_toml().map_err(|e| output_error(&out, &e))?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -499,6 +501,7 @@ pub fn store(
         config.j1939.unit_number,
         config.j1939.serial_number
     );
+    println!("on loading it the daemon sets: {}", applied.summary());
     Ok(out)
 }
 

@@ -161,7 +161,7 @@ pub fn load_config_and_overlay(
         tracing::info!(
             path = %applied.path.display(),
             measured = %applied.created,
-            start_currents = %applied.summary(),
+            changes = %applied.summary(),
             "calibration overlay applied"
         );
     }

@@ -379,7 +379,8 @@ pub struct Applied {
 }
 
 impl Applied {
-    /// One line for the log and `check-config`: each valve's start current before and after.
+    /// One line for the log and `check-config`: each valve's start currents and rated flows before
+    /// and after, the zeroed sensors and the fitted pins.
     #[must_use]
     pub fn summary(&self) -> String {
         let mut parts: Vec<String> = self
