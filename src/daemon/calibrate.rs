@@ -429,7 +429,8 @@ pub fn write_overlay<E: Display>(
         fits,
     )
     .valves;
-    let path = store(config, source, out, |o| o.valves = valves)?;
+    let (path, applied) = store(config, source, out, |o| o.valves = valves)?;
+    println!("on loading it the daemon sets: {}", applied.valve_summary());
     println!("({identified} of 6 valve directions identified)");
     Ok(path)
 }
@@ -438,7 +439,8 @@ pub fn write_overlay<E: Display>(
 /// overlay's location for the configuration, else `calibration.toml` here) with `set`
 /// applied: on top of the overlay already there when it is one of this machine (so
 /// `calibrate valves` and `calibrate sensors` each replace their own section), else afresh.
-/// Written to a temporary name and renamed, so a daemon never reads half a file.
+/// Written to a temporary name and renamed, so a daemon never reads half a file. Returns the
+/// path and what the overlay does on `config` (the daemon's log line on loading it).
 ///
 /// # Errors
 /// Values the daemon would refuse, or a file that cannot be written (73).
@@ -447,7 +449,7 @@ pub fn store(
     source: String,
     out: Option<PathBuf>,
     set: impl FnOnce(&mut CalibrationOverlay),
-) -> Result<PathBuf, DaemonError> {
+) -> Result<(PathBuf, overlay::Applied), DaemonError> {
     let created = super::pilelog::iso_utc(
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -484,7 +486,8 @@ pub fn store(
     set(&mut overlay);
     // Refuse to write what the daemon would refuse to read: applied to the configuration
     // as the daemon will apply it on loading (the overlay's checks, then the whole
-    // configuration's validation).
+    // configuration's validation). `config` already holds the overlay's other sections
+    // (the step measured against them), so only this step's share of the result is news.
     let applied = overlay
         .apply(&out, &mut config.clone())
         .map_err(|e| DaemonError::Check(format!("the measured values are not usable: {e}")))?;
@@ -501,8 +504,7 @@ pub fn store(
         config.j1939.unit_number,
         config.j1939.serial_number
     );
-    println!("on loading it the daemon sets: {}", applied.summary());
-    Ok(out)
+    Ok((out, applied))
 }
 
 /// What `sheetpilerd calibrate valves` (live) runs with.
@@ -732,7 +734,7 @@ pub fn finish_linkage(
         ));
     }
     let linkage = overlay::OverlayLinkage::from_fits(&fits);
-    store(node.config(), source, out, |o| o.linkage = linkage)
+    store(node.config(), source, out, |o| o.linkage = linkage).map(|(path, _)| path)
 }
 
 /// Writes the linkage report into `dir`: `linkage-samples.csv` (every sample of every joint
@@ -993,7 +995,7 @@ pub fn finish_zeroing(
         ));
     }
     let sensors = overlay::OverlaySensors::from_results(z.results());
-    store(node.config(), source, out, |o| o.sensors = sensors)
+    store(node.config(), source, out, |o| o.sensors = sensors).map(|(path, _)| path)
 }
 
 /// What `sheetpilerd calibrate sensors` runs with.

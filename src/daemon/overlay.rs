@@ -383,6 +383,30 @@ impl Applied {
     /// and after, the zeroed sensors and the fitted pins.
     #[must_use]
     pub fn summary(&self) -> String {
+        let mut parts = self.valve_parts();
+        for (i, (name, (before, after))) in SENSOR_NAMES.iter().zip(self.offsets).enumerate() {
+            if let Some(after) = after {
+                let unit = if is_inclinometer(i) { "°" } else { " mm" };
+                parts.push(format!("{name} offset {before:.3} → {after:.3}{unit}"));
+            }
+        }
+        for (name, moved) in ["boom", "arm", "tilt"].iter().zip(self.pins_moved_mm) {
+            if let Some([a, b]) = moved {
+                parts.push(format!(
+                    "{name} pins fitted (A moved {a:.1} mm, B {b:.1} mm)"
+                ));
+            }
+        }
+        parts.join(", ")
+    }
+
+    /// The valves' share of [`Applied::summary`]: what `calibrate valves` changes.
+    #[must_use]
+    pub fn valve_summary(&self) -> String {
+        self.valve_parts().join(", ")
+    }
+
+    fn valve_parts(&self) -> Vec<String> {
         let mut parts: Vec<String> = self
             .deadband_ma
             .iter()
@@ -405,20 +429,7 @@ impl Applied {
                 ));
             }
         }
-        for (i, (name, (before, after))) in SENSOR_NAMES.iter().zip(self.offsets).enumerate() {
-            if let Some(after) = after {
-                let unit = if is_inclinometer(i) { "°" } else { " mm" };
-                parts.push(format!("{name} offset {before:.3} → {after:.3}{unit}"));
-            }
-        }
-        for (name, moved) in ["boom", "arm", "tilt"].iter().zip(self.pins_moved_mm) {
-            if let Some([a, b]) = moved {
-                parts.push(format!(
-                    "{name} pins fitted (A moved {a:.1} mm, B {b:.1} mm)"
-                ));
-            }
-        }
-        parts.join(", ")
+        parts
     }
 }
 
@@ -895,6 +906,31 @@ mod tests {
             applied.summary()
         );
         assert!(!applied.summary().contains("arm rated flow"));
+        // The valves' share is the summary without the sensors and pins (none here).
+        assert_eq!(applied.valve_summary(), applied.summary());
+    }
+
+    #[test]
+    fn the_valve_summary_leaves_out_the_sensors_and_pins() {
+        let mut c = config();
+        let mut o = overlay(&c);
+        o.sensors.boom_incl = Some(SensorOffset {
+            offset: -0.4,
+            std_error: 0.001,
+            spread: 0.01,
+            drift: 0.0,
+            samples: 100,
+        });
+        let applied = o
+            .apply(Path::new("x.toml"), &mut c)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            applied
+                .summary()
+                .contains("boom_incl offset 0.000 → -0.400°")
+        );
+        assert!(!applied.valve_summary().contains("offset"));
+        assert!(applied.valve_summary().contains("boom rated flow"));
     }
 
     #[test]
