@@ -21,8 +21,8 @@
 //! even be identified. The rest miss on the orientation maximum or stall in their soils: the
 //! control law's share, issue 10. Asserted: commissioning never makes a machine worse off
 //! (every variant that passes uncommissioned passes commissioned), and at least the 3
-//! measured pass commissioned (a regression guard; the issue's target, every variant within
-//! the bounds, is not met).
+//! measured pass commissioned in their own ground and the 4 in the nominal ground (regression
+//! guards; the issue's target, every variant within the bounds, is not met).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
 
 mod commissioning_common;
@@ -191,5 +191,10 @@ fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
         counts[0][3] >= 3,
         "commissioned passes {} of {N} in their own ground (3 measured)",
         counts[0][3]
+    );
+    assert!(
+        counts[1][3] >= 4,
+        "commissioned passes {} of {N} in the nominal ground (4 measured)",
+        counts[1][3]
     );
 }
