@@ -4,7 +4,7 @@
 #
 # A technician's calibration.toml (what `sheetpilerd calibrate valves` writes) for the
 # installed config's machine goes into /var/lib/sheetpiler: the daemon's journal says it was
-# applied and what it changed (F_START_CURRENTS). The same file for another machine
+# applied and what it changed (F_CHANGES). The same file for another machine
 # (unit_number) makes the start fail with status 78, no restart, the journal naming both
 # machines. The file is removed at the end (the other scenarios run on the data sheet).
 # shellcheck source=vcan-tests/systemd/units.sh
@@ -57,7 +57,7 @@ _applied() {
     [[ -s "$SCENARIO_DIR/applied.json" ]]
 }
 _poll_until "$VCAN_READY_TIMEOUT_S" _applied || fail "no 'calibration overlay applied' in the journal"
-grep -q '"F_START_CURRENTS":"boom 400.0/400.0 → 352.0/380.0 mA, arm 400.0/400.0 mA (not measured)' \
+grep -q '"F_CHANGES":"boom 400.0/400.0 → 352.0/380.0 mA, arm 400.0/400.0 mA (not measured)' \
     "$SCENARIO_DIR/applied.json" || fail "the journal does not show the boom's new start currents"
 log "ok: the daemon applied the overlay from its state directory (boom 352/380 mA)"
 systemctl stop "$DAEMON_UNIT"
