@@ -374,11 +374,7 @@ fn true_deadbands_ma(p: &sheetpiler::plant::PlantParams, k: usize) -> [f64; 2] {
 /// The start currents `[extend, retract]` the daemon's config gives valve `k`.
 fn configured_deadbands_ma(c: &DaemonConfig, k: usize) -> [f64; 2] {
     let v = &c.controller.valves;
-    let valve = [&v.boom, &v.arm, &v.tilt][k];
-    [
-        valve.deadband_ma,
-        valve.deadband_retract_ma.unwrap_or(valve.deadband_ma),
-    ]
+    [&v.boom, &v.arm, &v.tilt][k].deadbands_ma()
 }
 
 #[test]
@@ -484,13 +480,7 @@ fn true_rated_flows_l_per_min(p: &sheetpiler::plant::PlantParams, k: usize) -> [
 /// The rated flows `[extend, retract]` the daemon's config gives valve `k`, L/min.
 fn configured_rated_flows_l_per_min(c: &DaemonConfig, k: usize) -> [f64; 2] {
     let v = &c.controller.valves;
-    let valve = [&v.boom, &v.arm, &v.tilt][k];
-    [
-        valve.q_nom_l_per_min,
-        valve
-            .q_nom_retract_l_per_min
-            .unwrap_or(valve.q_nom_l_per_min),
-    ]
+    [&v.boom, &v.arm, &v.tilt][k].rated_flows_l_per_min()
 }
 
 #[test]

@@ -101,10 +101,11 @@ pub fn tasks(config: &DaemonConfig, valves: &[usize]) -> Vec<Task> {
             .into_iter()
             .enumerate()
         {
+            let [extend_ma, retract_ma] = cfg.deadbands_ma();
             let deadband_ma = if direction == Direction::Extend {
-                cfg.deadband_ma
+                extend_ma
             } else {
-                cfg.deadband_retract_ma.unwrap_or(cfg.deadband_ma)
+                retract_ma
             };
             out.push(Task {
                 valve,
@@ -621,10 +622,11 @@ pub fn linkage_tasks(config: &DaemonConfig, joints: &[usize]) -> Vec<Task> {
             (Direction::Retract, 2.0, false),
             (Direction::Extend, 1.0, true),
         ] {
+            let [extend_ma, retract_ma] = cfg.deadbands_ma();
             let start_ma = if direction == Direction::Extend {
-                cfg.deadband_ma
+                extend_ma
             } else {
-                cfg.deadband_retract_ma.unwrap_or(cfg.deadband_ma)
+                retract_ma
             };
             out.push(Task {
                 valve,

@@ -565,12 +565,11 @@ impl CalibrationOverlay {
                         f64::INFINITY,
                         true,
                     )?;
+                    let [extend_l_per_min, retract_l_per_min] = configured.rated_flows_l_per_min();
                     let data_sheet = if direction == "extend" {
-                        configured.q_nom_l_per_min
+                        extend_l_per_min
                     } else {
-                        configured
-                            .q_nom_retract_l_per_min
-                            .unwrap_or(configured.q_nom_l_per_min)
+                        retract_l_per_min
                     };
                     let rated = rated_flow_l_per_min(gain, fit.start_current_ma, full_flow_ma);
                     let ratio = rated / data_sheet;
@@ -657,10 +656,7 @@ impl CalibrationOverlay {
             .zip([&mut cv.boom, &mut cv.arm, &mut cv.tilt])
             .zip([&self.valves.boom, &self.valves.arm, &self.valves.tilt])
         {
-            let before = [
-                valve.deadband_ma,
-                valve.deadband_retract_ma.unwrap_or(valve.deadband_ma),
-            ];
+            let before = valve.deadbands_ma();
             let measured = found.start_currents_ma();
             if let [Some(_), _] | [_, Some(_)] = measured {
                 valve.deadband_ma = measured[0].unwrap_or(before[0]);
@@ -669,27 +665,18 @@ impl CalibrationOverlay {
             *slot = (slot.0, before, measured);
             // Each direction's rated flow from its flow gain over the span from its start
             // current (as applied) to full flow: what the valve law inverts.
-            let flow_before = [
-                valve.q_nom_l_per_min,
-                valve
-                    .q_nom_retract_l_per_min
-                    .unwrap_or(valve.q_nom_l_per_min),
-            ];
-            let start = [
-                valve.deadband_ma,
-                valve.deadband_retract_ma.unwrap_or(valve.deadband_ma),
-            ];
-            let mut rated = [None; 2];
-            for ((r, fit), start_ma) in rated
-                .iter_mut()
-                .zip([&found.extend, &found.retract])
-                .zip(start)
-            {
-                *r = fit
-                    .as_ref()
+            let flow_before = valve.rated_flows_l_per_min();
+            let full_flow_ma = valve.full_flow_ma;
+            let [extend_ma, retract_ma] = valve.deadbands_ma();
+            let rate = |fit: &Option<DirectionFit>, start_ma: f64| {
+                fit.as_ref()
                     .and_then(|f| f.flow_gain_l_per_min_per_ma)
-                    .map(|g| rated_flow_l_per_min(g, start_ma, valve.full_flow_ma));
-            }
+                    .map(|g| rated_flow_l_per_min(g, start_ma, full_flow_ma))
+            };
+            let rated = [
+                rate(&found.extend, extend_ma),
+                rate(&found.retract, retract_ma),
+            ];
             if let [Some(_), _] | [_, Some(_)] = rated {
                 valve.q_nom_l_per_min = rated[0].unwrap_or(flow_before[0]);
                 valve.q_nom_retract_l_per_min = Some(rated[1].unwrap_or(flow_before[1]));

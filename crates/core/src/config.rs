@@ -697,7 +697,42 @@ impl ValveConfig {
     /// start current per valve starts from).
     #[must_use]
     pub fn mean_deadband_ma(&self) -> f64 {
-        0.5 * (self.deadband_ma + self.deadband_retract_ma.unwrap_or(self.deadband_ma))
+        let [extend, retract] = self.deadbands_ma();
+        0.5 * (extend + retract)
+    }
+
+    /// The start currents `[extend, retract]` (a positive, a negative coil current), mA.
+    ///
+    /// ```
+    /// # use sheetpiler_core::config::ControllerConfig;
+    /// let mut v = ControllerConfig::default().valves.arm;
+    /// assert_eq!(v.deadbands_ma(), [400.0, 400.0]);
+    /// v.deadband_retract_ma = Some(430.0);
+    /// assert_eq!(v.deadbands_ma(), [400.0, 430.0]);
+    /// ```
+    #[must_use]
+    pub fn deadbands_ma(&self) -> [f64; 2] {
+        [
+            self.deadband_ma,
+            self.deadband_retract_ma.unwrap_or(self.deadband_ma),
+        ]
+    }
+
+    /// The rated flows per edge `[extend, retract]` at full spool and `dp_nom_bar`, L/min.
+    ///
+    /// ```
+    /// # use sheetpiler_core::config::ControllerConfig;
+    /// let mut v = ControllerConfig::default().valves.boom;
+    /// assert_eq!(v.rated_flows_l_per_min(), [90.0, 90.0]);
+    /// v.q_nom_retract_l_per_min = Some(80.0);
+    /// assert_eq!(v.rated_flows_l_per_min(), [90.0, 80.0]);
+    /// ```
+    #[must_use]
+    pub fn rated_flows_l_per_min(&self) -> [f64; 2] {
+        [
+            self.q_nom_l_per_min,
+            self.q_nom_retract_l_per_min.unwrap_or(self.q_nom_l_per_min),
+        ]
     }
 
     fn validate(&self, key: &str) -> Result<(), ConfigError> {

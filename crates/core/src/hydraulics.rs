@@ -200,14 +200,13 @@ impl Valve {
         // Eqs 3, 4 with c = q_nom/(u_max·√Δp_nom): at full spool and a drop Δp per edge the
         // flow is q_nom·√(Δp/Δp_nom).
         let drop = (v.dp_ff_bar.unwrap_or(v.dp_nom_bar) / v.dp_nom_bar).sqrt();
-        let q_ff = |q_nom_l_per_min: f64| q_nom_l_per_min * M3_PER_S_PER_L_PER_MIN * drop;
+        let [deadband_ma, deadband_retract_ma] = v.deadbands_ma();
         Self {
-            q_ff_m3_per_s: [
-                q_ff(v.q_nom_l_per_min),
-                q_ff(v.q_nom_retract_l_per_min.unwrap_or(v.q_nom_l_per_min)),
-            ],
-            deadband_ma: v.deadband_ma,
-            deadband_retract_ma: v.deadband_retract_ma.unwrap_or(v.deadband_ma),
+            q_ff_m3_per_s: v
+                .rated_flows_l_per_min()
+                .map(|q| q * M3_PER_S_PER_L_PER_MIN * drop),
+            deadband_ma,
+            deadband_retract_ma,
             full_flow_ma: v.full_flow_ma,
             limit_ma: v.limit_ma,
             polarity: f64::from(v.polarity),
