@@ -444,10 +444,10 @@ fn the_identified_law_configures_start_currents_and_flows_near_the_true_ones() {
         }
     }
     // The boom's and arm's rated flows from their chamber pressures' flow gains, within the
-    // identification's bounds (boom 3 %, arm 8 %, tests/valve_identification.rs, plus the
+    // identification's bounds (boom 3 %, arm 3.5 %, tests/valve_identification.rs, plus the
     // start current's share of the span); the tilt, without transmitters, keeps the data
     // sheet's.
-    for (k, bound) in [(0, 0.04), (1, 0.09)] {
+    for (k, bound) in [(0, 0.04), (1, 0.045)] {
         let configured = configured_rated_flows_l_per_min(&prepared.config, k);
         let truth = true_rated_flows_l_per_min(p, k);
         assert!(
@@ -456,6 +456,10 @@ fn the_identified_law_configures_start_currents_and_flows_near_the_true_ones() {
         );
         for d in 0..2 {
             let rel = configured[d] / truth[d] - 1.0;
+            eprintln!(
+                "valve {k} direction {d}: rated flow {:+.2} % off the truth",
+                100.0 * rel
+            );
             assert!(
                 rel.abs() <= bound,
                 "valve {k} direction {d}: configured {configured:?} L/min, true {truth:?}"

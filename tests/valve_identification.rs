@@ -95,14 +95,17 @@ fn tilt_start_currents_within_10_ma_on_20_plant_variants_with_the_pile_hanging()
 /// current to full flow (a dead band 15 % higher shortens the span, and steepens the gain, by
 /// some 8 %).
 ///
-/// Measured (60 sections): the error is median 2.2 %, p90 6.3 %, worst 10.9 %, against issue
-/// 11's ±3 %. Per valve (median / worst): boom 2.2 / 6.3 %, arm 2.2 / 9.9 %, tilt 2.1 / 10.9 %.
+/// Measured (60 sections): the error is median 3.0 %, p90 10.9 %, worst 23.3 %, against issue
+/// 11's ±3 % (before the arm had gain steps: median 2.2 %, p90 6.3 %, worst 10.9 %; per valve,
+/// median / worst, boom 2.2 / 6.3 %, arm 2.2 / 9.9 %, tilt 2.1 / 10.9 %).
 /// The boom's gain is the secant through two gain steps 40 and 80 mA above its start current
 /// (`calibrate::BOOM_GAIN_OFFSETS_MA`); with the slope over its start steps, which lie on the
 /// bend of the flow just above the start current, the boom read 8–21 % high on 5 of 10
-/// machines (all sections then: 2.8 / 10 / 21 %). The arm keeps the slope: its gain steps push
-/// the pile's toe through the soil, whose load grows with the travel (arm worst 23 %); the
-/// tilt too: gain steps swing the hanging pile. So the gain is reported for the technician
+/// machines (all sections then: 2.8 / 10 / 21 %). The arm takes the secant through its two
+/// steps 20 and 40 mA above (`calibrate::ARM_GAIN_OFFSETS_MA`), which its flow gain needs;
+/// they push the pile's toe through the soil, whose load grows with the travel, so its speed
+/// gain reads up to 23 % off: the flow gain, from the chamber pressures, is the one the
+/// daemon applies. The tilt keeps the slope: gain steps swing the hanging pile. So the gain is reported for the technician
 /// and not used by the daemon. The bounds here (median 5 %, worst 30 %, the boom's worst
 /// 8 %) catch a gross error (a unit, a sign, a wrong section) and the boom's return to the
 /// bend; they are not the issue's target, which this method misses.
@@ -178,14 +181,15 @@ fn speed_gains_follow_each_sections_true_flow_scale_roughly() {
 /// (320 bar) the plant's regulated one exactly.
 ///
 /// Measured (`cargo test --release --test valve_identification flow_gains -- --nocapture`):
-/// 80 sections median 1.0 %, p90 3.6 %, worst 6.1 %, 68 within 3 %. Boom (40) median 0.75 %,
-/// worst 2.8 %: all within issue 11's ±3 %. Arm extend median 1.4 %, worst 5.8 % (16 of 20
-/// within 3 %); arm retract median 2.6 %, worst 6.1 %, reading 2 % high on average (12 of
-/// 20): the arm's three or four moving steps each ramp the chambers against the soil, so its
-/// compressibility term is large and its slopes are what the transmitters' noise blurs. The
-/// bounds: every section fitted; the boom within the issue's 3 %; the arm's median within
-/// 3 % and its worst within 8 % (a regression bound, not the target); the balance's opening
-/// within 10 mA of the true start current (measured: median 0.3 mA, worst 1.5).
+/// 80 sections median 0.9 %, p90 2.2 %, worst 3.005 %, 79 within 3 %. Boom (40) median
+/// 0.75 %, worst 2.8 %; arm (40) median 1.3 %, worst 3.005 % (extend −1.0 % on average,
+/// retract +0.2 %). The arm holds two gain steps 20 and 40 mA above its start current
+/// (`calibrate::ARM_GAIN_OFFSETS_MA`); with its start steps only, which open the edges by
+/// 2–14 mA, each ramping the chambers against the soil, the arm's median was 2.1 %, its worst
+/// 6.1 %, 28 of 40 within 3 %. The bounds: every section fitted; the boom within the issue's
+/// 3 %; the arm within 3.5 %; 79 of the 80 within 3 % (regression bounds at the measured
+/// figures, the issue's target being every section within 3 %); the balance's opening
+/// within 10 mA of the true start current (measured: median 0.2 mA, worst 1.5).
 #[test]
 fn flow_gains_from_the_chamber_pressures_on_20_plant_variants() {
     let config = DaemonConfig::embedded_default().unwrap();
@@ -249,10 +253,12 @@ fn flow_gains_from_the_chamber_pressures_on_20_plant_variants() {
         worst(&errors[0])
     );
     assert!(
-        q(&errors[1], 50) <= 0.03 && worst(&errors[1]) <= 0.08,
-        "arm median {:.3}, worst {:.3}",
-        q(&errors[1], 50),
+        worst(&errors[1]) <= 0.035,
+        "arm worst {:.4}",
         worst(&errors[1])
     );
+    let within = errors.iter().flatten().filter(|e| **e <= 0.03).count();
+    eprintln!("within 3 %: {within} of 80");
+    assert!(within >= 79, "{within} of 80 within 3 %");
     assert!(starts[starts.len() - 1] <= 10.0, "{starts:?}");
 }

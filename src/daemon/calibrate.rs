@@ -35,39 +35,63 @@ pub const MAX_SPEED_M_PER_S: f64 = 0.05;
 /// soil first has to break free as the boom lifts), where their slope read the boom's gain
 /// 8–21 % high on 5 of 10 machines (`tests/valve_identification.rs`); +40 mA is 5 % of the
 /// spool's span above it, past the bend, and the two together add some 25 mm of travel. The
-/// arm and the tilt keep the slope over their start steps: steps this far above the start
-/// push the arm's toe through the soil, whose load grows with the travel (arm errors up to
-/// 23 %), and swing the hanging pile on the tilt.
+/// tilt keeps the slope over its start steps: gain steps swing the hanging pile.
 pub const BOOM_GAIN_OFFSETS_MA: (f64, f64) = (40.0, 80.0);
 
-/// The settings for valve channel `valve` around the data sheet's dead band: boom and arm as
-/// [`ValveIdConfig::around`], the boom with two gain steps [`BOOM_GAIN_OFFSETS_MA`] above its
-/// start current; the tilt, identified with the pile hanging (the soil holds it otherwise),
-/// slower against the swing (1 s settling, 2 s averaging, from 80 % of the data sheet, 80 mm
-/// of travel). `flow` (boom and arm, where the chamber pressures are heard) adds the flow
-/// balance ([`flow_model`]).
+/// The arm's gain steps above its start current, mA. Its start steps open the edges by
+/// 2–14 mA only, so the flow balance had little lever on the gain (within 3 % on 28 of 40
+/// sections, worst 6.1 %); two steps 20 and 40 mA above give it one (40 of 40 within 3.0 %,
+/// `tests/valve_identification.rs`). The balance takes the soil's growing load from the
+/// chamber pressures, so the extra travel through the soil does not bias it; the speed gain,
+/// the secant between the two steps' speeds, it does (arm extend worst 23 %: reported, not
+/// used by the daemon).
+pub const ARM_GAIN_OFFSETS_MA: (f64, f64) = (20.0, 40.0);
+
+/// The arm's wait at zero current before its retract's drift counts, s: the extend's gain
+/// steps push the toe further into the soil, which pushes the arm back for a while after;
+/// with the 1 s of the other sections the retract's first step (70 % of the start current)
+/// already moved on some of the 20 test machines, and with 2 s still; with 3 s on none, so
+/// 4 s.
+pub const ARM_RETRACT_DRIFT_SETTLE_S: f64 = 4.0;
+
+/// The settings for valve channel `valve` in `direction` around the data sheet's dead band:
+/// boom and arm as [`ValveIdConfig::around`], the boom with two gain steps
+/// [`BOOM_GAIN_OFFSETS_MA`] above its start current, the arm with [`ARM_GAIN_OFFSETS_MA`]
+/// and its retract after [`ARM_RETRACT_DRIFT_SETTLE_S`] at rest; the tilt, identified with the pile hanging (the soil holds
+/// it otherwise), slower against the swing (1 s settling, 2 s averaging, from 80 % of the
+/// data sheet, 80 mm of travel). `flow` (boom and arm, where the chamber pressures are heard)
+/// adds the flow balance ([`flow_model`]).
 #[must_use]
-pub fn settings(valve: usize, deadband_ma: f64, flow: Option<FlowModel>) -> ValveIdConfig {
+pub fn settings(
+    valve: usize,
+    direction: Direction,
+    deadband_ma: f64,
+    flow: Option<FlowModel>,
+) -> ValveIdConfig {
     let base = ValveIdConfig {
         flow,
         ..ValveIdConfig::around(deadband_ma)
     };
-    if valve == 0 {
-        ValveIdConfig {
-            gain_offsets_ma: Some(BOOM_GAIN_OFFSETS_MA),
-            ..base
-        }
-    } else if valve == 2 {
-        ValveIdConfig {
+    let gain_steps = |offsets_ma| ValveIdConfig {
+        gain_offsets_ma: Some(offsets_ma),
+        ..base
+    };
+    match (valve, direction) {
+        (0, _) => gain_steps(BOOM_GAIN_OFFSETS_MA),
+        (1, Direction::Extend) => gain_steps(ARM_GAIN_OFFSETS_MA),
+        (1, Direction::Retract) => ValveIdConfig {
+            drift_settle_s: ARM_RETRACT_DRIFT_SETTLE_S,
+            ..gain_steps(ARM_GAIN_OFFSETS_MA)
+        },
+        (2, _) => ValveIdConfig {
             start_ma: 0.8 * deadband_ma,
             settle_s: 1.0,
             drift_settle_s: 3.0,
             dwell_s: 2.0,
             max_travel_m: 0.08,
             ..base
-        }
-    } else {
-        base
+        },
+        _ => base,
     }
 }
 
@@ -110,7 +134,12 @@ pub fn tasks(config: &DaemonConfig, valves: &[usize]) -> Vec<Task> {
             out.push(Task {
                 valve,
                 direction,
-                kind: TaskKind::Valve(settings(valve, deadband_ma, flow_model(config, valve))),
+                kind: TaskKind::Valve(settings(
+                    valve,
+                    direction,
+                    deadband_ma,
+                    flow_model(config, valve),
+                )),
                 new_posture: new_posture && k == 0,
             });
         }
