@@ -95,17 +95,17 @@ fn tilt_start_currents_within_10_ma_on_20_plant_variants_with_the_pile_hanging()
 /// current to full flow (a dead band 15 % higher shortens the span, and steepens the gain, by
 /// some 8 %).
 ///
-/// Measured (60 sections): the error is median 3.0 %, p90 10.9 %, worst 23.3 %, against issue
-/// 11's ±3 % (before the arm had gain steps: median 2.2 %, p90 6.3 %, worst 10.9 %; per valve,
-/// median / worst, boom 2.2 / 6.3 %, arm 2.2 / 9.9 %, tilt 2.1 / 10.9 %).
+/// Measured (60 sections): the error is median 2.2 %, p90 6.8 %, worst 10.9 %, against issue
+/// 11's ±3 % (per valve, median / worst, when measured before the arm's gain steps: boom
+/// 2.2 / 6.3 %, arm 2.2 / 9.9 %, tilt 2.1 / 10.9 %).
 /// The boom's gain is the secant through two gain steps 40 and 80 mA above its start current
 /// (`calibrate::BOOM_GAIN_OFFSETS_MA`); with the slope over its start steps, which lie on the
 /// bend of the flow just above the start current, the boom read 8–21 % high on 5 of 10
-/// machines (all sections then: 2.8 / 10 / 21 %). The arm takes the secant through its two
-/// steps 20 and 40 mA above (`calibrate::ARM_GAIN_OFFSETS_MA`), which its flow gain needs;
-/// they push the pile's toe through the soil, whose load grows with the travel, so its speed
-/// gain reads up to 23 % off: the flow gain, from the chamber pressures, is the one the
-/// daemon applies. The tilt keeps the slope: gain steps swing the hanging pile. So the gain is reported for the technician
+/// machines (all sections then: 2.8 / 10 / 21 %). The arm keeps the slope over its start
+/// steps: its gain steps (`calibrate::ARM_GAIN_OFFSETS_MA`, for its flow gain) push the
+/// pile's toe through the soil, whose load grows with the travel, and their secant read the
+/// arm's speed gain up to 23 % off. The tilt keeps the slope too: gain steps swing the
+/// hanging pile. So the gain is reported for the technician
 /// and not used by the daemon. The bounds here (median 5 %, worst 30 %, the boom's worst
 /// 8 %) catch a gross error (a unit, a sign, a wrong section) and the boom's return to the
 /// bend; they are not the issue's target, which this method misses.

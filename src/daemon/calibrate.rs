@@ -38,13 +38,13 @@ pub const MAX_SPEED_M_PER_S: f64 = 0.05;
 /// tilt keeps the slope over its start steps: gain steps swing the hanging pile.
 pub const BOOM_GAIN_OFFSETS_MA: (f64, f64) = (40.0, 80.0);
 
-/// The arm's gain steps above its start current, mA. Its start steps open the edges by
-/// 2–14 mA only, so the flow balance had little lever on the gain (within 3 % on 28 of 40
-/// sections, worst 6.1 %); two steps 20 and 40 mA above give it one (40 of 40 within 3.0 %,
-/// `tests/valve_identification.rs`). The balance takes the soil's growing load from the
-/// chamber pressures, so the extra travel through the soil does not bias it; the speed gain,
-/// the secant between the two steps' speeds, it does (arm extend worst 23 %: reported, not
-/// used by the daemon).
+/// The arm's gain steps above its start current, mA, for its flow balance. Its start steps
+/// open the edges by 2–14 mA only, so the balance had little lever on the gain (within 3 % on
+/// 28 of 40 sections, worst 6.1 %); two steps 20 and 40 mA above give it one (39 of 40, worst
+/// 3.005 %, `tests/valve_identification.rs`). The balance takes the soil's growing load from
+/// the chamber pressures, so the extra travel through the soil does not bias it; the secant
+/// between the two steps' speeds it does (arm worst 23 %), so the arm's speed gain stays the
+/// slope over its start steps.
 pub const ARM_GAIN_OFFSETS_MA: (f64, f64) = (20.0, 40.0);
 
 /// The arm's wait at zero current before its retract's drift counts, s: the extend's gain
@@ -56,8 +56,8 @@ pub const ARM_RETRACT_DRIFT_SETTLE_S: f64 = 4.0;
 
 /// The settings for valve channel `valve` in `direction` around the data sheet's dead band:
 /// boom and arm as [`ValveIdConfig::around`], the boom with two gain steps
-/// [`BOOM_GAIN_OFFSETS_MA`] above its start current, the arm with [`ARM_GAIN_OFFSETS_MA`]
-/// and its retract after [`ARM_RETRACT_DRIFT_SETTLE_S`] at rest; the tilt, identified with the pile hanging (the soil holds
+/// [`BOOM_GAIN_OFFSETS_MA`] above its start current (its speed gain their secant), the arm
+/// with [`ARM_GAIN_OFFSETS_MA`] for its flow balance only and its retract after [`ARM_RETRACT_DRIFT_SETTLE_S`] at rest; the tilt, identified with the pile hanging (the soil holds
 /// it otherwise), slower against the swing (1 s settling, 2 s averaging, from 80 % of the
 /// data sheet, 80 mm of travel). `flow` (boom and arm, where the chamber pressures are heard)
 /// adds the flow balance ([`flow_model`]).
@@ -72,16 +72,21 @@ pub fn settings(
         flow,
         ..ValveIdConfig::around(deadband_ma)
     };
-    let gain_steps = |offsets_ma| ValveIdConfig {
-        gain_offsets_ma: Some(offsets_ma),
+    let boom = ValveIdConfig {
+        gain_offsets_ma: Some(BOOM_GAIN_OFFSETS_MA),
+        ..base
+    };
+    let arm = ValveIdConfig {
+        gain_offsets_ma: Some(ARM_GAIN_OFFSETS_MA),
+        secant_gain: false,
         ..base
     };
     match (valve, direction) {
-        (0, _) => gain_steps(BOOM_GAIN_OFFSETS_MA),
-        (1, Direction::Extend) => gain_steps(ARM_GAIN_OFFSETS_MA),
+        (0, _) => boom,
+        (1, Direction::Extend) => arm,
         (1, Direction::Retract) => ValveIdConfig {
             drift_settle_s: ARM_RETRACT_DRIFT_SETTLE_S,
-            ..gain_steps(ARM_GAIN_OFFSETS_MA)
+            ..arm
         },
         (2, _) => ValveIdConfig {
             start_ma: 0.8 * deadband_ma,

@@ -80,6 +80,9 @@ pub struct ValveIdConfig {
     /// the start steps, each for the settling time and the dwell; the gain is then the
     /// secant between their speeds, identified when both move and the higher moves faster.
     pub gain_offsets_ma: Option<(f64, f64)>,
+    /// With gain steps: the speed gain is their secant (`true`), or the slope over the start
+    /// steps (`false`: the gain steps then serve the flow balance only).
+    pub secant_gain: bool,
     /// The cylinder's areas and the supply and tank pressures (`None`: the channel has no
     /// pressure transmitters): with them every held step's chamber pressures are recorded
     /// and the flow gain is fitted ([`crate::flow_id`]).
@@ -105,6 +108,7 @@ impl ValveIdConfig {
             max_travel_m: 0.04,
             max_relative_residual: 0.25,
             gain_offsets_ma: None,
+            secant_gain: true,
             flow: None,
         }
     }
@@ -122,7 +126,7 @@ pub struct ValveFit {
     pub gain_m_per_s_per_ma: Option<f64>,
     /// RMS residual of the least-squares line through the start steps, m/s.
     pub residual_m_per_s: f64,
-    /// Moving steps recorded: the start steps, then the two gain steps when `secant`.
+    /// Moving steps recorded: the start steps, then the two gain steps when both were held.
     pub points: usize,
     /// The gain is the secant through the last two steps (the gain steps), not the
     /// least-squares slope.
@@ -508,10 +512,11 @@ impl ValveIdentification {
     /// The start current from the bracket, the gain as the least-squares slope of speed over
     /// current across the moving steps.
     fn fit(&self) -> Result<ValveFit, ValveIdError> {
-        // Both gain steps held: the secant through them (a travel limit reached during them
-        // leaves the least-squares line through what was recorded).
-        let secant = self.gain_steps_held;
-        let start_steps = if secant {
+        // Both gain steps held: the secant through them, unless the configuration keeps the
+        // start steps' slope (a travel limit reached during them leaves the least-squares line
+        // through what was recorded).
+        let secant = self.gain_steps_held && self.cfg.secant_gain;
+        let start_steps = if self.gain_steps_held {
             self.n.saturating_sub(2)
         } else {
             self.n
@@ -681,6 +686,20 @@ mod tests {
         assert_eq!(secant.start_current_ma, slope.start_current_ma);
         let (i1, _) = secant.steps[5];
         assert!((i1 - secant.start_current_ma - 80.0).abs() < 1e-9, "{i1}");
+
+        // Gain steps held for the flow balance only: the gain is the start steps' slope.
+        let kept = run_bent(
+            ValveIdConfig {
+                secant_gain: false,
+                ..cfg
+            },
+            402.0,
+            12.0,
+            g,
+        );
+        assert!(!kept.secant && kept.points == 6, "{kept:?}");
+        assert_eq!(kept.gain_m_per_s_per_ma, slope.gain_m_per_s_per_ma);
+        assert_eq!(kept.start_current_ma, slope.start_current_ma);
     }
 
     #[test]
