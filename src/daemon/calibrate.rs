@@ -57,10 +57,11 @@ pub const ARM_RETRACT_DRIFT_SETTLE_S: f64 = 4.0;
 /// The settings for valve channel `valve` in `direction` around the data sheet's dead band:
 /// boom and arm as [`ValveIdConfig::around`], the boom with two gain steps
 /// [`BOOM_GAIN_OFFSETS_MA`] above its start current (its speed gain their secant), the arm
-/// with [`ARM_GAIN_OFFSETS_MA`] for its flow balance only and its retract after [`ARM_RETRACT_DRIFT_SETTLE_S`] at rest; the tilt, identified with the pile hanging (the soil holds
-/// it otherwise), slower against the swing (1 s settling, 2 s averaging, from 80 % of the
-/// data sheet, 80 mm of travel). `flow` (boom and arm, where the chamber pressures are heard)
-/// adds the flow balance ([`flow_model`]).
+/// with [`ARM_GAIN_OFFSETS_MA`] for its flow balance only, its retract after
+/// [`ARM_RETRACT_DRIFT_SETTLE_S`] at rest; the tilt, identified with the pile hanging (the
+/// soil holds it otherwise), slower against the swing (1 s settling, 2 s averaging, from 80 %
+/// of the data sheet, 80 mm of travel). `flow` (boom and arm, where the chamber pressures are
+/// heard) adds the flow balance ([`flow_model`]).
 #[must_use]
 pub fn settings(
     valve: usize,
