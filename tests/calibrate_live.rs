@@ -8,6 +8,11 @@
 //! 10 mA; releasing enable mid step zeroes the current in the next cycle and the direction
 //! starts again from its drift; a fault mid step aborts with zero current and writes no
 //! overlay; nothing moves while enable is held from the start without a fresh press.
+//!
+//! And `calibrate swing` on the same path: on plant variants, the swing's period and damping
+//! ratio through the sensors against the same fit of the plant's true θ in the same run;
+//! releasing enable during the pulse zeroes the current in the next cycle and the test
+//! starts again.
 // Zero current is exactly zero on the bus: the comparisons below are meant to be exact.
 #![allow(
     clippy::float_cmp,
@@ -21,9 +26,11 @@ mod commissioning_common;
 
 use commissioning_common::{config, script};
 use sheetpiler::can::{self, DaemonMode, Message};
+use sheetpiler::core::commission::Outcome;
 use sheetpiler::core::commission::{Abort, TaskError};
+use sheetpiler::core::swing_id;
 use sheetpiler::daemon::calibrate;
-use sheetpiler::daemon::commission::toe_embed_m;
+use sheetpiler::daemon::commission::{swing_on_plant, swing_plant, toe_embed_m};
 use sheetpiler::daemon::node::DaemonNode;
 use sheetpiler::daemon::simulate::{SimulationResult, run_node_lockstep};
 use sheetpiler::plant::PlantParams;
@@ -241,4 +248,148 @@ fn a_stroke_sensor_lost_mid_step_aborts_with_zero_current_and_nothing_is_written
     let err = calibrate::finish(&node, "test".into(), Some(out.clone()), None).unwrap_err();
     assert!(err.to_string().contains("aborted"), "{err}");
     assert!(!out.exists());
+}
+
+/// The swing test on `params` with enable per `enable`; the run and the node.
+fn swing(params: PlantParams, enable: &[(f64, bool)]) -> (SimulationResult, DaemonNode) {
+    let node = calibrate::swing_node(config()).unwrap();
+    run_node_lockstep(node, params, script(enable), &[], 90.0).unwrap()
+}
+
+#[test]
+fn the_swing_through_the_sensors_matches_the_true_swing_on_plant_variants() {
+    let (mut period_err, mut zeta_err) = (Vec::new(), Vec::new());
+    for seed in 0_u64..=12 {
+        let variant = if seed == 0 {
+            Variant::nominal()
+        } else {
+            Variant::generate(seed)
+        };
+        let params = swing_plant(&variant, seed.max(1)).unwrap();
+        let (result, node) = swing_on_plant(config(), params).unwrap();
+        let seq = node.commissioning().unwrap();
+        assert!(
+            seq.is_over() && seq.aborted().is_none(),
+            "seed {seed}: {:?}",
+            seq.results()
+        );
+        let fit = match seq.results().first() {
+            Some(Ok(Outcome::Swing(f))) => *f,
+            other => panic!("seed {seed}: {other:?}"),
+        };
+        // Only the tilt moved, once: one run of cycles with current, then zero.
+        let on: Vec<&sheetpiler::plant::trace::TraceRecord> = result
+            .trace
+            .iter()
+            .filter(|r| r.valve_current_ma.piler != 0.0)
+            .collect();
+        assert!(!on.is_empty(), "seed {seed}");
+        assert!(
+            result
+                .trace
+                .iter()
+                .all(|r| r.valve_current_ma.boom == 0.0 && r.valve_current_ma.arm == 0.0)
+        );
+        let pulse_end_s = on.last().unwrap().time_s;
+        // The same fit of the plant's true θ over the same 10 s after the pulse.
+        let truth: Vec<(f64, f64)> = result
+            .trace
+            .iter()
+            .filter(|r| r.time_s > pulse_end_s && r.time_s <= pulse_end_s + 10.0)
+            .map(|r| (r.time_s - pulse_end_s, r.theta_rad))
+            .collect();
+        let band_rad = swing_id::SwingConfig::around(400.0).band_rad;
+        let true_fit = swing_id::fit(&truth, band_rad).unwrap();
+        let dp = (fit.period_s - true_fit.period_s) / true_fit.period_s;
+        let dz = (fit.damping_ratio - true_fit.damping_ratio) / true_fit.damping_ratio;
+        eprintln!(
+            "seed {seed}: period {:.4} s against {:.4} ({:+.2} %), damping ratio {:.4} against {:.4} ({:+.1} %), {} periods, limit {:.2} rad/s",
+            fit.period_s,
+            true_fit.period_s,
+            dp * 100.0,
+            fit.damping_ratio,
+            true_fit.damping_ratio,
+            dz * 100.0,
+            fit.cycles,
+            fit.loop_gain_limit_per_s()
+        );
+        assert!(
+            dp.abs() <= 0.005,
+            "seed {seed}: period {fit:?} against {true_fit:?}"
+        );
+        assert!(
+            dz.abs() <= 0.25,
+            "seed {seed}: damping {fit:?} against {true_fit:?}"
+        );
+        period_err.push(dp.abs());
+        zeta_err.push(dz.abs());
+        // The report's summary names the limit against the shipped tilt loop.
+        assert!(calibrate::swing_summary(&fit).contains("rad/s"));
+    }
+    for v in [&mut period_err, &mut zeta_err] {
+        v.sort_by(f64::total_cmp);
+    }
+    eprintln!(
+        "swing test on 13 machines: period error median {:.2} %, worst {:.2} %; damping ratio error median {:.1} %, worst {:.1} %",
+        period_err[6] * 100.0,
+        period_err[12] * 100.0,
+        zeta_err[6] * 100.0,
+        zeta_err[12] * 100.0
+    );
+}
+
+#[test]
+fn releasing_enable_during_the_swing_pulse_zeroes_the_current_in_the_next_cycle() {
+    let params = swing_plant(&Variant::nominal(), 1).unwrap();
+    // A first run to find when the current is on.
+    let (first, _) = swing(params.clone(), &[(0.0, false), (1.0, true)]);
+    let (cmds, _) = commands_and_enable(&first);
+    let on_at = cmds.iter().find(|(_, i)| i[2] != 0.0).unwrap().0;
+    #[allow(clippy::cast_precision_loss)]
+    let release_s = on_at as f64 * 1e-6 + 0.1;
+    let (result, node) = swing(
+        params,
+        &[
+            (0.0, false),
+            (1.0, true),
+            (release_s, false),
+            (release_s + 2.0, true),
+        ],
+    );
+    let (cmds, enable) = commands_and_enable(&result);
+    let released_at = enable
+        .iter()
+        .find(|&&(t, on)| t > on_at && !on)
+        .map(|&(t, _)| t)
+        .unwrap();
+    assert!(
+        cmds.iter()
+            .any(|(t, i)| *t < released_at && *t > on_at && i[2] != 0.0),
+        "the tilt was driven before the release"
+    );
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let pressed_again = ((release_s + 2.0) * 1e6) as u64;
+    let after: Vec<_> = cmds
+        .iter()
+        .filter(|(t, _)| *t > released_at && *t < pressed_again)
+        .collect();
+    assert!(!after.is_empty());
+    assert!(
+        after.iter().all(|(_, i)| *i == [0.0; 3]),
+        "zero current from the cycle after the release: {:?}",
+        after.first()
+    );
+    // After the new press the test starts again from the still pile and finishes.
+    let seq = node.commissioning().unwrap();
+    assert!(
+        seq.is_over() && seq.aborted().is_none(),
+        "{:?}",
+        seq.results()
+    );
+    assert!(
+        matches!(seq.results().first(), Some(Ok(Outcome::Swing(_)))),
+        "{:?}",
+        seq.results()
+    );
+    assert!(cmds.iter().any(|(t, i)| *t > pressed_again && i[2] != 0.0));
 }

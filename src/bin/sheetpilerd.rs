@@ -273,6 +273,22 @@ enum CalibrateStep {
         #[arg(long)]
         report: Option<PathBuf>,
     },
+    /// The hanging pile's swing: once the pile hangs still, one short tilt pulse, then zero
+    /// current while it swings; prints the swing's period and damping ratio and the loop
+    /// gain (2*zeta*omega_n) below which a hanging pile can be aligned. Hold-to-run as
+    /// `valves`. Run it after `calibrate valves` (the tilt's start current sets the pulse).
+    /// Nothing is written to the overlay.
+    Swing {
+        #[command(flatten)]
+        target: Target,
+        /// Daemon configuration; the embedded default when omitted. Its overlay is applied.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Also write swing.csv (the pile's angle after the pulse) and swing.txt (the fit)
+        /// into this directory.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
 }
 
 #[cfg(feature = "sim")]
@@ -513,6 +529,40 @@ fn main() -> ExitCode {
             out,
             report,
         })
+        .map(|_| ()),
+        #[cfg(feature = "sim")]
+        Command::Calibrate {
+            step:
+                CalibrateStep::Swing {
+                    target:
+                        Target {
+                            plant: true,
+                            variant_seed,
+                            seed,
+                            ..
+                        },
+                    config,
+                    report,
+                },
+        } => daemon::commission::calibrate_swing_on_plant(
+            config.as_deref(),
+            variant_seed,
+            seed,
+            report.as_deref(),
+        )
+        .map(|_| ()),
+        Command::Calibrate {
+            step:
+                CalibrateStep::Swing {
+                    target: Target { interface, .. },
+                    config,
+                    report,
+                },
+        } => daemon::calibrate::calibrate_swing_live(
+            config.as_deref(),
+            interface.as_deref(),
+            report.as_deref(),
+        )
         .map(|_| ()),
         Command::Calibrate {
             step:

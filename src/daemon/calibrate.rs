@@ -21,6 +21,7 @@ use crate::core::flow_id::{FlowFitError, FlowModel};
 use crate::core::linkage::{self, FitLimits, LinkageError, LinkageFit, SweepConfig};
 use crate::core::per_joint::PerJoint;
 use crate::core::sensor_zero::{SENSOR_NAMES, ZeroConfig, ZeroEvent, Zeroing, is_inclinometer};
+use crate::core::swing_id::{SwingConfig, SwingFit};
 use crate::core::valve_id::{Direction, ValveFit, ValveIdConfig};
 
 /// The valve channels' names, in channel order (0 boom, 1 arm, 2 tilt).
@@ -225,6 +226,7 @@ pub fn log_event(seq: &Sequencer, event: &Event) {
             let (posture, verb) = match t.kind {
                 TaskKind::Valve(_) => (posture(t.valve), "identify"),
                 TaskKind::Sweep(_) => (LINKAGE_POSTURE, "sweep"),
+                TaskKind::Swing(_) => (SWING_POSTURE, "pulse"),
             };
             if release_first {
                 tracing::warn!(
@@ -240,6 +242,17 @@ pub fn log_event(seq: &Sequencer, event: &Event) {
                     c.speed_m_per_s * 1e3,
                     c.start_ma,
                     c.max_ma
+                );
+            } else if let TaskKind::Swing(c) = t.kind {
+                tracing::info!(
+                    "calibrate: with {posture}, press and hold enable for the swing test: once the pile hangs still ({:.2} deg for {:.0} s), the tilt current ramps from {:.0} mA (at most to {:.0} mA) until the cylinder extends at {:.0} mm/s, holds for {:.2} s, then zero current for {:.0} s while the pile swings; keep holding enable throughout, release it to stop at once",
+                    c.still_rad.to_degrees(),
+                    c.still_s,
+                    c.ramp_from_ma,
+                    c.max_ma,
+                    c.pulse_speed_m_per_s * 1e3,
+                    c.pulse_s,
+                    c.observe_s
                 );
             } else if let TaskKind::Valve(c) = t.kind {
                 tracing::info!(
@@ -263,6 +276,9 @@ pub fn log_event(seq: &Sequencer, event: &Event) {
             Some(TaskKind::Sweep(_)) | None => {
                 tracing::info!("calibrate: {}: sweeping", name(index));
             }
+            Some(TaskKind::Swing(_)) => tracing::info!(
+                "calibrate: swing test: waiting for the pile to hang still, then the pulse"
+            ),
         },
         Event::Step { index, current_ma } => {
             tracing::info!("calibrate: {}: step {current_ma:.0} mA", name(index));
@@ -275,6 +291,15 @@ pub fn log_event(seq: &Sequencer, event: &Event) {
             index,
             result: Ok(Outcome::Swept { samples }),
         } => tracing::info!("calibrate: {}: swept, {samples} samples", name(index)),
+        Event::Finished {
+            result: Ok(Outcome::Swing(fit)),
+            ..
+        } => tracing::info!(
+            "calibrate: swing test: period {:.3} s, damping ratio {:.4} over {} cycles",
+            fit.period_s,
+            fit.damping_ratio,
+            fit.cycles
+        ),
         Event::Finished {
             index,
             result: Ok(Outcome::Valve(fit)),
@@ -825,6 +850,131 @@ pub fn write_linkage_report(
     #[cfg(not(feature = "sim"))]
     let _ = limits;
     Ok(())
+}
+
+/// The posture of `calibrate swing`, as the technician is asked for it: the pile hanging
+/// free and plumb, clear of the ground and of anything else.
+pub const SWING_POSTURE: &str = "the pile gripped and hanging plumb, its toe about 0.5 m above the ground, the vibrator off, nothing within reach of the pile";
+
+/// The swing test's one task: the tilt pulsed once (extend) around its configured start
+/// current ([`SwingConfig::around`]), in [`SWING_POSTURE`].
+#[must_use]
+pub fn swing_tasks(config: &DaemonConfig) -> Vec<Task> {
+    let [extend_ma, _] = config.controller.valves.tilt.deadbands_ma();
+    vec![Task {
+        valve: 2,
+        direction: Direction::Extend,
+        kind: TaskKind::Swing(SwingConfig::around(extend_ma)),
+        new_posture: false,
+    }]
+}
+
+/// The node for the swing test on `config` ([`swing_tasks`] under [`guards`]).
+///
+/// # Errors
+/// The node's configuration error.
+pub fn swing_node(config: DaemonConfig) -> Result<DaemonNode, DaemonError> {
+    let tasks = swing_tasks(&config);
+    let guards = guards(&config);
+    let mut node = DaemonNode::new(config)?;
+    node.start_commissioning(Sequencer::new(tasks, guards));
+    Ok(node)
+}
+
+/// The shipped tilt loop's gain, rad/s per rad: kp 8 × the tilt's 1.05 rad/s per unit spool
+/// measured on the twin (docs/robustness.md, "Why the hanging pile does not align"); the
+/// swing's limit is compared with it.
+pub const TILT_LOOP_GAIN_PER_S: f64 = 8.4;
+
+/// What the swing's fit means for the control loops, as the technician reads it.
+#[must_use]
+pub fn swing_summary(fit: &SwingFit) -> String {
+    let limit = fit.loop_gain_limit_per_s();
+    let verdict = if limit >= TILT_LOOP_GAIN_PER_S {
+        "above the shipped tilt loop's, which can then align a hanging pile"
+    } else {
+        "below the shipped tilt loop's, which drives a hanging pile's swing (align_swing): set the toe on the ground before engaging"
+    };
+    format!(
+        "hanging swing: period {:.3} s ({:.2} Hz), damping ratio {:.4} over {} cycles (peak {:.3} -> {:.3} deg); a position loop through a valve stays stable with the pile hanging below 2*zeta*omega_n = {limit:.2} rad/s, against {TILT_LOOP_GAIN_PER_S} rad/s: {verdict}",
+        fit.period_s,
+        1.0 / fit.period_s,
+        fit.damping_ratio,
+        fit.cycles,
+        fit.first_peak_rad.to_degrees(),
+        fit.last_peak_rad.to_degrees()
+    )
+}
+
+/// The swing test's result from a node whose sequence is over: printed with what it means
+/// ([`swing_summary`]); with `report`, `swing.csv` (θ after the pulse) and `swing.txt` (the
+/// summary) written there, whether or not there was a fit.
+///
+/// # Errors
+/// An aborted or unfinished test, no fit (1), a report that cannot be written (73).
+pub fn finish_swing(
+    node: &DaemonNode,
+    report: Option<&std::path::Path>,
+) -> Result<SwingFit, DaemonError> {
+    use std::fmt::Write as _;
+    let Some(seq) = node.commissioning() else {
+        return Err(DaemonError::Check("the node was not commissioning".into()));
+    };
+    sequence_over(seq)?;
+    let result = seq
+        .results()
+        .first()
+        .copied()
+        .unwrap_or(Err(TaskError::NotRun));
+    let summary = match result {
+        Ok(Outcome::Swing(fit)) => Ok(fit),
+        Ok(_) => Err("the task was not a swing test".to_owned()),
+        Err(e) => Err(format!("swing test not done: {e}")),
+    };
+    if let Some(dir) = report {
+        std::fs::create_dir_all(dir).map_err(|e| output_error(dir, &e))?;
+        let mut csv = String::from("t_s,theta_deg\n");
+        for (t, theta) in seq.swing_samples() {
+            let _ = writeln!(csv, "{t:.3},{:.5}", theta.to_degrees());
+        }
+        write_report_file(&dir.join("swing.csv"), &csv)?;
+        let text = match &summary {
+            Ok(fit) => swing_summary(fit),
+            Err(e) => e.clone(),
+        };
+        write_report_file(&dir.join("swing.txt"), &format!("{text}\n"))?;
+    }
+    match summary {
+        Ok(fit) => {
+            println!("{}", swing_summary(&fit));
+            Ok(fit)
+        }
+        Err(e) => Err(DaemonError::Check(e)),
+    }
+}
+
+/// `sheetpilerd calibrate swing` on the live bus: the swing test while enable is held, then
+/// its fit printed (and, with `report`, written). Runs with the machine's overlay applied
+/// (the tilt's start current sets the pulse). Nothing goes into the overlay: the figure
+/// tells the technician and the machine maker how much damping the machine has.
+///
+/// # Errors
+/// A bad configuration or overlay (78), the bus (69), an aborted or interrupted test or no
+/// fit (1), a report that cannot be written (73).
+pub fn calibrate_swing_live(
+    config: Option<&std::path::Path>,
+    interface: Option<&str>,
+    report: Option<&std::path::Path>,
+) -> Result<SwingFit, DaemonError> {
+    let (node, _) = run_live_sequence(
+        config,
+        interface,
+        Measured::All,
+        "swing",
+        "test; hold enable throughout",
+        swing_node,
+    )?;
+    finish_swing(&node, report)
 }
 
 /// What `sheetpilerd calibrate linkage` (live) runs with.

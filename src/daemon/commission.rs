@@ -4,7 +4,8 @@
 //! enable held: the procedure as it runs on the machine, one 10 ms cycle at a time, and the
 //! only one (nothing drives the core's procedures past the node).
 //!
-//! Used by `calibrate valves --plant`, `calibrate linkage --plant`, the matrix's
+//! Used by `calibrate valves --plant`, `calibrate linkage --plant`, `calibrate swing
+//! --plant`, the matrix's
 //! `ours-identified` law (the closed loop with identified dead bands) and the commissioning
 //! tests (the procedures against the truth).
 
@@ -227,6 +228,69 @@ pub fn sweep_on_plant(
     let (_, node) =
         super::simulate::run_node_lockstep(node, params, held_enable(), &[], LINKAGE_DURATION_S)?;
     Ok(node)
+}
+
+/// The toe's height above the ground in the swing test on the plant, m ([`swing_plant`]).
+pub const SWING_TOE_ABOVE_M: f64 = 0.5;
+
+/// Longest simulated time of the swing test on the plant, s: enable at 1 s, the pile still
+/// for 1 s (up to a minute if it starts swinging), the pulse, 10 s observed; the run ends
+/// with the test.
+pub const SWING_DURATION_S: f64 = 90.0;
+
+/// The plant `calibrate swing` runs on: `variant` in [`super::calibrate::SWING_POSTURE`]
+/// (boom end at stroke start A, the pile hanging plumb, its toe [`SWING_TOE_ABOVE_M`] above
+/// the ground).
+///
+/// # Errors
+/// The variant's plant parameters are invalid.
+pub fn swing_plant(variant: &Variant, noise_seed: u64) -> Result<PlantParams, String> {
+    let mut v = variant.clone();
+    v.point.toe_embed_m = -SWING_TOE_ABOVE_M;
+    v.point.start = crate::plant::variants::StrokeStart::A;
+    v.point.theta_d_deg = 0.0;
+    if let Some(m) = v.machine.as_mut() {
+        m.initial_tilt_deg = 0.0;
+    }
+    v.plant_params(noise_seed).map_err(|e| e.to_string())
+}
+
+/// Runs the swing test through the daemon's node and loop against the plant `params`
+/// (lock-step, in process, enable held from 1 s) and returns the run (the plant's true
+/// state, the frames) and the node (the test's result).
+///
+/// # Errors
+/// The node's configuration, or the plant run.
+pub fn swing_on_plant(
+    mut config: super::config::DaemonConfig,
+    params: PlantParams,
+) -> Result<(super::simulate::SimulationResult, super::node::DaemonNode), super::DaemonError> {
+    config.cycle.trigger = super::config::CycleTrigger::SimSync;
+    let node = super::calibrate::swing_node(config)?;
+    super::simulate::run_node_lockstep(node, params, held_enable(), &[], SWING_DURATION_S)
+}
+
+/// `sheetpilerd calibrate swing --plant`: the swing test on the plant model (the twin, or
+/// plant variant `variant_seed`) through the live node, then its fit.
+///
+/// # Errors
+/// A bad configuration (78), a plant failure, an aborted test or no fit (1), a report that
+/// cannot be written (73).
+pub fn calibrate_swing_on_plant(
+    config: Option<&std::path::Path>,
+    variant_seed: Option<u64>,
+    noise_seed: u64,
+    report: Option<&std::path::Path>,
+) -> Result<crate::core::swing_id::SwingFit, super::DaemonError> {
+    use super::DaemonError;
+    let config = match config {
+        Some(path) => super::config::DaemonConfig::load(path),
+        None => super::config::DaemonConfig::embedded_default(),
+    }?;
+    let variant = variant_seed.map_or_else(Variant::nominal, Variant::generate);
+    let params = swing_plant(&variant, noise_seed).map_err(DaemonError::Check)?;
+    let (_, node) = swing_on_plant(config, params)?;
+    super::calibrate::finish_swing(&node, report)
 }
 
 /// `sheetpilerd calibrate linkage --plant`: the sweeps on the plant model through the live

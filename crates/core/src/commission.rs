@@ -1,7 +1,7 @@
 //! Hold-to-run supervision of commissioning motions on the live machine (issue 11's
-//! `calibrate valves` and `calibrate linkage`): the sequence of valve sections and directions
-//! to identify or sweep, run one [`ValveIdentification`] or [`Sweep`] at a time while the
-//! technician holds enable.
+//! `calibrate valves` and `calibrate linkage`, and `calibrate swing`): the sequence of valve
+//! sections and directions to identify, sweep or pulse, run one [`ValveIdentification`],
+//! [`Sweep`] or [`SwingTest`] at a time while the technician holds enable.
 //!
 //! Why here, pure: every rule that keeps the machine safe while a valve is stepped open is a
 //! rule about plain values (enable, a fault, the cylinder's speed and length), and each one
@@ -16,7 +16,8 @@
 //!   steps need an unbroken run) and starts again from its drift measurement on the next
 //!   press;
 //! - a cylinder faster than the speed limit (far beyond what a step near the dead band can
-//!   give: a wrong valve, a wrong wire) aborts the sequence;
+//!   give: a wrong valve, a wrong wire) aborts the sequence (in the swing test, while its
+//!   pulse is on: after it, at zero current, the speed is the pile's free swing);
 //! - a cylinder that comes within its end margin of an end stop stops that direction (failed,
 //!   the next one follows), and a direction does not start without room for its whole travel;
 //! - a task that needs a new posture (the tilt, with the pile hanging) waits for enable to be
@@ -28,6 +29,7 @@
 
 use crate::flow_id::ChamberPressures;
 use crate::linkage::{LinkageSample, Sweep, SweepConfig, SweepError};
+use crate::swing_id::{SwingConfig, SwingError, SwingFit, SwingTest};
 use crate::valve_id::{Direction, ValveFit, ValveIdConfig, ValveIdError, ValveIdentification};
 
 /// What a task does with its valve section.
@@ -37,6 +39,8 @@ pub enum TaskKind {
     Valve(ValveIdConfig),
     /// Sweep the joint slowly, recording angle against length (`calibrate linkage`).
     Sweep(SweepConfig),
+    /// Pulse the valve once with the pile hanging and fit its swing (`calibrate swing`).
+    Swing(SwingConfig),
 }
 
 impl TaskKind {
@@ -46,6 +50,7 @@ impl TaskKind {
         match self {
             Self::Valve(c) => c.max_travel_m,
             Self::Sweep(c) => c.travel_m,
+            Self::Swing(c) => c.max_travel_m,
         }
     }
 }
@@ -63,6 +68,8 @@ pub enum Outcome {
         /// Samples recorded in the direction.
         samples: usize,
     },
+    /// The swing test's fit ([`Sequencer::swing_samples`] holds θ after the pulse).
+    Swing(SwingFit),
 }
 
 impl Outcome {
@@ -71,7 +78,16 @@ impl Outcome {
     pub fn valve_fit(&self) -> Option<ValveFit> {
         match self {
             Self::Valve(f) => Some(*f),
-            Self::Swept { .. } => None,
+            Self::Swept { .. } | Self::Swing(_) => None,
+        }
+    }
+
+    /// The swing fit, for a swing task.
+    #[must_use]
+    pub fn swing_fit(&self) -> Option<SwingFit> {
+        match self {
+            Self::Swing(f) => Some(*f),
+            Self::Valve(_) | Self::Swept { .. } => None,
         }
     }
 }
@@ -82,6 +98,7 @@ impl Outcome {
 enum Procedure {
     Valve(ValveIdentification),
     Sweep(Sweep),
+    Swing(SwingTest),
 }
 
 /// One valve section in one direction, with the identification's settings.
@@ -141,6 +158,9 @@ pub enum TaskError {
     /// The sweep stopped without its travel.
     #[error("{0}")]
     Sweep(SweepError),
+    /// The swing test gave no fit.
+    #[error("{0}")]
+    Swing(SwingError),
     /// The cylinder was too near the end stop it would move towards.
     #[error(
         "{room_mm:.0} mm from the end stop, {needed_mm:.0} mm needed: move the cylinder away from it and run again"
@@ -263,6 +283,8 @@ pub struct Sequencer {
     phase: Phase,
     results: Vec<Result<Outcome, TaskError>>,
     swept: [Vec<LinkageSample>; 3],
+    /// θ after the pulse of the last swing test that finished: (s since the pulse, rad).
+    swung: Vec<(f64, f64)>,
     /// Per valve channel: the cylinder length its first sweep started at, m.
     sweep_start_m: [Option<f64>; 3],
     abort: Option<Abort>,
@@ -282,6 +304,7 @@ impl Sequencer {
             phase: Phase::WaitRelease,
             results,
             swept: [Vec::new(), Vec::new(), Vec::new()],
+            swung: Vec::new(),
             sweep_start_m: [None; 3],
             abort: None,
             announced: false,
@@ -305,6 +328,13 @@ impl Sequencer {
     #[must_use]
     pub fn sweep_samples(&self, valve: usize) -> &[LinkageSample] {
         self.swept.get(valve).map_or(&[], Vec::as_slice)
+    }
+
+    /// θ after the pulse of the last swing test that finished (time since the pulse, s;
+    /// θ, rad): the record its fit was made from.
+    #[must_use]
+    pub fn swing_samples(&self) -> &[(f64, f64)] {
+        &self.swung
     }
 
     /// Why the sequence stopped early, if it did.
@@ -397,7 +427,7 @@ impl Sequencer {
                         c.travel_m = c.travel_m.min(room_m - 2.0 * margin_m).max(c.min_travel_m);
                         TaskKind::Sweep(c)
                     }
-                    valve @ TaskKind::Valve(_) => valve,
+                    other @ (TaskKind::Valve(_) | TaskKind::Swing(_)) => other,
                 };
                 let needed_m = kind.travel_m() + margin_m;
                 if room_m < needed_m {
@@ -414,6 +444,7 @@ impl Sequencer {
                         Procedure::Valve(ValveIdentification::new(cfg, task.direction))
                     }
                     TaskKind::Sweep(cfg) => Procedure::Sweep(Sweep::new(cfg, task.direction)),
+                    TaskKind::Swing(cfg) => Procedure::Swing(SwingTest::new(cfg, task.direction)),
                 };
                 self.phase = Phase::Running(Box::new(procedure), None);
                 zero(Some(Event::Started { index }))
@@ -448,8 +479,12 @@ impl Sequencer {
             return zero(Some(self.stop(Abort::StrokeInvalid { valve: task.valve })));
         };
         // A NaN speed never gets here (the node passes finite samples only); a NaN limit
-        // would stop everything.
-        let within = speed_m_per_s.abs() <= self.guards.max_speed_m_per_s;
+        // would stop everything. The swing test is bounded while its pulse is on: at zero
+        // current after it the cylinder's speed is the pile's own swing, which the bound
+        // is not for (nothing commanded moves it).
+        let swinging_free = matches!(&self.phase, Phase::Running(p, _)
+            if matches!(p.as_ref(), Procedure::Swing(t) if !t.pulsing()));
+        let within = swinging_free || speed_m_per_s.abs() <= self.guards.max_speed_m_per_s;
         if !within {
             return zero(Some(self.stop(Abort::Overspeed {
                 valve: task.valve,
@@ -488,6 +523,21 @@ impl Sequencer {
                 });
                 // The sweep's current moves with its speed loop: no steps to announce.
                 (current_ma, None, result)
+            }
+            Procedure::Swing(test) => {
+                // θ is the sum of the relative angles (boom, arm, tilt): the pile's own
+                // inclinometer, heard only with the ones it is taken relative to.
+                let theta_rad = input
+                    .angles_rad
+                    .iter()
+                    .try_fold(0.0, |sum, a| a.map(|a| sum + a));
+                let current_ma = test.step(theta_rad, speed_m_per_s, input.dt_s);
+                let result = test
+                    .result()
+                    .map(|r| r.map(Outcome::Swing).map_err(TaskError::Swing));
+                // The pulse is announced as a step (the ramp before it is not).
+                let step = test.held_ma();
+                (current_ma, step, result)
             }
         };
         let event = (step != *last_step)
@@ -547,6 +597,11 @@ impl Sequencer {
 
     fn finish(&mut self, index: usize, result: Result<Outcome, TaskError>) -> Event {
         self.keep_samples();
+        if let Phase::Running(procedure, _) = &self.phase
+            && let Procedure::Swing(test) = procedure.as_ref()
+        {
+            self.swung = test.samples().to_vec();
+        }
         if let Some(slot) = self.results.get_mut(index) {
             *slot = result;
         }
@@ -907,5 +962,87 @@ mod tests {
             cyl.length_m
         );
         assert!(seq.sweep_samples(1).is_empty());
+    }
+
+    /// One swing task on the tilt, and inputs with θ from `theta_rad` and the tilt's speed.
+    fn swing_input(enable: bool, speed_m_per_s: f64, theta_rad: f64) -> Input {
+        let s = Some((speed_m_per_s, 1.8));
+        Input {
+            enable: Some(enable),
+            fault: None,
+            strokes: [s, s, s],
+            angles_rad: [Some(0.0), Some(0.0), Some(theta_rad)],
+            pressures: [None; 3],
+            dt_s: 0.01,
+        }
+    }
+
+    #[test]
+    fn the_swing_test_is_speed_bounded_while_its_current_is_on_and_not_in_the_free_swing() {
+        let swing_task = Task {
+            valve: 2,
+            direction: Direction::Extend,
+            kind: TaskKind::Swing(SwingConfig::around(400.0)),
+            new_posture: false,
+        };
+        // A cylinder that runs away as soon as the ramp starts: aborted, zero current.
+        let mut seq = Sequencer::new(vec![swing_task], guards());
+        seq.step(&swing_input(false, 0.0, 0.0));
+        let mut speed = 0.0;
+        let mut aborted = None;
+        for _ in 0..500 {
+            let out = seq.step(&swing_input(true, speed, 0.0));
+            if out.current_ma[2] != 0.0 {
+                speed = 0.08;
+            }
+            if let Some(Event::Aborted(why)) = out.event {
+                assert_eq!(out.current_ma, [0.0; 3]);
+                aborted = Some(why);
+                break;
+            }
+        }
+        assert!(
+            matches!(aborted, Some(Abort::Overspeed { valve: 2, .. })),
+            "{aborted:?}"
+        );
+        // A pulse within the bound, then a free swing faster than it: the test finishes.
+        let mut seq = Sequencer::new(vec![swing_task], guards());
+        seq.step(&swing_input(false, 0.0, 0.0));
+        let (mut current, mut pulse_end) = (0.0_f64, None::<usize>);
+        for k in 0..3000 {
+            let (speed, theta) = match pulse_end {
+                None => ((current.abs() - 400.0).max(0.0) * 1e-3, 0.0),
+                Some(end) => {
+                    #[allow(clippy::cast_precision_loss)]
+                    let t = (k - end) as f64 * 0.01;
+                    let w = 2.0 * std::f64::consts::PI / 0.42;
+                    // ±0.3° at 2.4 Hz: the cylinder swings at some 80 mm/s.
+                    (
+                        0.08 * (w * t).cos(),
+                        0.3_f64.to_radians() * (-0.15 * t).exp() * (w * t).sin(),
+                    )
+                }
+            };
+            let out = seq.step(&swing_input(true, speed, theta));
+            if current != 0.0 && out.current_ma[2] == 0.0 && pulse_end.is_none() {
+                pulse_end = Some(k);
+            }
+            current = out.current_ma[2];
+            if seq.is_over() {
+                break;
+            }
+        }
+        assert_eq!(seq.aborted(), None);
+        let fit = seq
+            .results()
+            .first()
+            .and_then(|r| r.as_ref().ok())
+            .and_then(Outcome::swing_fit);
+        assert!(
+            fit.is_some_and(|f| (f.period_s - 0.42).abs() < 0.01),
+            "{:?}",
+            seq.results()
+        );
+        assert!(!seq.swing_samples().is_empty());
     }
 }

@@ -30,8 +30,10 @@
 //!   pressures (each chamber's flow balance with compressibility and leakage, least squares).
 //! - [`valve_id`]: commissioning's valve identification (start current and speed gain per
 //!   valve and direction, from current steps and the stroke-speed signal).
-//! - [`commission`]: the hold-to-run sequence of `calibrate valves` on the machine (enable,
-//!   faults, end stops and speed bound around each valve identification).
+//! - [`swing_id`]: commissioning's swing test (the hanging pile's period and damping ratio
+//!   after one tilt pulse, and the loop-gain limit 2·ζ·ω_n they set).
+//! - [`commission`]: the hold-to-run sequence of `calibrate valves`, `linkage` and `swing`
+//!   on the machine (enable, faults, end stops and speed bound around each task).
 //! - [`validate`]: the one configuration error type ([`validate::ConfigError`], naming the key
 //!   path, the value and the allowed range) and its range checks, used by every config
 //!   (the daemon's, the supervisor's, the controller's and the plant model's).
@@ -54,6 +56,7 @@ pub mod pid;
 pub mod reach;
 pub mod sensor_zero;
 pub mod supervisor;
+pub mod swing_id;
 pub mod validate;
 pub mod valve_id;
 

@@ -1,6 +1,7 @@
 //! The hanging pile's free swing: the plant's open-loop response to a short valve pulse with
 //! the pile toe above the ground, reported as the period and damping ratio of the swing of
-//! the pile orientation θ (log decrement of its successive peaks).
+//! the pile orientation θ (log decrement of its successive peaks, by the fit `calibrate
+//! swing` makes on the machine, here on the true θ).
 //!
 //! Why: alignment with the pile hanging free is where the closed loop fails most on the
 //! robustness matrix (issue 10); this measures the mode it has to settle, on the nominal
@@ -26,14 +27,17 @@
     clippy::cast_precision_loss
 )]
 
+use sheetpiler_core::swing_id;
 use sheetpiler_plant::PlantParams;
-use sheetpiler_plant::swing::{DT_S, Pulse, theta_after_pulse_deg};
+use sheetpiler_plant::swing::{Pulse, theta_after_pulse_deg};
 use sheetpiler_plant::variants::Variant;
 
 /// Observation after the pulse, s.
 const OBSERVE_S: f64 = 8.0;
 
-/// Period (s) and damping ratio of θ's swing after the pulse, and its amplitude at the end (°).
+/// Period (s) and damping ratio of θ's swing after the pulse, and its last peak (°): the
+/// fit `calibrate swing` makes on the machine ([`sheetpiler_core::swing_id::fit`]), here on
+/// the plant's true θ.
 fn swing(p: PlantParams, channel: usize) -> Result<(f64, f64, f64), String> {
     let pulse = Pulse {
         channel,
@@ -42,31 +46,20 @@ fn swing(p: PlantParams, channel: usize) -> Result<(f64, f64, f64), String> {
     let theta: Vec<(f64, f64)> = theta_after_pulse_deg(p, pulse, pulse.until_s + OBSERVE_S)
         .map_err(|e| e.to_string())?
         .into_iter()
-        .filter(|(t, _)| *t >= pulse.until_s + 0.3)
+        .filter(|(t, _)| *t >= pulse.until_s)
+        .map(|(t, deg)| (t - pulse.until_s, deg.to_radians()))
         .collect();
-    // Remove the slow drift (leakage) with a moving mean over 1 s, then take the peaks.
-    let w = (1.0 / DT_S) as usize;
-    let detrended: Vec<(f64, f64)> = (w / 2..theta.len().saturating_sub(w / 2))
-        .map(|i| {
-            let mean = theta[i - w / 2..i + w / 2].iter().map(|x| x.1).sum::<f64>() / w as f64;
-            (theta[i].0, theta[i].1 - mean)
-        })
-        .collect();
-    let peaks: Vec<(f64, f64)> = detrended
-        .windows(3)
-        .filter(|s| s[1].1 > s[0].1 && s[1].1 >= s[2].1 && s[1].1 > 0.0)
-        .map(|s| s[1])
-        .collect();
-    let (first, last) = match (peaks.first(), peaks.last()) {
-        (Some(f), Some(l)) if peaks.len() >= 3 => (*f, *l),
-        _ => return Err("no swing to measure".to_owned()),
-    };
-    let n = (peaks.len() - 1) as f64;
-    let period_s = (last.0 - first.0) / n;
-    let delta = (first.1 / last.1).ln() / n;
-    let zeta = delta / (4.0 * std::f64::consts::PI.powi(2) + delta * delta).sqrt();
-    Ok((period_s, zeta, last.1))
+    let fit = swing_id::fit(&theta, BAND_DEG.to_radians()).map_err(|e| e.to_string())?;
+    Ok((
+        fit.period_s,
+        fit.damping_ratio,
+        fit.last_peak_rad.to_degrees(),
+    ))
 }
+
+/// The fit's hysteresis band, degrees: the truth has no noise, so a tenth of
+/// `calibrate swing`'s.
+const BAND_DEG: f64 = 0.002;
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     let i = ((sorted.len() - 1) as f64 * q).round() as usize;
@@ -103,7 +96,7 @@ fn main() -> Result<(), String> {
         match swing(p, channel) {
             Ok((period_s, zeta, amp_deg)) => {
                 println!(
-                    "{name}: period {period_s:.3} s ({:.2} Hz), damping ratio {zeta:.4}, swing ±{amp_deg:.3}° after {OBSERVE_S} s",
+                    "{name}: period {period_s:.3} s ({:.2} Hz), damping ratio {zeta:.4}, last fitted peak {amp_deg:.3}°",
                     1.0 / period_s
                 );
                 periods.push(period_s);
