@@ -323,8 +323,20 @@ fn the_swing_through_the_sensors_matches_the_true_swing_on_plant_variants() {
         );
         period_err.push(dp.abs());
         zeta_err.push(dz.abs());
-        // The report's summary names the limit against the shipped tilt loop.
+        // The report's summary names the limit against the shipped tilt loop; the report
+        // files are written, and the fit printed is the sequence's.
         assert!(calibrate::swing_summary(&fit).contains("rad/s"));
+        if seed == 0 {
+            let dir = std::env::temp_dir().join(format!("sheetpiler-swing-{}", std::process::id()));
+            let printed = calibrate::finish_swing(&node, Some(&dir)).unwrap();
+            assert_eq!(printed, fit);
+            for file in ["swing.csv", "swing.txt", "swing.svg"] {
+                assert!(dir.join(file).is_file(), "{file}");
+            }
+            let csv = std::fs::read_to_string(dir.join("swing.csv")).unwrap();
+            assert_eq!(csv.lines().count(), seq.swing_samples().len() + 1);
+            let _ = std::fs::remove_dir_all(&dir);
+        }
     }
     for v in [&mut period_err, &mut zeta_err] {
         v.sort_by(f64::total_cmp);

@@ -908,7 +908,8 @@ pub fn swing_summary(fit: &SwingFit) -> String {
 
 /// The swing test's result from a node whose sequence is over: printed with what it means
 /// ([`swing_summary`]); with `report`, `swing.csv` (θ after the pulse) and `swing.txt` (the
-/// summary) written there, whether or not there was a fit.
+/// summary) written there, whether or not there was a fit, and with feature `sim` and a fit
+/// `swing.svg` ([`super::fit_report::swing_svg`]).
 ///
 /// # Errors
 /// An aborted or unfinished test, no fit (1), a report that cannot be written (73).
@@ -943,6 +944,13 @@ pub fn finish_swing(
             Err(e) => e.clone(),
         };
         write_report_file(&dir.join("swing.txt"), &format!("{text}\n"))?;
+        #[cfg(feature = "sim")]
+        if let Ok(fit) = &summary {
+            let path = dir.join("swing.svg");
+            super::fit_report::swing_svg(&path, seq.swing_samples(), fit)
+                .map_err(|e| output_error(&path, &e))?;
+            println!("wrote {}", path.display());
+        }
     }
     match summary {
         Ok(fit) => {

@@ -4,13 +4,16 @@
 //!   residual against the joint angle, with the fit's limit (noise, a lag that differs
 //!   between the sweep directions, pin play as a step, a stretch of the range left out);
 //! - [`valves_svg`] (`calibrate valves --report DIR`): per valve direction, the moving steps'
-//!   speed against the current, the line through them and the start current.
+//!   speed against the current, the line through them and the start current;
+//! - [`swing_svg`] (`calibrate swing --report DIR`): the pile's angle after the pulse, its
+//!   drift removed, inside the fitted envelope.
 
 use std::path::Path;
 
 use plotters::prelude::*;
 
 use crate::core::linkage::{FitLimits, LinkageFit, LinkageSample};
+use crate::core::swing_id::{self, SwingFit};
 use crate::core::valve_id::ValveFit;
 
 /// One joint's panel: its name, its fit and the samples it was fitted to.
@@ -189,6 +192,75 @@ pub fn valves_svg(
             .legend(move |(x, y)| Circle::new((x + 7, y), 4, blue.filled()));
         super::plot::legend(&mut chart)?;
     }
+    rest.present()?;
+    Ok(())
+}
+
+/// Draws `swing.svg` into `path`: θ after the pulse (drift removed) against time, with the
+/// fitted envelope ± A·e^(−ζω_n t) over the span the fit used.
+///
+/// # Errors
+/// The plotting backend's error (the file could not be written).
+pub fn swing_svg(
+    path: &Path,
+    samples: &[(f64, f64)],
+    fit: &SwingFit,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let rest = super::plot::titled_page(
+        path,
+        (1000, 420),
+        "calibrate swing: the hanging pile's angle after the pulse (drift removed)",
+    )?;
+    let deg: Vec<(f64, f64)> = swing_id::detrended(samples)
+        .into_iter()
+        .map(|(t, v)| (t, v.to_degrees()))
+        .collect();
+    let peak = deg.iter().fold(0.05_f64, |m, (_, v)| m.max(v.abs())) * 1.1;
+    let end_s = deg.last().map_or(1.0, |p| p.0);
+    let mut chart = ChartBuilder::on(&rest)
+        .caption(
+            format!(
+                "period {:.3} s, damping ratio {:.4} over {} periods; loop-gain limit 2*zeta*omega_n {:.2} rad/s",
+                fit.period_s,
+                fit.damping_ratio,
+                fit.cycles,
+                fit.loop_gain_limit_per_s()
+            ),
+            ("sans-serif", 14),
+        )
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..end_s, -peak..peak)?;
+    chart
+        .configure_mesh()
+        .x_desc("time after the pulse (s)")
+        .y_desc("pile angle, drift removed (deg)")
+        .draw()?;
+    let blue = RGBColor(33, 150, 243);
+    chart
+        .draw_series(LineSeries::new(deg.iter().copied(), blue.stroke_width(1)))?
+        .label("theta")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 15, y)], blue));
+    let red = RGBColor(229, 57, 53);
+    let (from_s, to_s) = fit.fit_span_s;
+    let envelope: Vec<(f64, f64)> = deg
+        .iter()
+        .filter(|(t, _)| (from_s..=to_s).contains(t))
+        .map(|(t, _)| (*t, fit.envelope_rad(*t).to_degrees()))
+        .collect();
+    chart
+        .draw_series(LineSeries::new(
+            envelope.iter().copied(),
+            red.stroke_width(2),
+        ))?
+        .label("fitted envelope")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 15, y)], red));
+    chart.draw_series(LineSeries::new(
+        envelope.iter().map(|(t, a)| (*t, -a)),
+        red.stroke_width(2),
+    ))?;
+    super::plot::legend(&mut chart)?;
     rest.present()?;
     Ok(())
 }

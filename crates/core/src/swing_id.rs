@@ -93,6 +93,8 @@ pub struct SwingFit {
     pub first_peak_rad: f64,
     /// The envelope where the fit ends, rad.
     pub last_peak_rad: f64,
+    /// Where the envelope fit starts and ends, s after the pulse.
+    pub fit_span_s: (f64, f64),
 }
 
 impl SwingFit {
@@ -100,6 +102,13 @@ impl SwingFit {
     #[must_use]
     pub fn natural_rad_per_s(&self) -> f64 {
         2.0 * PI / self.period_s / (1.0 - self.damping_ratio.powi(2)).max(1e-9).sqrt()
+    }
+
+    /// The fitted envelope (the swing's amplitude) at `t_s` after the pulse, rad.
+    #[must_use]
+    pub fn envelope_rad(&self, t_s: f64) -> f64 {
+        let sigma = self.damping_ratio * self.natural_rad_per_s();
+        self.first_peak_rad * (-sigma * (t_s - self.fit_span_s.0)).exp()
     }
 
     /// The loop-gain limit 2·ζ·ω_n a position loop through a flow valve must stay below with
@@ -356,23 +365,7 @@ pub fn fit(samples: &[(f64, f64)], band_rad: f64) -> Result<SwingFit, SwingError
     }
     #[allow(clippy::cast_precision_loss)]
     let dt_s = span_s / (n - 1) as f64;
-    // The drift: a least-squares line.
-    let (t_mean, v_mean) = samples
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (t, v)| (a + t, b + v));
-    #[allow(clippy::cast_precision_loss)]
-    let (t_mean, v_mean) = (t_mean / n as f64, v_mean / n as f64);
-    let (sxy, sxx) = samples.iter().fold((0.0, 0.0), |(sxy, sxx), (t, v)| {
-        (
-            sxy + (t - t_mean) * (v - v_mean),
-            sxx + (t - t_mean) * (t - t_mean),
-        )
-    });
-    let drift = sxy / sxx;
-    let x: Vec<(f64, f64)> = samples
-        .iter()
-        .map(|(t, v)| (*t, v - v_mean - drift * (t - t_mean)))
-        .collect();
+    let x = detrended(samples);
     // The spectrum's peak, on a 0.005 Hz grid.
     let power = |f_hz: f64| {
         let w = 2.0 * PI * f_hz;
@@ -454,7 +447,34 @@ pub fn fit(samples: &[(f64, f64)], band_rad: f64) -> Result<SwingFit, SwingError
         cycles,
         first_peak_rad: used.first().map_or(f64::NAN, |(_, l)| l.exp()),
         last_peak_rad: used.last().map_or(f64::NAN, |(_, l)| l.exp()),
+        fit_span_s: (
+            used.first().map_or(f64::NAN, |p| p.0),
+            used.last().map_or(f64::NAN, |p| p.0),
+        ),
     })
+}
+
+/// `samples` ((time, value)) less their least-squares line: the swing without the drift
+/// (the fit's first step, and what the report plots).
+#[must_use]
+pub fn detrended(samples: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    #[allow(clippy::cast_precision_loss)]
+    let n = samples.len().max(1) as f64;
+    let (t_sum, v_sum) = samples
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (t, v)| (a + t, b + v));
+    let (t_mean, v_mean) = (t_sum / n, v_sum / n);
+    let (sxy, sxx) = samples.iter().fold((0.0, 0.0), |(sxy, sxx), (t, v)| {
+        (
+            sxy + (t - t_mean) * (v - v_mean),
+            sxx + (t - t_mean) * (t - t_mean),
+        )
+    });
+    let drift = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    samples
+        .iter()
+        .map(|(t, v)| (*t, v - v_mean - drift * (t - t_mean)))
+        .collect()
 }
 
 /// Least-squares slope of y against x over `points`.
