@@ -56,7 +56,8 @@ pub struct SwingConfig {
 
 impl SwingConfig {
     /// The test around the tilt's start current `start_ma`: the ramp from 80 % of it at
-    /// 200 mA/s up to 30 mm/s of cylinder (at most 250 mA above it), held 0.2 s (a swing of
+    /// 200 mA/s up to 30 mm/s of cylinder (at most 250 mA above it, and no more than
+    /// the 1.5 × start current `calibrate valves` steps up to), held 0.2 s (a swing of
     /// some tenths of a degree, within commissioning's speed bound with the swing's own
     /// speed on top), the pile within 0.15°
     /// for 1 s first (the boom's leakage sag and the inclinometer's noise move θ by some
@@ -67,7 +68,7 @@ impl SwingConfig {
         Self {
             ramp_from_ma: 0.8 * start_ma,
             ramp_ma_per_s: 200.0,
-            max_ma: start_ma + 250.0,
+            max_ma: (start_ma + 250.0).min(1.5 * start_ma),
             pulse_speed_m_per_s: 0.03,
             pulse_s: 0.2,
             still_rad: 0.15_f64.to_radians(),
