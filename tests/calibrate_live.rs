@@ -325,7 +325,13 @@ fn the_swing_through_the_sensors_matches_the_true_swing_on_plant_variants() {
         zeta_err.push(dz.abs());
         // The report's summary names the limit against the shipped tilt loop; the report
         // files are written, and the fit printed is the sequence's.
-        assert!(calibrate::swing_summary(&fit).contains("rad/s"));
+        let summary = calibrate::swing_summary(&fit, 8.0);
+        assert!(
+            summary.contains("against the tilt loop's 8.4 rad/s"),
+            "{summary}"
+        );
+        assert!(summary.contains("set the toe on the ground"), "{summary}");
+        assert!(calibrate::swing_summary(&fit, 0.1).contains("can then align"));
         if seed == 0 {
             let dir = std::env::temp_dir().join(format!("sheetpiler-swing-{}", std::process::id()));
             let printed = calibrate::finish_swing(&node, Some(&dir)).unwrap();

@@ -295,7 +295,7 @@ pub fn log_event(seq: &Sequencer, event: &Event) {
             result: Ok(Outcome::Swing(fit)),
             ..
         } => tracing::info!(
-            "calibrate: swing test: period {:.3} s, damping ratio {:.4} over {} cycles",
+            "calibrate: swing test: period {:.3} s, damping ratio {:.4} over {} periods",
             fit.period_s,
             fit.damping_ratio,
             fit.cycles
@@ -881,22 +881,24 @@ pub fn swing_node(config: DaemonConfig) -> Result<DaemonNode, DaemonError> {
     Ok(node)
 }
 
-/// The shipped tilt loop's gain, rad/s per rad: kp 8 × the tilt's 1.05 rad/s per unit spool
-/// measured on the twin (docs/robustness.md, "Why the hanging pile does not align"); the
-/// swing's limit is compared with it.
-pub const TILT_LOOP_GAIN_PER_S: f64 = 8.4;
+/// The tilt joint's rate per unit spool fraction, rad/s, measured on the twin
+/// (docs/robustness.md, "Why the hanging pile does not align"): × the tilt loop's kp, the
+/// loop's gain that the swing's limit is compared with (kp 8: 8.4 rad/s).
+pub const TILT_RATE_PER_UNIT_SPOOL_RAD_PER_S: f64 = 1.05;
 
-/// What the swing's fit means for the control loops, as the technician reads it.
+/// What the swing's fit means for the control loops, as the technician reads it, against the
+/// tilt loop of proportional gain `tilt_kp` (spool fraction per rad).
 #[must_use]
-pub fn swing_summary(fit: &SwingFit) -> String {
+pub fn swing_summary(fit: &SwingFit, tilt_kp: f64) -> String {
     let limit = fit.loop_gain_limit_per_s();
-    let verdict = if limit >= TILT_LOOP_GAIN_PER_S {
-        "above the shipped tilt loop's, which can then align a hanging pile"
+    let loop_gain = tilt_kp * TILT_RATE_PER_UNIT_SPOOL_RAD_PER_S;
+    let verdict = if limit >= loop_gain {
+        "above the tilt loop's, which can then align a hanging pile"
     } else {
-        "below the shipped tilt loop's, which drives a hanging pile's swing (align_swing): set the toe on the ground before engaging"
+        "below the tilt loop's, which drives a hanging pile's swing (align_swing): set the toe on the ground before engaging"
     };
     format!(
-        "hanging swing: period {:.3} s ({:.2} Hz), damping ratio {:.4} over {} cycles (peak {:.3} -> {:.3} deg); a position loop through a valve stays stable with the pile hanging below 2*zeta*omega_n = {limit:.2} rad/s, against {TILT_LOOP_GAIN_PER_S} rad/s: {verdict}",
+        "hanging swing: period {:.3} s ({:.2} Hz), damping ratio {:.4} over {} periods (envelope {:.3} -> {:.3} deg); a position loop through a valve stays stable with the pile hanging below 2*zeta*omega_n = {limit:.2} rad/s, against the tilt loop's {loop_gain:.1} rad/s (kp {tilt_kp}): {verdict}",
         fit.period_s,
         1.0 / fit.period_s,
         fit.damping_ratio,
@@ -927,6 +929,7 @@ pub fn finish_swing(
         .first()
         .copied()
         .unwrap_or(Err(TaskError::NotRun));
+    let tilt_kp = node.config().controller.pid.angular.tilt.kp;
     let summary = match result {
         Ok(Outcome::Swing(fit)) => Ok(fit),
         Ok(_) => Err("the task was not a swing test".to_owned()),
@@ -940,7 +943,7 @@ pub fn finish_swing(
         }
         write_report_file(&dir.join("swing.csv"), &csv)?;
         let text = match &summary {
-            Ok(fit) => swing_summary(fit),
+            Ok(fit) => swing_summary(fit, tilt_kp),
             Err(e) => e.clone(),
         };
         write_report_file(&dir.join("swing.txt"), &format!("{text}\n"))?;
@@ -954,7 +957,7 @@ pub fn finish_swing(
     }
     match summary {
         Ok(fit) => {
-            println!("{}", swing_summary(&fit));
+            println!("{}", swing_summary(&fit, tilt_kp));
             Ok(fit)
         }
         Err(e) => Err(DaemonError::Check(e)),

@@ -15,13 +15,14 @@
 //!   [`SwingConfig::still_s`] (the pile at rest), for at most [`SwingConfig::max_wait_s`];
 //! - **ramp**: the tilt current ramped from [`SwingConfig::ramp_from_ma`] until the cylinder
 //!   moves at [`SwingConfig::pulse_speed_m_per_s`] (whatever the valve's true start
-//!   current), at most up to [`SwingConfig::max_ma`];
+//!   current), at most up to [`SwingConfig::max_ma`]; moving that fast the other way (an
+//!   inverted polarity) ends the test at zero current;
 //! - **pulse**: that current held for [`SwingConfig::pulse_s`];
 //! - **observe**: zero current for [`SwingConfig::observe_s`], θ recorded every cycle;
-//! - then [`fit`]: the slow drift (leakage) removed by a moving mean over one second, each
-//!   swing cycle between upward crossings of a hysteresis band, the period from the crossing
-//!   times and ζ from the logarithmic decrement of the cycles' peaks (least squares over
-//!   every cycle above the noise).
+//! - then [`fit`]: the slow drift (leakage) removed, the swing's frequency the peak of the
+//!   spectrum, its decay from the envelope at that frequency (a lock-in: θ demodulated and
+//!   averaged over a period, so that the other, smaller modes and the noise average out),
+//!   ζ from ln(envelope) against time, least squares, where it stands above the noise.
 
 use std::f64::consts::PI;
 
@@ -55,14 +56,16 @@ pub struct SwingConfig {
 }
 
 impl SwingConfig {
-    /// The test around the tilt's start current `start_ma`: the ramp from 80 % of it at
-    /// 200 mA/s up to 30 mm/s of cylinder (at most 250 mA above it, and no more than
-    /// the 1.5 × start current `calibrate valves` steps up to), held 0.2 s (a swing of
-    /// some tenths of a degree, within commissioning's speed bound with the swing's own
-    /// speed on top), the pile within 0.15°
-    /// for 1 s first (the boom's leakage sag and the inclinometer's noise move θ by some
-    /// 0.05° in a second; a small swing left of the same mode only adds to the one the pulse
-    /// sets, with the same period and decay; waiting up to a minute for it), 10 s observed, the envelope fitted down to 0.02°.
+    /// The test around the tilt's start current `start_ma`:
+    /// - the ramp from 80 % of it at 200 mA/s up to 30 mm/s of cylinder, at most 250 mA above
+    ///   it and no higher than the 1.5 × start current `calibrate valves` steps up to;
+    /// - held 0.2 s: a swing of some tenths of a degree, within commissioning's speed bound
+    ///   with the swing's own speed on top;
+    /// - before it, the pile within 0.15° for 1 s, waiting up to a minute (the boom's leakage
+    ///   sag and the inclinometer's noise move θ by some 0.05° in a second; a small swing of
+    ///   the same mode left over only adds to the one the pulse sets, with the same period and
+    ///   decay);
+    /// - 10 s observed, the envelope fitted down to 0.02°.
     #[must_use]
     pub fn around(start_ma: f64) -> Self {
         Self {
@@ -144,12 +147,20 @@ pub enum SwingError {
     /// The pile's inclinometer angle was missing during the observation.
     #[error("the pile's angle was not heard throughout the observation: check the inclinometers")]
     AngleMissing,
-    /// Too few swing cycles above the noise to fit.
+    /// The cylinder moved against the current's direction during the ramp.
+    #[error(
+        "the tilt cylinder moved the wrong way ({speed_mm_per_s:.0} mm/s against the current): an inverted polarity; check the valve's wiring and `polarity` (calibrate valves finds it)"
+    )]
+    WrongDirection {
+        /// The speed seen, mm/s, in the current's sense.
+        speed_mm_per_s: f64,
+    },
+    /// Too few swing periods above the noise to fit.
     #[error(
         "the swing stood above {band_deg:.2}° for only {cycles} period(s): it died out at once (the toe in the ground, or a damping ratio well above 0.1), or the pulse did not move the tilt"
     )]
     NoSwing {
-        /// Cycles counted.
+        /// Periods the envelope stood above the band.
         cycles: usize,
         /// The band, degrees.
         band_deg: f64,
@@ -257,7 +268,14 @@ impl SwingTest {
             }
             Phase::Ramp { current_ma } => {
                 // A NaN speed never reaches the pulse speed: the ramp runs to its ceiling.
-                if (speed_m_per_s * self.sign) >= self.cfg.pulse_speed_m_per_s {
+                let along = speed_m_per_s * self.sign;
+                if along <= -self.cfg.pulse_speed_m_per_s {
+                    self.phase = Phase::Done(Err(SwingError::WrongDirection {
+                        speed_mm_per_s: along * 1e3,
+                    }));
+                    return 0.0;
+                }
+                if along >= self.cfg.pulse_speed_m_per_s {
                     let held = *current_ma;
                     self.phase = Phase::Pulse {
                         current_ma: held,
@@ -666,6 +684,20 @@ mod tests {
             k += 1;
         }
         assert!(peak <= cfg.max_ma && peak > cfg.max_ma - 3.0, "{peak}");
+        // Moving the wrong way ends the ramp at once, at zero current.
+        let mut wrong = SwingTest::new(cfg, Direction::Extend);
+        let mut current: f64 = 0.0;
+        let mut k = 0;
+        while wrong.result().is_none() && k < 10_000 {
+            let speed = -(current.abs() - 400.0).max(0.0) * 1e-3;
+            current = wrong.step(Some(0.0), speed, DT_S);
+            k += 1;
+        }
+        assert_eq!(current, 0.0);
+        assert!(matches!(
+            wrong.result(),
+            Some(Err(SwingError::WrongDirection { .. }))
+        ));
         assert_eq!(
             test.result(),
             Some(Err(SwingError::NoMotion {
