@@ -143,13 +143,30 @@ same_valvecmds() {
     fi
 }
 
+# divergence_context: what the daemon and the plant said that may explain a run that left
+# the reference run's path (a lock-step run is deterministic; a difference is a lost, late or
+# reordered frame, or a send that failed): the daemon's exit line (its bus and decode error
+# counts) and its and the plant's warnings and errors, to stderr, so that the CI log keeps
+# them when the results directory is gone.
+divergence_context() {
+    local f
+    for f in daemon plant; do
+        [[ -s "$SCENARIO_DIR/$f.log" ]] || continue
+        echo "--- $f.log: exit line, warnings and errors (first 12)" >&2
+        sed 's/\x1b\[[0-9;]*m//g' "$SCENARIO_DIR/$f.log" |
+            grep -E ' (WARN|ERROR) |stopped|summary' | head -n 12 | cut -c1-300 >&2 || true
+    done
+}
+
 # same_trace REFERENCE: SCENARIO_DIR/trace.csv (this run's true plant state) is identical to
-# REFERENCE, the in-process run's; otherwise its first differences and fail.
+# REFERENCE, the in-process run's; otherwise its first differences, what the daemon and the
+# plant said (divergence_context) and fail.
 same_trace() {
     if cmp -s "$1" "$SCENARIO_DIR/trace.csv"; then
         log "ok: trace.csv identical to simulate's"
     else
         diff "$1" "$SCENARIO_DIR/trace.csv" | head -4 >&2 || true
+        divergence_context
         fail "trace.csv differs from simulate's (diff above: < simulate, > vcan)"
     fi
 }
