@@ -186,8 +186,18 @@ pub struct LinkagePlantOptions {
 /// # Errors
 /// The variant's plant parameters are invalid.
 pub fn linkage_plant(variant: &Variant, noise_seed: u64) -> Result<PlantParams, String> {
-    let mut v = variant.clone().with_moved_pins();
-    v.point.toe_embed_m = LINKAGE_TOE_EMBED_M;
+    plumb_at_a(
+        variant.clone().with_moved_pins(),
+        LINKAGE_TOE_EMBED_M,
+        noise_seed,
+    )
+}
+
+/// The plant of `v` with the boom end at stroke start A, the pile plumb (no initial tilt) and
+/// its toe `toe_embed_m` in the ground (negative: above it): the commissioning postures of
+/// [`linkage_plant`] and [`swing_plant`].
+fn plumb_at_a(mut v: Variant, toe_embed_m: f64, noise_seed: u64) -> Result<PlantParams, String> {
+    v.point.toe_embed_m = toe_embed_m;
     v.point.start = crate::plant::variants::StrokeStart::A;
     v.point.theta_d_deg = 0.0;
     if let Some(m) = v.machine.as_mut() {
@@ -245,14 +255,7 @@ pub const SWING_DURATION_S: f64 = 90.0;
 /// # Errors
 /// The variant's plant parameters are invalid.
 pub fn swing_plant(variant: &Variant, noise_seed: u64) -> Result<PlantParams, String> {
-    let mut v = variant.clone();
-    v.point.toe_embed_m = -SWING_TOE_ABOVE_M;
-    v.point.start = crate::plant::variants::StrokeStart::A;
-    v.point.theta_d_deg = 0.0;
-    if let Some(m) = v.machine.as_mut() {
-        m.initial_tilt_deg = 0.0;
-    }
-    v.plant_params(noise_seed).map_err(|e| e.to_string())
+    plumb_at_a(variant.clone(), -SWING_TOE_ABOVE_M, noise_seed)
 }
 
 /// Runs the swing test through the daemon's node and loop against the plant `params`

@@ -454,7 +454,7 @@ pub fn fit(samples: &[(f64, f64)], band_rad: f64) -> Result<SwingFit, SwingError
     if cycles < 3 {
         return Err(no_swing(cycles));
     }
-    let sigma = -slope_xy(&used);
+    let sigma = -line(&used).0;
     let wn = (wd * wd + sigma * sigma).sqrt();
     let zeta = (sigma / wn).max(0.0);
     if !(period_s.is_finite() && zeta.is_finite()) {
@@ -477,29 +477,19 @@ pub fn fit(samples: &[(f64, f64)], band_rad: f64) -> Result<SwingFit, SwingError
 /// (the fit's first step, and what the report plots).
 #[must_use]
 pub fn detrended(samples: &[(f64, f64)]) -> Vec<(f64, f64)> {
-    #[allow(clippy::cast_precision_loss)]
-    let n = samples.len().max(1) as f64;
-    let (t_sum, v_sum) = samples
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (t, v)| (a + t, b + v));
-    let (t_mean, v_mean) = (t_sum / n, v_sum / n);
-    let (sxy, sxx) = samples.iter().fold((0.0, 0.0), |(sxy, sxx), (t, v)| {
-        (
-            sxy + (t - t_mean) * (v - v_mean),
-            sxx + (t - t_mean) * (t - t_mean),
-        )
-    });
-    let drift = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    let (drift, (t_mean, v_mean)) = line(samples);
+    let drift = if drift.is_finite() { drift } else { 0.0 };
     samples
         .iter()
         .map(|(t, v)| (*t, v - v_mean - drift * (t - t_mean)))
         .collect()
 }
 
-/// Least-squares slope of y against x over `points`.
-fn slope_xy(points: &[(f64, f64)]) -> f64 {
+/// The least-squares line through `points`: its slope and the centroid it passes through
+/// (a NaN slope for fewer than two distinct x).
+fn line(points: &[(f64, f64)]) -> (f64, (f64, f64)) {
     #[allow(clippy::cast_precision_loss)]
-    let n = points.len() as f64;
+    let n = points.len().max(1) as f64;
     let (sx, sy) = points
         .iter()
         .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
@@ -507,7 +497,7 @@ fn slope_xy(points: &[(f64, f64)]) -> f64 {
     let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(sxy, sxx), (x, y)| {
         (sxy + (x - mx) * (y - my), sxx + (x - mx) * (x - mx))
     });
-    sxy / sxx
+    (sxy / sxx, (mx, my))
 }
 
 #[cfg(test)]
