@@ -11,6 +11,11 @@
 //!
 //! 2026-12-25, own ground: 0, 1, 3, 3 of 8; nominal ground: 1, 2, 4, 4 (README).
 //!
+//! A second test draws the machines as issue 11's check describes them: 20 that differ from
+//! the configuration only in what commissioning measures (start currents and flows per
+//! valve and direction, the pins), in the README's ground. Commissioned, 12 of 20 pass (6
+//! uncommissioned, 14 with the valves as the plant truly has them); see its docs.
+//!
 //! Measured when written (variants 1–8): 0, 0 and 3 of 8 within the bounds (re-measured
 //! 2026-12-24: 0, 1 and 3; variant 5 with the fitted pins only at the orientation bound,
 //! 0.150°; 2026-12-25 with the flow gains: 0, 1, 3 and 3, no pass changed by them). Uncommissioned
@@ -41,7 +46,8 @@ use sheetpiler::daemon::simulate::{
     run_lockstep,
 };
 use sheetpiler::plant::OperatorScript;
-use sheetpiler::plant::variants::{OperatingPoint, SoilPreset, Variant};
+use sheetpiler::plant::params::valves::ValveTrim;
+use sheetpiler::plant::variants::{MachineVariant, OperatingPoint, SoilPreset, Variant};
 use std::path::Path;
 
 /// Variants 1..=N.
@@ -67,34 +73,23 @@ fn line(s: &TrackingSummary) -> String {
     )
 }
 
-/// Variant `seed` commissioned in the README's order, and its four strokes: uncommissioned,
-/// pins fitted, pins and start currents, pins, start currents and flow gains; each in the
-/// variant's own ground (its soil, layers and boulder) and in the nominal ground (the
-/// machine alone differs).
-fn commission_and_run(seed: u64) -> [[TrackingSummary; 4]; 2] {
-    let script = OperatorScript::default();
-    let duration_s = script.end_s() + 2.0;
-    let stroke = |cfg: DaemonConfig, v: &Variant| {
-        let params = v.plant_params(seed).unwrap();
-        run_lockstep(cfg, params, script.clone(), duration_s)
-            .unwrap()
-            .summary
-    };
+/// Machine `v` (drawn from `seed`) commissioned in the README's order through the daemon's
+/// node: the configurations of its four strokes, uncommissioned, pins fitted, pins and start
+/// currents, pins, start currents and flow gains.
+fn commission(v: &Variant, seed: u64) -> [DaemonConfig; 4] {
     let identity = || MachineIdentity::of(&config());
     let none = PerJoint::splat([Err::<ValveFit, _>(TaskError::NotRun); 2]);
-    let mut v = Variant::generate(seed).with_moved_pins();
-    v.point = OperatingPoint::default();
     // In the order of the README: the pins first (the sweep needs no start current: it
     // ramps), then the valves, measured with the fitted pins (with the drawing's, the
     // supervisor's plausibility check stops a machine whose pins moved).
-    let node = sweep_on_plant(config(), &[0, 1, 2], linkage_plant(&v, seed).unwrap()).unwrap();
+    let node = sweep_on_plant(config(), &[0, 1, 2], linkage_plant(v, seed).unwrap()).unwrap();
     let mut overlay =
         CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &none);
     overlay.linkage =
         OverlayLinkage::from_fits(&calibrate::linkage_fits(&node, &FitLimits::default()));
     let mut pins = config();
     overlay.apply(Path::new("(linkage)"), &mut pins).unwrap();
-    let fits = identify_machine(&pins, &v, seed).unwrap();
+    let fits = identify_machine(&pins, v, seed).unwrap();
     overlay.valves =
         CalibrationOverlay::from_fits(identity(), String::new(), String::new(), &fits).valves;
     let mut commissioned = config();
@@ -124,19 +119,33 @@ fn commission_and_run(seed: u64) -> [[TrackingSummary; 4]; 2] {
     starts_only
         .apply(Path::new("(start currents)"), &mut start_currents)
         .unwrap();
+    [config(), pins, start_currents, commissioned]
+}
+
+/// The README's stroke with configuration `cfg` on machine `v` (noise seed `seed`).
+fn stroke(cfg: DaemonConfig, v: &Variant, seed: u64) -> TrackingSummary {
+    let script = OperatorScript::default();
+    let duration_s = script.end_s() + 2.0;
+    let params = v.plant_params(seed).unwrap();
+    run_lockstep(cfg, params, script, duration_s)
+        .unwrap()
+        .summary
+}
+
+/// Variant `seed` commissioned in the README's order, and its four strokes: uncommissioned,
+/// pins fitted, pins and start currents, pins, start currents and flow gains; each in the
+/// variant's own ground (its soil, layers and boulder) and in the nominal ground (the
+/// machine alone differs).
+fn commission_and_run(seed: u64) -> [[TrackingSummary; 4]; 2] {
+    let mut v = Variant::generate(seed).with_moved_pins();
+    v.point = OperatingPoint::default();
+    let configs = commission(&v, seed);
     let nominal_ground = Variant {
         soil: SoilPreset::Nominal,
         boulder: None,
         ..v.clone()
     };
-    [&v, &nominal_ground].map(|ground| {
-        [
-            stroke(config(), ground),
-            stroke(pins.clone(), ground),
-            stroke(start_currents.clone(), ground),
-            stroke(commissioned.clone(), ground),
-        ]
-    })
+    [&v, &nominal_ground].map(|ground| configs.clone().map(|cfg| stroke(cfg, ground, seed)))
 }
 
 #[test]
@@ -196,5 +205,128 @@ fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
         counts[1][3] >= 4,
         "commissioned passes {} of {N} in the nominal ground (4 measured)",
         counts[1][3]
+    );
+}
+
+/// Machine `seed` as issue 11's check describes its variants: it differs from the
+/// configuration in what commissioning measures, each valve's start current and flow per
+/// direction (drawn as the matrix draws them) and every cylinder's pins
+/// ([`Variant::with_moved_pins`]), and is the configuration's twin in everything else (spool
+/// lag, oil, friction, masses, sensors, the README's ground and operating point).
+fn measured_only(seed: u64) -> Variant {
+    let drawn = Variant::generate(seed).with_moved_pins();
+    let drawn_machine = drawn.machine.unwrap_or_default();
+    Variant {
+        seed,
+        machine: Some(MachineVariant {
+            valve_trim: drawn_machine.valve_trim.map(|t| ValveTrim {
+                spool_time_constant_s: None,
+                ..t
+            }),
+            pins_moved_m: drawn_machine.pins_moved_m,
+            ..MachineVariant::default()
+        }),
+        ..Variant::nominal()
+    }
+}
+
+/// `cfg` with each valve's true start currents and rated flows per direction, as the plant
+/// `v` has them: a perfect valve identification (an upper bound for it).
+fn with_true_valves(mut cfg: DaemonConfig, v: &Variant, seed: u64) -> DaemonConfig {
+    let params = v.plant_params(seed).unwrap();
+    let valves = &mut cfg.controller.valves;
+    for (k, valve) in [&mut valves.boom, &mut valves.arm, &mut valves.tilt]
+        .into_iter()
+        .enumerate()
+    {
+        let [extend, retract] = params.deadbands_ma(k).unwrap();
+        valve.deadband_ma = extend;
+        valve.deadband_retract_ma = Some(retract);
+        let [extend, retract] = params.rated_flows_l_per_min(k).unwrap();
+        valve.q_nom_l_per_min = extend;
+        valve.q_nom_retract_l_per_min = Some(retract);
+    }
+    cfg
+}
+
+/// Issue 11's closed-loop check as its text draws the machines: 20 that differ from the
+/// configuration in what commissioning measures and in nothing else ([`measured_only`]),
+/// commissioned in the README's order, then the README's stroke. A fifth stroke has the
+/// fitted pins and each valve as the plant truly has it (tilt flow included, which
+/// commissioning does not identify): what a perfect valve identification would give.
+///
+/// Measured 2026-12-25 (`cargo test --release --test commissioned_loop machines_that --
+/// --nocapture`): within the bounds 6 of 20 with the data sheet and the drawing (8 never
+/// feed: a start current the data sheet has wrong), 6 with the fitted pins, 12 with the pins
+/// and start currents, 12 commissioned (the flow gains too), 14 with the true valves. Every
+/// commissioned stroke feeds the whole 2 m within the lateral bounds; the 8 misses are the
+/// orientation maximum (0.151–0.260°). With the toe 0.3 m in the soil the alignment swings
+/// slowly through the tolerance (machine 5: 1.5° → −0.55° → +0.18° → −0.2° over 8 s, the pile
+/// going 50 mm up and down in the soil), and the stroke starts on that swing: the control
+/// law's share (issue 10), which a perfect valve identification leaves in 6 of the 20. How
+/// near the bound that leaves a machine shows in machines 18 and 20: they pass on the data
+/// sheet (0.110° and 0.131°) and miss commissioned (0.221° and 0.180°). Asserted, as
+/// regression guards at the measured figures (the issue's target, every machine within the
+/// bounds, is not met): at least 12 pass commissioned, no fewer than uncommissioned, and
+/// no more than those 2 are worse off.
+#[test]
+fn machines_that_differ_in_what_commissioning_measures_commissioned() {
+    const SEEDS: u64 = 20;
+    let seeds: Vec<u64> = (1..=SEEDS).collect();
+    // Two threads (the CI machine's cores), each a share of the machines.
+    let all: Vec<[TrackingSummary; 5]> = std::thread::scope(|scope| {
+        let handles: Vec<_> = seeds
+            .chunks(seeds.len().div_ceil(2))
+            .map(|chunk| {
+                scope.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&seed| {
+                            let v = measured_only(seed);
+                            let [sheet, pins, starts, commissioned] = commission(&v, seed);
+                            let perfect = with_true_valves(pins.clone(), &v, seed);
+                            [sheet, pins, starts, commissioned, perfect]
+                                .map(|cfg| stroke(cfg, &v, seed))
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    let mut counts = [0_usize; 5];
+    let mut worse = Vec::new();
+    for (seed, runs) in seeds.iter().zip(&all) {
+        for (count, s) in counts.iter_mut().zip(runs) {
+            *count += usize::from(passes(s));
+        }
+        if passes(&runs[0]) && !passes(&runs[3]) {
+            worse.push(*seed);
+        }
+        println!(
+            "machine {seed}: data sheet and drawing: {}; pins fitted: {}; pins and start currents: {}; commissioned: {}; pins fitted, true valves: {}",
+            line(&runs[0]),
+            line(&runs[1]),
+            line(&runs[2]),
+            line(&runs[3]),
+            line(&runs[4])
+        );
+    }
+    println!(
+        "passes of {SEEDS}: data sheet and drawing {}, pins fitted {}, pins and start currents {}, commissioned {}, pins fitted and true valves {}",
+        counts[0], counts[1], counts[2], counts[3], counts[4]
+    );
+    assert!(
+        worse.len() <= 2,
+        "worse off commissioned: machines {worse:?} (18 and 20 measured)"
+    );
+    assert!(counts[3] >= counts[0], "{counts:?}");
+    assert!(
+        counts[3] >= 12,
+        "commissioned passes {} of {SEEDS} (12 measured)",
+        counts[3]
     );
 }
