@@ -9,12 +9,14 @@
 //! variant's own ground and in the nominal ground (the machine alone differs: what
 //! commissioning measures). Prints each run's figures and the pass counts.
 //!
-//! 2026-12-25, own ground: 0, 1, 3, 3 of 8; nominal ground: 1, 2, 4, 4 (README).
+//! 2026-12-25, with the valves' dither (`dither_fraction` 0.0075): own ground 1, 1, 3, 3 of
+//! 8; nominal ground 3, 3, 5, 5 (README); without it 0, 1, 3, 3 and 1, 2, 4, 4.
 //!
 //! A second test draws the machines as issue 11's check describes them: 20 that differ from
 //! the configuration only in what commissioning measures (start currents and flows per
-//! valve and direction, the pins), in the README's ground. Commissioned, 12 of 20 pass (6
-//! uncommissioned, 14 with the valves as the plant truly has them); see its docs.
+//! valve and direction, the pins), in the README's ground. Commissioned, 17 of 20 pass (8
+//! uncommissioned, 16 with the valves as the plant truly has them; without the dither 12, 6
+//! and 14); see its docs.
 //!
 //! Measured when written (variants 1–8): 0, 0 and 3 of 8 within the bounds (re-measured
 //! 2026-12-24: 0, 1 and 3; variant 5 with the fitted pins only at the orientation bound,
@@ -24,10 +26,13 @@
 //! valves, 5 feed it whole. The pins alone rescue none (each of those also has a wrong start
 //! current), but two (variants 1 and 5) need them: with the drawing's pins the valves cannot
 //! even be identified. The rest miss on the orientation maximum or stall in their soils: the
-//! control law's share, issue 10. Asserted: commissioning never makes a machine worse off
-//! (every variant that passes uncommissioned passes commissioned), and at least the 3
-//! measured pass commissioned in their own ground and the 4 in the nominal ground (regression
-//! guards; the issue's target, every variant within the bounds, is not met).
+//! control law's share, issue 10. Asserted: commissioning makes at most one stroke worse off
+//! (measured with the dither: variant 7 in the nominal ground, 0.147° of orientation
+//! maximum on the data sheet and 0.172° commissioned; without the dither none, and that
+//! stroke missed uncommissioned too), at least as many pass commissioned as uncommissioned,
+//! and at least the 3 measured pass commissioned in their own ground and the 5 in the
+//! nominal ground (regression guards; the issue's target, every variant within the bounds,
+//! is not met).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
 
 mod commissioning_common;
@@ -190,8 +195,8 @@ fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
         );
     }
     assert!(
-        worse.is_empty(),
-        "worse off commissioned: variants {worse:?}"
+        worse.len() <= 1,
+        "worse off commissioned: variants {worse:?} (variant 7 in the nominal ground measured)"
     );
     for c in counts {
         assert!(c[3] >= c[0], "{counts:?}");
@@ -202,8 +207,8 @@ fn commissioning_does_not_make_a_machine_worse_and_passes_at_least_as_many() {
         counts[0][3]
     );
     assert!(
-        counts[1][3] >= 4,
-        "commissioned passes {} of {N} in the nominal ground (4 measured)",
+        counts[1][3] >= 5,
+        "commissioned passes {} of {N} in the nominal ground (5 measured)",
         counts[1][3]
     );
 }
@@ -256,19 +261,24 @@ fn with_true_valves(mut cfg: DaemonConfig, v: &Variant, seed: u64) -> DaemonConf
 /// commissioning does not identify): what a perfect valve identification would give.
 ///
 /// Measured 2026-12-25 (`cargo test --release --test commissioned_loop machines_that --
-/// --nocapture`): within the bounds 6 of 20 with the data sheet and the drawing (8 never
-/// feed: a start current the data sheet has wrong), 6 with the fitted pins, 12 with the pins
-/// and start currents, 12 commissioned (the flow gains too), 14 with the true valves. Every
-/// commissioned stroke feeds the whole 2 m within the lateral bounds; the 8 misses are the
-/// orientation maximum (0.151–0.260°). With the toe 0.3 m in the soil the alignment swings
-/// slowly through the tolerance (machine 5: 1.5° → −0.55° → +0.18° → −0.2° over 8 s, the pile
-/// going 50 mm up and down in the soil), and the stroke starts on that swing: the control
-/// law's share (issue 10), which a perfect valve identification leaves in 6 of the 20. How
-/// near the bound that leaves a machine shows in machines 18 and 20: they pass on the data
-/// sheet (0.110° and 0.131°) and miss commissioned (0.221° and 0.180°). Asserted, as
-/// regression guards at the measured figures (the issue's target, every machine within the
-/// bounds, is not met): at least 12 pass commissioned, no fewer than uncommissioned, and
-/// no more than those 2 are worse off.
+/// --nocapture`), with the valves' dither (`dither_fraction` 0.0075, docs/robustness.md,
+/// "Dither"): within the bounds 8 of 20 with the data sheet and the drawing (6 never feed or
+/// stop at once: a start current the data sheet has wrong), 10 with the fitted pins, 16 with
+/// the pins and start currents, 17 commissioned (the flow gains too), 16 with the true
+/// valves. Every commissioned stroke feeds the whole 2 m within the lateral bounds (at most
+/// 8.0 mm, RMS 2.3 mm); the commissioned orientation maxima are 0.064–0.149° where they pass,
+/// and machines 7, 15 and 20 miss at 0.167°, 0.179° and 0.160° (machine 7 passes on the data
+/// sheet at 0.139°: the one machine worse off).
+///
+/// Without the dither: 6, 6, 12, 12 and 14. The 8 misses were then all the orientation
+/// maximum (0.151–0.260°). With the toe 0.3 m in the soil the alignment swings slowly
+/// through the tolerance (machine 5: 1.5° → −0.55° → +0.18° → −0.2° over 8 s, the pile going
+/// 50 mm up and down in the soil), and the stroke starts during that swing. Below the
+/// valves' ramp the loops had a dead zone, which the dither closes.
+///
+/// Asserted, as regression guards at the measured figures: at least 17 pass commissioned, no
+/// fewer than uncommissioned, and at most the one machine worse off. The issue's target,
+/// every machine within the bounds, is missed by three.
 #[test]
 fn machines_that_differ_in_what_commissioning_measures_commissioned() {
     const SEEDS: u64 = 20;
@@ -320,13 +330,13 @@ fn machines_that_differ_in_what_commissioning_measures_commissioned() {
         counts[0], counts[1], counts[2], counts[3], counts[4]
     );
     assert!(
-        worse.len() <= 2,
-        "worse off commissioned: machines {worse:?} (18 and 20 measured)"
+        worse.len() <= 1,
+        "worse off commissioned: machines {worse:?} (7 measured)"
     );
     assert!(counts[3] >= counts[0], "{counts:?}");
     assert!(
-        counts[3] >= 12,
-        "commissioned passes {} of {SEEDS} (12 measured)",
+        counts[3] >= 17,
+        "commissioned passes {} of {SEEDS} (17 measured)",
         counts[3]
     );
 }

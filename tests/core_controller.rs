@@ -852,3 +852,103 @@ fn a_far_first_setpoint_refuses_the_engagement_in_every_mode() {
     assert_eq!(out.valve_ma, PerJoint::splat(0.0));
     assert_eq!(out.engagement_refused.map(|r| r.joint), Some(Joint::Boom));
 }
+
+/// Each valve's dither (`dither_fraction`) moves its command by ± that spool fraction, two
+/// cycles up, two down, and does nothing else: the loops see the same errors, so against
+/// the same controller without dither every current differs by exactly the dither through
+/// the valve map (the dither's spool step × the span from the start current to full flow ×
+/// the polarity), in phase on all three valves.
+#[test]
+fn the_dither_is_a_square_wave_of_each_valves_amplitude_on_its_command() {
+    let amplitudes = [0.01, 0.02, 0.005];
+    let mut dithered_cfg = ControllerConfig::default();
+    for (v, a) in [
+        &mut dithered_cfg.valves.boom,
+        &mut dithered_cfg.valves.arm,
+        &mut dithered_cfg.valves.tilt,
+    ]
+    .into_iter()
+    .zip(amplitudes)
+    {
+        v.dither_fraction = a;
+    }
+    dithered_cfg.validate().unwrap();
+    let mut plain = Controller::new(ControllerConfig::default()).unwrap();
+    let mut dithered = Controller::new(dithered_cfg.clone()).unwrap();
+    // Engaged at one posture, then held 1° off it on the boom and the piler: every loop's
+    // command is then well beyond the dead band's ramp.
+    let mut plant = Plant::new(&ControllerConfig::default(), posture([5.8, 2.0], 0.0));
+    let engaged = plant.measurement();
+    plain.step(&input(Mode::Align, 0.0, 0.0, engaged));
+    dithered.step(&input(Mode::Align, 0.0, 0.0, engaged));
+    plant.phi[0] += 1f64.to_radians();
+    plant.phi[2] += 1f64.to_radians();
+    let m = plant.measurement();
+    let valves = [
+        &dithered_cfg.valves.boom,
+        &dithered_cfg.valves.arm,
+        &dithered_cfg.valves.tilt,
+    ];
+    // The phase after the engaging cycle (its first half-period's first cycle).
+    let phase = [1.0, -1.0, -1.0, 1.0];
+    for (cycle, expected) in phase.iter().cycle().take(12).enumerate() {
+        let a = plain
+            .step(&input(Mode::Align, 0.0, 0.0, m))
+            .valve_ma
+            .into_array();
+        let b = dithered
+            .step(&input(Mode::Align, 0.0, 0.0, m))
+            .valve_ma
+            .into_array();
+        for (k, v) in valves.iter().enumerate() {
+            let span = v.full_flow_ma - v.deadband_ma;
+            assert!(
+                a[k].abs() > v.deadband_ma + 2.0 * v.ramp_fraction * span,
+                "valve {k} at {} mA: inside the ramp, the check says nothing",
+                a[k]
+            );
+            let step = expected * amplitudes[k] * span * f64::from(v.polarity);
+            assert!(
+                (b[k] - a[k] - step).abs() < 1e-9,
+                "cycle {cycle} valve {k}: {} against {} mA, expected a step of {step} mA",
+                b[k],
+                a[k]
+            );
+        }
+    }
+}
+
+/// The dither is off while the pressure feedback is on (the two together fail the nominal
+/// stroke): with both configured the currents are those of the same controller without the
+/// dither.
+#[test]
+fn the_dither_is_off_while_the_pressure_feedback_is_on() {
+    let with_feedback = ControllerConfig {
+        pressure_feedback: sheetpiler::core::config::PressureFeedbackConfig::measured(),
+        ..ControllerConfig::default()
+    };
+    let mut dithered = with_feedback.clone();
+    for v in [
+        &mut dithered.valves.boom,
+        &mut dithered.valves.arm,
+        &mut dithered.valves.tilt,
+    ] {
+        v.dither_fraction = 0.01;
+    }
+    let mut a = Controller::new(with_feedback.clone()).unwrap();
+    let mut b = Controller::new(dithered).unwrap();
+    let mut plant = Plant::new(&with_feedback, posture([5.8, 2.0], 0.0));
+    let engaged = plant.measurement();
+    a.step(&input(Mode::Align, 0.0, 0.0, engaged));
+    b.step(&input(Mode::Align, 0.0, 0.0, engaged));
+    plant.phi[0] += 1f64.to_radians();
+    plant.phi[2] += 1f64.to_radians();
+    let mut m = plant.measurement();
+    m.load_pressure_pa = PerJoint::from([1.0e7, 5.0e6, f64::NAN]);
+    for cycle in 0..8 {
+        let ia = a.step(&input(Mode::Align, 0.0, 0.0, m)).valve_ma;
+        let ib = b.step(&input(Mode::Align, 0.0, 0.0, m)).valve_ma;
+        assert_eq!(ia, ib, "cycle {cycle}");
+        assert!(ia.into_array().iter().all(|i| i.abs() > 400.0), "{ia:?}");
+    }
+}

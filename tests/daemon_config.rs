@@ -81,6 +81,16 @@ fn invalid_cases() -> Vec<(String, String, String)> {
             Float(0.0),
             "controller.valves.arm.q_nom_retract_l_per_min",
         ),
+        (
+            "controller.valves.tilt.dither_fraction",
+            Float(0.06),
+            "controller.valves.tilt.dither_fraction",
+        ),
+        (
+            "controller.valves.boom.dither_fraction",
+            Float(-0.01),
+            "controller.valves.boom.dither_fraction",
+        ),
         ("cycle.trigger", S("sometimes".into()), "trigger"),
         (
             "bus.valve_integrity",

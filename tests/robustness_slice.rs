@@ -25,22 +25,29 @@ use sheetpiler::plant::variants::{
 };
 
 /// Variants that meet every bound today (by name); measured with the controller of this
-/// commit (9 of 20). The tilt integral at 3/s while a stroke runs (0.5/s before,
+/// commit (13 of 20). The tilt integral at 3/s while a stroke runs (0.5/s before,
 /// `tilt_ki_feeding_per_s`) added four to the four of the boom and tilt integrals and the
 /// settled stroke start (docs/robustness.md, "The tilt integral while feeding"); the tilt
 /// start current learnt while the feed waits added the dead band +15 % (its tilt had stood
 /// 0.14° off in its dead band until the alignment timed out). The feed's soft start (0.02
 /// m/s² from 0.3 of the rate, shipped for its +10 of 500 on the matrix) traded "flow gain
 /// −20 %, spool 50 ms" (orientation maximum 0.148° → 0.167°) for "initial tilt -2 deg"
-/// (0.151° → within): docs/robustness.md, "The feed's soft start".
+/// (0.151° → within): docs/robustness.md, "The feed's soft start". The valves' dither
+/// (`dither_fraction` 0.0075, docs/robustness.md, "Dither") took it from 9 to 13: it added
+/// the asymmetric valves, the flow gain +20 %, the heavier masses, the stiff soil and A'' at
+/// −10°, and lost the dead band +15 % (orientation maximum 0.128° → 0.158°).
 const KNOWN_PASS: &[&str] = &[
     "twin",
-    "dead band +15 % all valves",
+    "dead band and flow asymmetric per direction",
+    "flow gain +20 %, spool 10 ms",
     "sensor noise x2, latency 20 ms",
     "soft soil x0.5",
+    "stiff soil x2",
     "A' at theta_d +6 deg",
+    "A'' at theta_d -10 deg",
     "initial tilt -2 deg",
     "bulk modulus 1.2 GPa, friction x0.5",
+    "masses +10 %, pile x1.5",
     "layered soil",
     "feed 1 m/min, 1 m stroke",
 ];

@@ -261,13 +261,24 @@ pub fn apply_law(config: &mut DaemonConfig, law: Law) {
             config.controller.feed_forward.enabled = false;
             config.controller.pid.angular.tilt_ki_feeding_per_s = None;
             config.controller.pressure_feedback = PressureFeedbackConfig::default();
+            let v = &mut config.controller.valves;
+            for valve in [&mut v.boom, &mut v.arm, &mut v.tilt] {
+                valve.dither_fraction = 0.0;
+            }
         }
         Law::OursPressure => {
             if !config.controller.pressure_feedback.is_on() {
                 config.controller.pressure_feedback = PressureFeedbackConfig::measured();
             }
         }
-        Law::SemiAuto => config.supervisor.default_mode = EngageMode::SemiAuto,
+        Law::SemiAuto => {
+            // The paper's semi-automatic law, without our dither.
+            config.supervisor.default_mode = EngageMode::SemiAuto;
+            let v = &mut config.controller.valves;
+            for valve in [&mut v.boom, &mut v.arm, &mut v.tilt] {
+                valve.dither_fraction = 0.0;
+            }
+        }
     }
 }
 

@@ -159,6 +159,13 @@ pub struct ValveConfig {
     /// Optional, default 0.02.
     #[serde(default = "default_ramp_fraction")]
     pub ramp_fraction: f64,
+    /// Amplitude of a square-wave dither added to the angular law's spool command, a spool
+    /// fraction (0..=0.05; optional, default 0: none). Two control cycles up, two down
+    /// ([`crate::controller::DITHER_PERIOD_CYCLES`]): a command inside the ramp's dead zone
+    /// then meters a flow on average that grows with it, instead of none (docs/robustness.md,
+    /// "Dither").
+    #[serde(default)]
+    pub dither_fraction: f64,
 }
 
 /// PID gains of all loops, with an optional depth schedule.
@@ -456,6 +463,7 @@ impl Default for ControllerConfig {
             limit_ma: 1200.0,
             polarity,
             ramp_fraction: default_ramp_fraction(),
+            dither_fraction: 0.0,
         };
         let pid = |kp: f64, ki_per_s: f64| PidConfig {
             kp,
@@ -812,6 +820,13 @@ impl ValveConfig {
             self.ramp_fraction,
             0.0,
             0.2,
+            false,
+        )?;
+        check(
+            &format!("{key}.dither_fraction"),
+            self.dither_fraction,
+            0.0,
+            0.05,
             false,
         )
     }

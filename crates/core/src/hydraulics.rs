@@ -185,6 +185,7 @@ pub struct Valve {
     limit_ma: f64,
     polarity: f64,
     ramp_fraction: f64,
+    dither_fraction: f64,
 }
 
 impl Valve {
@@ -211,7 +212,15 @@ impl Valve {
             limit_ma: v.limit_ma,
             polarity: f64::from(v.polarity),
             ramp_fraction: v.ramp_fraction,
+            dither_fraction: v.dither_fraction,
         }
+    }
+
+    /// Amplitude of the dither the angular law adds to this valve's spool command (spool
+    /// fraction; 0: none).
+    #[must_use]
+    pub fn dither_fraction(&self) -> f64 {
+        self.dither_fraction
     }
 
     /// Current limit, mA.

@@ -355,6 +355,11 @@ impl Controller {
             // The feedback is in the cylinder's sense (+ extends); u in the joint's.
             *u -= d * joint.extend_sign();
         }
+        // The dither (module docs): each valve's own amplitude, one phase for all three.
+        let dither = self.dither_sign();
+        for (u, valve) in u.iter_mut().zip(&self.valves) {
+            *u += dither * valve.dither_fraction();
+        }
         let tilt_ma = if self.adapt_tilt_start_current {
             let z_m = input.measurement.cylinder_length_m.piler;
             // It learns while the pile is not being fed: in Align, and in Feed while the feed

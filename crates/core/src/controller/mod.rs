@@ -42,6 +42,14 @@
 //! SemiAuto: the boom rate the operator's spool command gives, carried to the followers by
 //! dφ2^d/dφ1 (eq 7 differentiated) and eq 8; off near the branch point.
 //!
+//! # Dither (beyond the paper; each valve's `dither_fraction`, 0 = none)
+//! The angular law adds a square wave of ± `dither_fraction` of the spool, two cycles up
+//! and two down ([`DITHER_PERIOD_CYCLES`]), to each joint's command before the valve map.
+//! Below `ramp_fraction` the map gives a current under the start current, so no flow: a dead
+//! zone of the loop (the tilt's is 0.14° wide). With the dither the flow averaged over a
+//! period grows with the command from inside that zone. It is off while the pressure
+//! feedback is on (`pressure_feedback`): the two together fail the nominal stroke.
+//!
 //! # Engagement
 //! Engagement happens on a transition into Align/Feed/SemiAuto from Standby/Hold, and on a
 //! switch between the angular (Align, Feed) and actuator (SemiAuto) families. It captures the
@@ -273,6 +281,12 @@ impl FeedWithheld {
 /// Fraction of the commanded feed rate the governor keeps at the hold tolerance.
 const GOVERNOR_MIN: f64 = 0.4;
 
+/// Period of the angular law's dither, control cycles: half of it at +`dither_fraction`,
+/// half at −. Four cycles is 25 Hz at the 10 ms cycle, about ten times the hanging pile's
+/// mode (2.4 Hz) and near the valves' spool bandwidth (time constants of 10–50 ms), so the
+/// spool follows part of the dither (docs/robustness.md, "Dither").
+pub const DITHER_PERIOD_CYCLES: u32 = 4;
+
 /// How many settling times a held feed lever waits for θ to settle before the stroke starts
 /// at the next cycle θ is merely within [`SETTLE_WAIT_TOL_FRACTION`] of the tolerance.
 const SETTLE_WAIT_FACTOR: f64 = 3.0;
@@ -392,6 +406,8 @@ pub struct Controller {
     actuator: [Pid; 2],
     schedule: Vec<GainPoint>,
     ff_enabled: bool,
+    /// Cycles of the angular law so far, modulo [`DITHER_PERIOD_CYCLES`]: the dither's phase.
+    dither_phase: u32,
     /// Factor on each joint's feed-forward (boom, arm, tilt).
     ff_scale: [f64; 3],
     /// The tilt loop's integral accumulates only while a stroke runs.
@@ -466,7 +482,16 @@ impl Controller {
             Cylinder::from_config(&j.arm.cylinder),
             Cylinder::from_config(&j.tilt.cylinder),
         ];
-        let v = &cfg.valves;
+        // The dither is off while the pressure feedback is on: the ripple it makes in the
+        // chamber pressures, sampled every 20 ms by the pressure frame, comes back through
+        // the feedback (the nominal stroke with both: 1 of 40 within the bounds, against 40
+        // with either alone; docs/robustness.md, "Dither").
+        let mut v = cfg.valves.clone();
+        if cfg.pressure_feedback.is_on() {
+            for valve in [&mut v.boom, &mut v.arm, &mut v.tilt] {
+                valve.dither_fraction = 0.0;
+            }
+        }
         let valves = [
             Valve::from_config(&v.boom),
             Valve::from_config(&v.arm),
@@ -486,6 +511,7 @@ impl Controller {
             actuator: [Pid::new(&p.actuator.arm), Pid::new(&p.actuator.tilt)],
             schedule: p.depth_schedule.clone(),
             ff_enabled: cfg.feed_forward.enabled,
+            dither_phase: 0,
             ff_scale: cfg.feed_forward.scale,
             tilt_integrates_feeding_only: cfg.pid.angular.tilt_integrate
                 == crate::config::IntegrateWhen::Feeding,
@@ -879,6 +905,15 @@ impl Controller {
             let z_k = z_m.get(k).copied().unwrap_or(f64::NAN);
             self.channel_current_ma(k, u_k, z_k, dt_s, k == 2)
         })
+    }
+
+    /// This cycle's dither sign (+1 for the first half of [`DITHER_PERIOD_CYCLES`], −1 for
+    /// the second), advancing the phase.
+    fn dither_sign(&mut self) -> f64 {
+        let half = DITHER_PERIOD_CYCLES / 2;
+        let sign = if self.dither_phase < half { 1.0 } else { -1.0 };
+        self.dither_phase = (self.dither_phase + 1) % DITHER_PERIOD_CYCLES;
+        sign
     }
 
     /// The tilt valve's current for joint-sense spool fraction `u` in the angular law, through
