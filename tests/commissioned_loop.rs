@@ -45,6 +45,7 @@ use sheetpiler::core::valve_id::ValveFit;
 use sheetpiler::daemon::calibrate;
 use sheetpiler::daemon::commission::{identify_machine, linkage_plant, sweep_on_plant};
 use sheetpiler::daemon::config::DaemonConfig;
+use sheetpiler::daemon::matrix;
 use sheetpiler::daemon::overlay::{CalibrationOverlay, MachineIdentity, OverlayLinkage};
 use sheetpiler::daemon::simulate::{
     LATERAL_MAX_M, LATERAL_RMS_M, ORIENTATION_MAX_RAD, ORIENTATION_RMS_RAD, TrackingSummary,
@@ -238,19 +239,7 @@ fn measured_only(seed: u64) -> Variant {
 /// `cfg` with each valve's true start currents and rated flows per direction, as the plant
 /// `v` has them: a perfect valve identification (an upper bound for it).
 fn with_true_valves(mut cfg: DaemonConfig, v: &Variant, seed: u64) -> DaemonConfig {
-    let params = v.plant_params(seed).unwrap();
-    let valves = &mut cfg.controller.valves;
-    for (k, valve) in [&mut valves.boom, &mut valves.arm, &mut valves.tilt]
-        .into_iter()
-        .enumerate()
-    {
-        let [extend, retract] = params.deadbands_ma(k).unwrap();
-        valve.deadband_ma = extend;
-        valve.deadband_retract_ma = Some(retract);
-        let [extend, retract] = params.rated_flows_l_per_min(k).unwrap();
-        valve.q_nom_l_per_min = extend;
-        valve.q_nom_retract_l_per_min = Some(retract);
-    }
+    matrix::configure_true_valves(&mut cfg, &v.plant_params(seed).unwrap(), true);
     cfg
 }
 

@@ -234,3 +234,42 @@ plant_commands_accepted() {
     [[ -n "$n" ]] || fail "no commands_accepted figure in plant.log"
     printf '%s\n' "$n"
 }
+
+# run_calibrate DURATION_S STEP_ARGS...: `sheetpilerd calibrate STEP_ARGS... --config
+# DAEMON_CONFIG --interface VCAN_IFACE` in place of the daemon, against the plant started
+# for DURATION_S with $SCENARIO_DIR/operator.toml as its technician and
+# $SCENARIO_DIR/plant.toml as its configuration; the bus logged as "bus", calibrate's exit
+# status written to $SCENARIO_DIR/calibrate.rc.
+run_calibrate() {
+    local duration_s="$1"
+    shift
+    start_bus_log bus
+    local before
+    before="$(can_receiver_count)"
+    start_bg calibrate "$SHEETPILERD" calibrate "$@" --config "$DAEMON_CONFIG" \
+        --interface "$VCAN_IFACE"
+    wait_for_receivers $((before + 1))
+    start_plant "$duration_s" "$VCAN_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml" \
+        --config "$SCENARIO_DIR/plant.toml"
+    local rc=0
+    timed calibrate wait_bg calibrate "$VCAN_EXIT_TIMEOUT_S" || rc=$?
+    echo "$rc" >"$SCENARIO_DIR/calibrate.rc"
+    stop_bg plant
+    stop_candump bus
+}
+
+# judge_calibrate_released: what every run_calibrate scenario with enable released once
+# must show: calibrate exited 0, the first ValveCmd after the release is zero and the one
+# before it drove, and every DaemonStatus (at least 100) says Commissioning.
+judge_calibrate_released() {
+    assert_eq "calibrate exit status" 0 "$(cat "$SCENARIO_DIR/calibrate.rc")"
+    analyze first-zero-after-release "$(candump_log bus)" | tee "$SCENARIO_DIR/release.txt" ||
+        fail "the first ValveCmd after enable was released is not zero, or nothing was driven before (release.txt)"
+    analyze events "$(candump_log bus)" DaemonStatus >"$SCENARIO_DIR/status.txt"
+    # Mode 6 is Commissioning in the DBC's value table.
+    local commissioning others
+    commissioning="$(grep -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
+    others="$(grep -v -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
+    assert_ge "DaemonStatus frames saying Commissioning" "${commissioning:-0}" 100
+    assert_eq "DaemonStatus frames saying another mode" 0 "${others:-0}"
+}

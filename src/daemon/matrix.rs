@@ -154,6 +154,34 @@ pub struct Prepared {
     pub duration_s: f64,
 }
 
+/// Sets each valve of `config` to the plant's true start currents per direction (and, with
+/// `flows`, its true rated flows): a perfect valve identification, the upper bound that
+/// `ours-true-db` and `ours-true-valves` measure.
+pub fn configure_true_valves(config: &mut DaemonConfig, params: &PlantParams, flows: bool) {
+    let v = &mut config.controller.valves;
+    for (k, valve) in [&mut v.boom, &mut v.arm, &mut v.tilt]
+        .into_iter()
+        .enumerate()
+    {
+        if let Some([extend, retract]) = params.deadbands_ma(k) {
+            valve.deadband_ma = extend;
+            valve.deadband_retract_ma = Some(retract);
+        }
+        if flows && let Some([extend, retract]) = params.rated_flows_l_per_min(k) {
+            valve.q_nom_l_per_min = extend;
+            valve.q_nom_retract_l_per_min = Some(retract);
+        }
+    }
+}
+
+/// Our dither off: the paper's laws are measured without our additions.
+fn without_dither(config: &mut DaemonConfig) {
+    let v = &mut config.controller.valves;
+    for valve in [&mut v.boom, &mut v.arm, &mut v.tilt] {
+        valve.dither_fraction = 0.0;
+    }
+}
+
 /// Turns a case into configuration, plant and operator. The daemon's configuration is
 /// `base` with only what an operator sets changed: θd, the stroke limit (stroke + 0.5 m),
 /// the engage mode and feed-forward switch of the law.
@@ -176,22 +204,7 @@ pub fn prepare(case: &Case, base: &DaemonConfig) -> Result<Prepared, DaemonError
         config.controller.feed.max_stroke_m.max(pt.stroke_m + 0.5);
     apply_law(&mut config, case.law);
     if matches!(case.law, Law::OursTrueDeadband | Law::OursTrueValves) {
-        let v = &mut config.controller.valves;
-        for (k, valve) in [&mut v.boom, &mut v.arm, &mut v.tilt]
-            .into_iter()
-            .enumerate()
-        {
-            if let Some([extend, retract]) = params.deadbands_ma(k) {
-                valve.deadband_ma = extend;
-                valve.deadband_retract_ma = Some(retract);
-            }
-            if case.law == Law::OursTrueValves
-                && let Some([extend, retract]) = params.rated_flows_l_per_min(k)
-            {
-                valve.q_nom_l_per_min = extend;
-                valve.q_nom_retract_l_per_min = Some(retract);
-            }
-        }
+        configure_true_valves(&mut config, &params, case.law == Law::OursTrueValves);
     }
     if case.law == Law::OursIdentified {
         let fits = super::commission::identify_machine(base, v, case.noise_seed)?;
@@ -261,10 +274,7 @@ pub fn apply_law(config: &mut DaemonConfig, law: Law) {
             config.controller.feed_forward.enabled = false;
             config.controller.pid.angular.tilt_ki_feeding_per_s = None;
             config.controller.pressure_feedback = PressureFeedbackConfig::default();
-            let v = &mut config.controller.valves;
-            for valve in [&mut v.boom, &mut v.arm, &mut v.tilt] {
-                valve.dither_fraction = 0.0;
-            }
+            without_dither(config);
         }
         Law::OursPressure => {
             if !config.controller.pressure_feedback.is_on() {
@@ -274,10 +284,7 @@ pub fn apply_law(config: &mut DaemonConfig, law: Law) {
         Law::SemiAuto => {
             // The paper's semi-automatic law, without our dither.
             config.supervisor.default_mode = EngageMode::SemiAuto;
-            let v = &mut config.controller.valves;
-            for valve in [&mut v.boom, &mut v.arm, &mut v.tilt] {
-                valve.dither_fraction = 0.0;
-            }
+            without_dither(config);
         }
     }
 }

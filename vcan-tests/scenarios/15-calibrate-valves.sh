@@ -50,32 +50,11 @@ TOML
 
 live() {
     make_daemon_config
-    start_bus_log bus
-    local before
-    before="$(can_receiver_count)"
-    start_bg calibrate "$SHEETPILERD" calibrate valves --valves boom --config "$DAEMON_CONFIG" \
-        --interface "$VCAN_IFACE" --out "$SCENARIO_DIR/calibration.toml"
-    wait_for_receivers $((before + 1))
-    start_plant "$DURATION_S" "$VCAN_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml" \
-        --config "$SCENARIO_DIR/plant.toml"
-    local rc=0
-    timed calibrate wait_bg calibrate "$VCAN_EXIT_TIMEOUT_S" || rc=$?
-    echo "$rc" >"$SCENARIO_DIR/calibrate.rc"
-    stop_bg plant
-    stop_candump bus
+    run_calibrate "$DURATION_S" valves --valves boom --out "$SCENARIO_DIR/calibration.toml"
 }
 
 judge() {
-    assert_eq "calibrate exit status" 0 "$(cat "$SCENARIO_DIR/calibrate.rc")"
-    analyze first-zero-after-release "$(candump_log bus)" | tee "$SCENARIO_DIR/release.txt" ||
-        fail "the first ValveCmd after enable was released is not zero, or nothing was driven before (release.txt)"
-    analyze events "$(candump_log bus)" DaemonStatus >"$SCENARIO_DIR/status.txt"
-    # Mode 6 is Commissioning in the DBC's value table.
-    local commissioning others
-    commissioning="$(grep -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
-    others="$(grep -v -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
-    assert_ge "DaemonStatus frames saying Commissioning" "${commissioning:-0}" 100
-    assert_eq "DaemonStatus frames saying another mode" 0 "${others:-0}"
+    judge_calibrate_released
     "$VCAN_PYTHON" - "$SCENARIO_DIR/calibration.toml" <<'PY' || fail "the overlay's boom start currents are not within 10 mA of 300 mA, or its flow gains not within 3 % of 0.1 L/min per mA (calibration.toml)"
 import sys, tomllib
 with open(sys.argv[1], "rb") as f:

@@ -56,32 +56,11 @@ live() {
     timed reference "$SHEETPILERD" calibrate swing --plant --config "$DAEMON_CONFIG" \
         --report "$SCENARIO_DIR/reference" >"$SCENARIO_DIR/reference.log" 2>&1 || rc=$?
     ((rc == 0)) || fail "sheetpilerd calibrate swing --plant failed with status $rc (reference.log)"
-    start_bus_log bus
-    local before
-    before="$(can_receiver_count)"
-    start_bg calibrate "$SHEETPILERD" calibrate swing --config "$DAEMON_CONFIG" \
-        --interface "$VCAN_IFACE" --report "$SCENARIO_DIR/report"
-    wait_for_receivers $((before + 1))
-    start_plant "$DURATION_S" "$VCAN_COMMAND_TIMEOUT_MS" --script "$SCENARIO_DIR/operator.toml" \
-        --config "$SCENARIO_DIR/plant.toml"
-    rc=0
-    timed calibrate wait_bg calibrate "$VCAN_EXIT_TIMEOUT_S" || rc=$?
-    echo "$rc" >"$SCENARIO_DIR/calibrate.rc"
-    stop_bg plant
-    stop_candump bus
+    run_calibrate "$DURATION_S" swing --report "$SCENARIO_DIR/report"
 }
 
 judge() {
-    assert_eq "calibrate exit status" 0 "$(cat "$SCENARIO_DIR/calibrate.rc")"
-    analyze first-zero-after-release "$(candump_log bus)" | tee "$SCENARIO_DIR/release.txt" ||
-        fail "the first ValveCmd after enable was released is not zero, or nothing was driven before (release.txt)"
-    analyze events "$(candump_log bus)" DaemonStatus >"$SCENARIO_DIR/status.txt"
-    # Mode 6 is Commissioning in the DBC's value table.
-    local commissioning others
-    commissioning="$(grep -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
-    others="$(grep -v -c ' Mode=6 ' "$SCENARIO_DIR/status.txt" || true)"
-    assert_ge "DaemonStatus frames saying Commissioning" "${commissioning:-0}" 100
-    assert_eq "DaemonStatus frames saying another mode" 0 "${others:-0}"
+    judge_calibrate_released
     local f
     for f in swing.txt swing.csv swing.svg; do
         [[ -s "$SCENARIO_DIR/report/$f" ]] || fail "the report's $f was not written"
